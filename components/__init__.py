@@ -1,0 +1,1 @@
+"""The pbc-bond element library, by domain (installed as ``pbc_bond.components``)."""

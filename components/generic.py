@@ -1,0 +1,458 @@
+"""Generic bond-graph elements: sources, storages, resistors, transducers, junctions, fields.
+
+Each element's law is written in the power-in convention for every port (see
+:mod:`pbc_bond.element`).  Modulated forms (MSe, MSf, MR, MTF, MGY) take a ``modulus``: a
+function of a look-up ``v(name)`` returning a casadi expression of any graph variable (a
+state ``"elem.state"``, a port variable ``"elem.port.e"``/``".f"``, a parameter, ``"t"``).
+Nonlinear constitutive laws are casadi expressions given as functions.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import casadi as cs
+
+from pbc_bond.domains import GENERIC, Domain
+from pbc_bond.element import (EFFORT_OUT, FLOW_OUT, Element, Modulus, Parameter, Port, exactly_one,
+                              paired)
+
+POS = (0.0, math.inf)
+
+
+class _OnePort(Element):
+    def __init__(self, name: str, domain: Domain = GENERIC, **params) -> None:
+        self.domain = domain
+        super().__init__(name, **params)
+
+    def port_list(self) -> list[Port]:
+        return [Port("p", self.domain)]
+
+
+# ---------------------------------------------------------------------------- sources
+class Se(_OnePort):
+    """Effort source ``e = e0`` (or ``e = law(t, v)`` if ``law`` is given).
+
+    Parameters
+    ----------
+    e : float
+        Effort (SI).  Ignored if ``law`` is given.
+    law : callable, optional
+        ``law(v) -> SX`` of the look-up ``v`` (use ``v("t")`` for time): an MSe.
+    """
+
+    kind = "Se"
+    role = "source"
+    PARAMS = (Parameter("e", 0.0, "effort", doc="imposed effort"),)
+
+    def __init__(self, name: str, domain: Domain = GENERIC, law: Modulus | None = None, **params) -> None:
+        self.modulus = law
+        super().__init__(name, domain, **params)
+
+    def fixed_causality(self):
+        return {"p": EFFORT_OUT}
+
+    def law(self, ctx):
+        if self.modulus is not None:
+            ctx.set_e("p", self.modulus(ctx.ref))
+        else:
+            ctx.set_e("p", ctx.param("e") * cs.DM.ones(self.domain.dim))
+
+
+class Sf(_OnePort):
+    """Flow source ``f_out = f0`` (flow delivered out of the source), or ``law(v)``: an MSf."""
+
+    kind = "Sf"
+    role = "source"
+    PARAMS = (Parameter("f", 0.0, "flow", doc="imposed flow, out of the source"),)
+
+    def __init__(self, name: str, domain: Domain = GENERIC, law: Modulus | None = None, **params) -> None:
+        self.modulus = law
+        super().__init__(name, domain, **params)
+
+    def fixed_causality(self):
+        return {"p": FLOW_OUT}
+
+    def law(self, ctx):
+        value = self.modulus(ctx.ref) if self.modulus is not None else ctx.param("f")
+        ctx.set_f("p", -value)  # power-in convention: flow into the source is -delivered
+
+
+def MSe(name: str, modulus: Modulus, domain: Domain = GENERIC) -> Se:
+    """Modulated effort source."""
+    return Se(name, domain, law=modulus)
+
+
+def MSf(name: str, modulus: Modulus, domain: Domain = GENERIC) -> Sf:
+    """Modulated flow source."""
+    return Sf(name, domain, law=modulus)
+
+
+# ---------------------------------------------------------------------------- storages
+class C(_OnePort):
+    """Capacitive storage: state q (displacement), ``e = q / c`` or a nonlinear ``law(q, el)``.
+
+    Parameters
+    ----------
+    c : float
+        Capacitance (linear law).
+    q0 : float
+        Initial displacement.
+    law : callable, optional
+        ``law(q, param) -> e`` nonlinear law (``param(name)`` gives this element's parameters);
+        with ``energy(q, param)`` its stored energy.  Derivative causality is only possible
+        with the linear law.
+    """
+
+    kind = "C"
+    role = "storage"
+    PARAMS = (Parameter("c", 1.0, "F", (0.0, math.inf), "capacitance"),
+              Parameter("q0", 0.0, "C", doc="initial displacement"))
+
+    def __init__(self, name: str, domain: Domain = GENERIC, law=None, energy=None, **params) -> None:
+        self.nl_law, self.nl_energy = law, energy
+        if law is not None and energy is None:
+            raise ValueError(f"C '{name}': a nonlinear law needs its stored-energy function too")
+        super().__init__(name, domain, **params)
+
+    def preferred_causality(self):
+        return {"p": EFFORT_OUT}
+
+    def accepts_derivative(self) -> bool:
+        return self.nl_law is None
+
+    def law(self, ctx):
+        c = ctx.param("c")
+        if ctx.causality("p") == EFFORT_OUT:
+            q = ctx.state("q", ctx.param("q0"), nominal=cs.fmax(cs.fabs(ctx.param("q0")), c))
+            ctx.der("q", ctx.f("p"))
+            if self.nl_law is not None:
+                ctx.set_e("p", self.nl_law(q, ctx.param))
+                ctx.energy(self.nl_energy(q, ctx.param))
+            else:
+                ctx.set_e("p", q / c)
+                ctx.energy(q**2 / (2 * c))
+        else:  # derivative causality: f = d(c e)/dt
+            e = ctx.e("p")
+            ctx.set_f_derivative("p", c * e)
+            ctx.energy(c * e**2 / 2)
+
+
+class I(_OnePort):
+    """Inertive storage: state p (momentum), ``f = p / m``.
+
+    Parameters
+    ----------
+    m : float
+        Inertance (mass, inductance...).
+    p0 : float
+        Initial momentum.
+    """
+
+    kind = "I"
+    role = "storage"
+    PARAMS = (Parameter("m", 1.0, "kg", (0.0, math.inf), "inertance"),
+              Parameter("p0", 0.0, "N s", doc="initial momentum"))
+
+    def preferred_causality(self):
+        return {"p": FLOW_OUT}
+
+    def accepts_derivative(self) -> bool:
+        return True
+
+    def law(self, ctx):
+        m = ctx.param("m")
+        if ctx.causality("p") == FLOW_OUT:
+            p = ctx.state("p", ctx.param("p0"), nominal=cs.fmax(cs.fabs(ctx.param("p0")), m))
+            ctx.der("p", ctx.e("p"))
+            ctx.set_f("p", p / m)
+            ctx.energy(p**2 / (2 * m))
+        else:  # derivative causality: e = d(m f)/dt
+            f = ctx.f("p")
+            ctx.set_e_derivative("p", m * f)
+            ctx.energy(m * f**2 / 2)
+
+
+# ---------------------------------------------------------------------------- resistors
+class R(_OnePort):
+    """Resistor ``e = r f`` (linear), or a nonlinear law in either causality.
+
+    Parameters
+    ----------
+    r : float
+        Resistance (linear law).
+    flow_law : callable, optional
+        ``flow_law(e, v) -> f`` (admittance form; forces flow-out causality). ``v`` is the
+        graph look-up, so the resistance may be modulated (an MR).
+    effort_law : callable, optional
+        ``effort_law(f, v) -> e`` (impedance form; forces effort-out causality).
+    """
+
+    kind = "R"
+    role = "dissipator"
+    PARAMS = (Parameter("r", 1.0, "ohm", (0.0, math.inf), "resistance"),)
+
+    def __init__(self, name: str, domain: Domain = GENERIC, flow_law=None, effort_law=None, **params) -> None:
+        self.flow_law, self.effort_law = flow_law, effort_law
+        super().__init__(name, domain, **params)
+
+    def fixed_causality(self):
+        if self.flow_law is not None and self.effort_law is None:
+            return {"p": FLOW_OUT}
+        if self.effort_law is not None and self.flow_law is None:
+            return {"p": EFFORT_OUT}
+        return {}
+
+    def arbitrary_causality(self):
+        return {"p": FLOW_OUT}
+
+    def law(self, ctx):
+        if ctx.causality("p") == FLOW_OUT:
+            law = self.flow_law or (lambda e, v: e / ctx.param("r"))
+            ctx.set_f("p", law(ctx.e("p"), self._lookup(ctx)))
+        else:
+            law = self.effort_law or (lambda f, v: ctx.param("r") * f)
+            ctx.set_e("p", law(ctx.f("p"), self._lookup(ctx)))
+
+    def _lookup(self, ctx):
+        return lambda name: ctx.param(name) if name in self.parameters else ctx.ref(name)
+
+
+def MR(name: str, modulus: Modulus, domain: Domain = GENERIC) -> R:
+    """Modulated linear resistor ``e = r(v) f``; ``modulus(v)`` gives the resistance."""
+    return R(name, domain, effort_law=lambda f, v: modulus(v) * f)
+
+
+# ---------------------------------------------------------------------------- two-ports
+class _TwoPort(Element):
+    def __init__(self, name: str, domain1: Domain = GENERIC, domain2: Domain | None = None, **params) -> None:
+        self.d1, self.d2 = domain1, domain2 or domain1
+        super().__init__(name, **params)
+
+    def port_list(self):
+        return [Port("p1", self.d1), Port("p2", self.d2)]
+
+
+class TF(_TwoPort):
+    """Transformer ``e1 = m e2``, ``f2 = m f1`` (bond in at p1, out at p2).
+
+    In the power-in convention used by laws: ``e1 = m e2`` and ``f2_in = -m f1_in``.
+    ``modulus(v)`` makes it an MTF.
+    """
+
+    kind = "TF"
+    PARAMS = (Parameter("m", 1.0, "ratio", doc="modulus: e1 = m e2"),)
+
+    def __init__(self, name: str, domain1: Domain = GENERIC, domain2: Domain | None = None,
+                 modulus: Modulus | None = None, **params) -> None:
+        self.modulus = modulus
+        super().__init__(name, domain1, domain2, **params)
+
+    def propagate(self, assigned):
+        return paired("p1", "p2", assigned, False, self.name)
+
+    def law(self, ctx):
+        m = self.modulus(ctx.ref) if self.modulus else ctx.param("m")
+        if ctx.causality("p1") == EFFORT_OUT:
+            ctx.set_e("p1", m * ctx.e("p2"))
+            ctx.set_f("p2", -m * ctx.f("p1"))
+        else:
+            ctx.set_e("p2", ctx.e("p1") / m)
+            ctx.set_f("p1", -ctx.f("p2") / m)
+
+
+def MTF(name: str, modulus: Modulus, domain1: Domain = GENERIC, domain2: Domain | None = None) -> TF:
+    return TF(name, domain1, domain2, modulus=modulus)
+
+
+class GY(_TwoPort):
+    """Gyrator ``e1 = r f2``, ``e2 = r f1`` (bond in at p1, out at p2).
+
+    Power-in convention: ``e1 = -r f2_in``, ``e2 = r f1_in``.  ``modulus(v)``: an MGY.
+    """
+
+    kind = "GY"
+    PARAMS = (Parameter("r", 1.0, "ratio", doc="gyrator modulus"),)
+
+    def __init__(self, name: str, domain1: Domain = GENERIC, domain2: Domain | None = None,
+                 modulus: Modulus | None = None, **params) -> None:
+        self.modulus = modulus
+        super().__init__(name, domain1, domain2, **params)
+
+    def propagate(self, assigned):
+        return paired("p1", "p2", assigned, True, self.name)
+
+    def law(self, ctx):
+        r = self.modulus(ctx.ref) if self.modulus else ctx.param("r")
+        if ctx.causality("p1") == EFFORT_OUT:
+            ctx.set_e("p1", -r * ctx.f("p2"))
+            ctx.set_e("p2", r * ctx.f("p1"))
+        else:
+            ctx.set_f("p2", -ctx.e("p1") / r)
+            ctx.set_f("p1", ctx.e("p2") / r)
+
+
+def MGY(name: str, modulus: Modulus, domain1: Domain = GENERIC, domain2: Domain | None = None) -> GY:
+    return GY(name, domain1, domain2, modulus=modulus)
+
+
+# ---------------------------------------------------------------------------- junctions
+class _Junction(Element):
+    """A junction grows a port each time it is connected without a port name."""
+
+    def __init__(self, name: str, domain: Domain = GENERIC) -> None:
+        self.domain = domain
+        self._ports: list[str] = []
+        super().__init__(name)
+
+    def grow_port(self) -> str:
+        n = f"p{len(self._ports) + 1}"
+        self._ports.append(n)
+        return n
+
+    def port_list(self):
+        return [Port(p, self.domain) for p in self._ports]
+
+
+class Zero(_Junction):
+    """0-junction: common effort, flows (power-in) sum to zero.  Works on multibonds."""
+
+    kind = "0"
+
+    def propagate(self, assigned):
+        return exactly_one(self._ports, assigned, FLOW_OUT, self.name, "effort")
+
+    def law(self, ctx):
+        strong = next(p for p in self._ports if ctx.causality(p) == FLOW_OUT)
+        e = ctx.e(strong)
+        total = 0
+        for p in self._ports:
+            if p != strong:
+                ctx.set_e(p, e)
+                total = total + ctx.f(p)
+        ctx.set_f(strong, -total)
+
+
+class One(_Junction):
+    """1-junction: common flow (bond direction), efforts (power-in) sum to zero."""
+
+    kind = "1"
+
+    def propagate(self, assigned):
+        return exactly_one(self._ports, assigned, EFFORT_OUT, self.name, "flow")
+
+    def law(self, ctx):
+        strong = next(p for p in self._ports if ctx.causality(p) == EFFORT_OUT)
+        # common flow in bond orientation: f_bond = sign * f_in
+        f_common = ctx.sign(strong) * ctx.f(strong)
+        total = 0
+        for p in self._ports:
+            if p != strong:
+                ctx.set_f(p, ctx.sign(p) * f_common)
+                total = total + ctx.sign(p) * ctx.e(p)
+        ctx.set_e(strong, -ctx.sign(strong) * total)
+
+
+# ---------------------------------------------------------------------------- fields
+class CField(Element):
+    """Multiport capacitive field ``e = dH/dq`` from an energy function ``H(q, param)``.
+
+    Parameters
+    ----------
+    ports : list of (name, Domain)
+    energy : callable
+        ``energy(q: SX vector, param) -> SX`` stored energy; efforts are its gradient.
+    q0 : sequence of float
+    """
+
+    kind = "C-field"
+    role = "storage"
+
+    def __init__(self, name: str, ports, energy: Callable, q0, params: tuple[Parameter, ...] = (), **values):
+        self._plist = [Port(n, d) for n, d in ports]
+        self.H = energy
+        self.q0 = list(q0)
+        self.PARAMS = tuple(params)
+        super().__init__(name, **values)
+
+    def port_list(self):
+        return self._plist
+
+    def preferred_causality(self):
+        return {p.name: EFFORT_OUT for p in self._plist}
+
+    def law(self, ctx):
+        qs = []
+        for p, q0 in zip(self._plist, self.q0):
+            if ctx.causality(p.name) != EFFORT_OUT:
+                raise NotImplementedError(f"C-field '{self.name}': port {p.name} in derivative causality")
+            qs.append(ctx.state(f"q_{p.name}", q0, nominal=max(abs(q0), 1e-12) if q0 else 1.0))
+            ctx.der(f"q_{p.name}", ctx.f(p.name))
+        q = cs.vertcat(*qs)
+        H = self.H(q, ctx.param)
+        grad = cs.gradient(H, q)
+        for i, p in enumerate(self._plist):
+            ctx.set_e(p.name, grad[i])
+        ctx.energy(H)
+
+
+class IField(Element):
+    """Multiport inertive field ``f = dH/dp`` from a co-energy/energy function ``H(p, param)``."""
+
+    kind = "I-field"
+    role = "storage"
+
+    def __init__(self, name: str, ports, energy: Callable, p0, params: tuple[Parameter, ...] = (), **values):
+        self._plist = [Port(n, d) for n, d in ports]
+        self.H = energy
+        self.p0 = list(p0)
+        self.PARAMS = tuple(params)
+        super().__init__(name, **values)
+
+    def port_list(self):
+        return self._plist
+
+    def preferred_causality(self):
+        return {p.name: FLOW_OUT for p in self._plist}
+
+    def law(self, ctx):
+        ps = []
+        for p, p0 in zip(self._plist, self.p0):
+            if ctx.causality(p.name) != FLOW_OUT:
+                raise NotImplementedError(f"I-field '{self.name}': port {p.name} in derivative causality")
+            ps.append(ctx.state(f"p_{p.name}", p0, nominal=max(abs(p0), 1e-12) if p0 else 1.0))
+            ctx.der(f"p_{p.name}", ctx.e(p.name))
+        pv = cs.vertcat(*ps)
+        H = self.H(pv, ctx.param)
+        grad = cs.gradient(H, pv)
+        for i, p in enumerate(self._plist):
+            ctx.set_f(p.name, grad[i])
+        ctx.energy(H)
+
+
+class RField(Element):
+    """Multiport resistive field in admittance form ``f = law(e, param)`` (all ports flow-out).
+
+    The law must be passive (``e . f >= 0``) for the ledger to show a dissipation.
+    """
+
+    kind = "R-field"
+    role = "dissipator"
+
+    def __init__(self, name: str, ports, law: Callable, params: tuple[Parameter, ...] = (), **values):
+        self._plist = [Port(n, d) for n, d in ports]
+        self.flaw = law
+        self.PARAMS = tuple(params)
+        super().__init__(name, **values)
+
+    def port_list(self):
+        return self._plist
+
+    def fixed_causality(self):
+        return {p.name: FLOW_OUT for p in self._plist}
+
+    def law(self, ctx):
+        e = cs.vertcat(*[ctx.e(p.name) for p in self._plist])
+        f = self.flaw(e, ctx.param)
+        for i, p in enumerate(self._plist):
+            ctx.set_f(p.name, f[i])

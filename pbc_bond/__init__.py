@@ -1,0 +1,27 @@
+"""pbc-bond: acausal bond-graph modelling of energy converters on casadi.
+
+Public API
+----------
+BondGraph, new          assemble a graph (verbs: add, connect, expose, param)
+assign_causality        SCAP, returns a Causality
+build_dae               the casadi DAE of a graph
+Model, simulate         compile once, simulate with cvodes/idas; Result with a Ledger
+domains, smooth, units  energy domains, smooth regularisations, unit helpers at the edges
+"""
+from . import domains, smooth, units
+from .causality import Causality, assign_causality
+from .element import EFFORT_OUT, FLOW_OUT, Element, Parameter, Port
+from .equations import DAE, build_dae
+from .errors import (BondConnectionError, BondGraphError, CausalityError, ParameterError,
+                     SolverError)
+from .graph import BondGraph, PortRef, new
+from .result import Ledger, Result
+from .simulate import Model, simulate
+
+__all__ = [
+    "BondGraph", "new", "PortRef", "Element", "Parameter", "Port", "EFFORT_OUT", "FLOW_OUT",
+    "assign_causality", "Causality", "build_dae", "DAE", "Model", "simulate", "Result", "Ledger",
+    "BondGraphError", "BondConnectionError", "CausalityError", "ParameterError", "SolverError",
+    "domains", "smooth", "units",
+]
+__version__ = "0.1.0"

@@ -1,0 +1,161 @@
+"""Sequential causality assignment procedure (SCAP, Karnopp/Rosenberg) on the networkx graph.
+
+Order: fixed-causality ports (sources, fixed laws) and propagation; storages in preferred
+(integral) causality and propagation, a storage already forced the other way becoming
+*derivative*; free resistor ports and propagation; any bond still free (pure junction
+structures) arbitrarily and propagation.  The result is a pure value, :class:`Causality`.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+from .element import EFFORT_OUT, CausalConflict, opposite
+from .errors import CausalityError, ConnectionError_
+from .graph import Bond, BondGraph, PortRef
+
+
+@dataclass
+class Causality:
+    """A causal assignment: for every bond, the port that imposes its effort.
+
+    Attributes
+    ----------
+    effort_setter : dict
+        ``bond name -> PortRef`` of the end that outputs the effort (the other end carries
+        the causal stroke).
+    derivative : list of str
+        Storages left in derivative causality.
+    arbitrary : list of str
+        Bonds whose causality was chosen freely (resistors, junction loops): the origin of
+        algebraic loops.
+    """
+
+    effort_setter: dict[str, PortRef] = field(default_factory=dict)
+    derivative: list[str] = field(default_factory=list)
+    arbitrary: list[str] = field(default_factory=list)
+
+    def of(self, graph: BondGraph, ref: PortRef) -> str:
+        """Causality of port ``ref`` from its element's point of view."""
+        b = graph.bond_at(ref)
+        setter = self.effort_setter[b.name]
+        return EFFORT_OUT if setter == ref else opposite(EFFORT_OUT)
+
+    def stroke_end(self, bond: Bond) -> PortRef:
+        """The end of ``bond`` carrying the causal stroke (the element receiving the effort)."""
+        s = self.effort_setter[bond.name]
+        return bond.head if s == bond.tail else bond.tail
+
+
+def check_connected(graph: BondGraph) -> None:
+    """Raise a :class:`ConnectionError_` naming every unconnected port."""
+    free = graph.unconnected_ports()
+    if free:
+        names = ", ".join(str(r) for r in free)
+        raise ConnectionError_(
+            f"unconnected port(s): {names}; connect each to a junction or element "
+            "(or remove the element)"
+        )
+
+
+def assign_causality(graph: BondGraph) -> Causality:
+    """Run SCAP on ``graph``.
+
+    Raises
+    ------
+    ConnectionError_
+        If a port is unconnected.
+    CausalityError
+        If the graph is over-constrained (e.g. two effort sources on one 0-junction); the
+        message names the elements and bonds involved.
+    """
+    check_connected(graph)
+    port_c: dict[PortRef, str] = {}
+    origin: dict[str, str] = {}  # bond -> which step/element set it
+    result = Causality()
+    queue: deque[str] = deque()
+
+    def set_port(ref: PortRef, c: str, why: str) -> None:
+        bond = graph.bond_at(ref)
+        other = bond.head if ref == bond.tail else bond.tail
+        have = port_c.get(ref)
+        if have is not None:
+            if have != c:
+                raise CausalityError(
+                    f"causality conflict on bond '{bond.name}': {why} wants port '{ref}' to be {c}, "
+                    f"but {origin[bond.name]} already made it {have}. The graph is over-constrained "
+                    "(e.g. two effort sources on one 0-junction, or two flow sources on one 1-junction): "
+                    "remove one source or put a resistor between them"
+                )
+            return
+        port_c[ref] = c
+        port_c[other] = opposite(c)
+        origin[bond.name] = why
+        result.effort_setter[bond.name] = ref if c == EFFORT_OUT else other
+        queue.append(ref.element)
+        queue.append(other.element)
+
+    def propagate() -> None:
+        while queue:
+            name = queue.popleft()
+            el = graph.elements[name]
+            assigned = {p: port_c.get(PortRef(name, p)) for p in el.ports}
+            try:
+                forced = el.propagate(assigned)
+            except CausalConflict as exc:
+                bonds = [graph.bond_at(PortRef(name, p)).name for p in el.ports]
+                raise CausalityError(
+                    f"causality conflict at '{name}' ({el.kind}): {exc}; bonds involved: {bonds}. "
+                    "The graph is over-constrained: remove a source, or add a compliance (C) or a "
+                    "resistor (R) where two elements impose the same variable"
+                ) from None
+            for p, c in forced.items():
+                set_port(PortRef(name, p), c, f"the rule of '{name}' ({el.kind})")
+
+    # 1. fixed causalities
+    for el in graph.elements.values():
+        for p, c in el.fixed_causality().items():
+            set_port(PortRef(el.name, p), c, f"source/fixed law '{el.name}' ({el.kind})")
+            propagate()
+    propagate()
+    # 2. storages, preferred integral causality
+    for el in graph.elements.values():
+        pref = el.preferred_causality()
+        for p, c in pref.items():
+            ref = PortRef(el.name, p)
+            if ref in port_c:
+                if port_c[ref] != c and el.name not in result.derivative:
+                    result.derivative.append(el.name)
+                continue
+            set_port(ref, c, f"storage '{el.name}' (integral causality)")
+            propagate()
+    # 3. resistors
+    for el in graph.elements.values():
+        for p, c in el.arbitrary_causality().items():
+            ref = PortRef(el.name, p)
+            if ref not in port_c:
+                set_port(ref, c, f"resistor '{el.name}' (free choice)")
+                result.arbitrary.append(graph.bond_at(ref).name)
+                propagate()
+    # 4. anything left (loops of junctions/TF/GY)
+    for b in graph.bonds:
+        if b.name not in result.effort_setter:
+            set_port(b.tail, EFFORT_OUT, "free choice")
+            result.arbitrary.append(b.name)
+            propagate()
+    # final check of every element's constraint
+    for el in graph.elements.values():
+        assigned = {p: port_c[PortRef(el.name, p)] for p in el.ports}
+        try:
+            el.propagate(assigned)
+        except CausalConflict as exc:
+            raise CausalityError(f"causality conflict at '{el.name}' ({el.kind}): {exc}") from None
+    for name in result.derivative:
+        el = graph.elements[name]
+        if not el.accepts_derivative():
+            raise CausalityError(
+                f"storage '{name}' ({el.kind}) is forced into derivative causality "
+                f"(bonds {[graph.bond_at(PortRef(name, p)).name for p in el.ports]}) and its law cannot be "
+                "inverted; add a compliance (C) or a resistor (R) next to it"
+            )
+    return result

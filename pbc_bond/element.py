@@ -1,0 +1,255 @@
+"""Elements, ports and parameters: the vocabulary every component is written in.
+
+An :class:`Element` declares
+
+* its ports (each with a :class:`~pbc_bond.domains.Domain`),
+* its parameters (:class:`Parameter`: default, SI unit, allowed range),
+* the causalities it accepts (the SCAP rules: fixed, preferred, propagation),
+* its constitutive law, written in :meth:`Element.law` against a :class:`LawContext`
+  for whatever causality it was given,
+* its role in the energy ledger (``source``, ``storage``, ``dissipator``, ``conserving``).
+
+Sign convention: inside a law every port variable is seen in the *power-in* convention
+(flow positive into the element), whatever the direction the user drew the bond in; the
+engine applies the bond's orientation.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping, Protocol
+
+import casadi as cs
+
+from .domains import Domain
+from .errors import ParameterError
+
+#: the element imposes the effort on this port (it receives the flow)
+EFFORT_OUT = "effort_out"
+#: the element imposes the flow on this port (it receives the effort)
+FLOW_OUT = "flow_out"
+
+
+def opposite(c: str) -> str:
+    return FLOW_OUT if c == EFFORT_OUT else EFFORT_OUT
+
+
+class CausalConflict(Exception):
+    """Raised by an element's propagation rule; the engine turns it into a CausalityError."""
+
+
+@dataclass(frozen=True)
+class Port:
+    """A power port of an element."""
+
+    name: str
+    domain: Domain
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A parameter declaration.
+
+    Attributes
+    ----------
+    name : str
+    default : float or None
+        ``None`` means the user must give it.
+    unit : str
+        SI unit (documentation; values are SI).
+    bounds : (float, float)
+        Closed allowed range, checked before every simulation.
+    doc : str
+    """
+
+    name: str
+    default: float | None = None
+    unit: str = "1"
+    bounds: tuple[float, float] = (-math.inf, math.inf)
+    doc: str = ""
+
+
+ParamValue = Any  # float, int, or a casadi SX expression of graph-level parameters
+
+
+class LawContext(Protocol):
+    """What an element's law can ask the engine for (implemented in :mod:`pbc_bond.equations`)."""
+
+    t: cs.SX
+
+    def causality(self, port: str) -> str: ...
+    def e(self, port: str) -> cs.SX: ...
+    def f(self, port: str) -> cs.SX: ...
+    def set_e(self, port: str, expr: cs.SX) -> None: ...
+    def set_f(self, port: str, expr: cs.SX) -> None: ...
+    def set_e_derivative(self, port: str, quantity: cs.SX) -> None: ...
+    def set_f_derivative(self, port: str, quantity: cs.SX) -> None: ...
+    def sign(self, port: str) -> int: ...
+    def param(self, name: str) -> cs.SX: ...
+    def state(self, name: str, initial: cs.SX, nominal: float | cs.SX | None = None) -> cs.SX: ...
+    def der(self, name: str, expr: cs.SX) -> None: ...
+    def ref(self, name: str) -> cs.SX: ...
+    def energy(self, expr: cs.SX) -> None: ...
+    def output(self, name: str, expr: cs.SX) -> None: ...
+    def event(self, indicator: cs.SX, reset: Mapping[str, cs.SX], direction: int = -1,
+              name: str = "") -> None: ...
+
+
+class Element:
+    """Base class of all bond-graph elements.
+
+    Subclasses set :attr:`kind`, :attr:`role`, :attr:`PARAMS` and implement :meth:`port_list`,
+    :meth:`law` and the causality hooks.
+
+    Parameters
+    ----------
+    name : str
+        Unique name in its graph.
+    **params
+        Parameter values (SI floats or casadi expressions of graph-level parameters).
+    """
+
+    kind: str = "element"
+    role: str = "conserving"  # source | storage | dissipator | conserving
+    PARAMS: tuple[Parameter, ...] = ()
+
+    def __init__(self, name: str, **params: ParamValue) -> None:
+        if not name or "/" in name:
+            raise ValueError(f"invalid element name {name!r}")
+        self.name = name
+        self.values: dict[str, ParamValue] = {}
+        self.set(**params)
+
+    # ---------------------------------------------------------------- parameters
+    @property
+    def parameters(self) -> dict[str, Parameter]:
+        return {p.name: p for p in self.PARAMS}
+
+    def set(self, **params: ParamValue) -> "Element":
+        """Set parameter values; unknown names raise a :class:`ParameterError`."""
+        known = self.parameters
+        for k, v in params.items():
+            if k not in known:
+                raise ParameterError(
+                    f"element '{self.name}' ({self.kind}) has no parameter '{k}'; "
+                    f"its parameters are: {', '.join(known) or '(none)'}"
+                )
+            self.values[k] = v
+        return self
+
+    def value_of(self, pname: str) -> ParamValue:
+        """The value set for ``pname`` or its default; error if neither exists."""
+        if pname in self.values:
+            return self.values[pname]
+        d = self.parameters[pname].default
+        if d is None:
+            p = self.parameters[pname]
+            raise ParameterError(
+                f"parameter '{self.name}.{pname}' ({p.doc or p.unit}) has no value and no default; "
+                f"give it when creating '{self.name}' or with params={{'{self.name}.{pname}': ...}} "
+                f"(allowed range {list(p.bounds)} {p.unit})"
+            )
+        return d
+
+    # ---------------------------------------------------------------- ports
+    def port_list(self) -> list[Port]:
+        raise NotImplementedError
+
+    @property
+    def ports(self) -> dict[str, Port]:
+        return {p.name: p for p in self.port_list()}
+
+    # ---------------------------------------------------------------- causality (SCAP)
+    def fixed_causality(self) -> dict[str, str]:
+        """Ports whose causality is imposed by the element (sources, fixed-causality laws)."""
+        return {}
+
+    def preferred_causality(self) -> dict[str, str]:
+        """Integral causality of storages."""
+        return {}
+
+    def arbitrary_causality(self) -> dict[str, str]:
+        """What to pick for a free port (resistors): default imposes the flow (admittance form)."""
+        return {}
+
+    def propagate(self, assigned: dict[str, str | None]) -> dict[str, str]:
+        """Causalities forced by those already assigned (junction, TF, GY rules).
+
+        Raises
+        ------
+        CausalConflict
+            If the assignment violates the element's constraint.
+        """
+        return {}
+
+    def accepts_derivative(self) -> bool:
+        """Whether a storage can take derivative causality (needs an invertible law)."""
+        return False
+
+    # ---------------------------------------------------------------- law
+    def law(self, ctx: LawContext) -> None:
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.name!r})"
+
+
+# ------------------------------------------------------------------- reusable causal rules
+def exactly_one(ports: list[str], assigned: dict[str, str | None], special: str, element: str,
+                what: str) -> dict[str, str]:
+    """Propagation rule "exactly one port has causality ``special``" (0- and 1-junctions)."""
+    other = opposite(special)
+    specials = [p for p in ports if assigned[p] == special]
+    if len(specials) > 1:
+        raise CausalConflict(f"{what} of '{element}' is imposed by more than one bond (ports {specials})")
+    free = [p for p in ports if assigned[p] is None]
+    if len(specials) == 1:
+        return {p: other for p in free}
+    if not free:
+        raise CausalConflict(f"nothing imposes the {what} of '{element}' (ports {ports})")
+    if len(free) == 1:
+        return {free[0]: special}
+    return {}
+
+
+def paired(a: str, b: str, assigned: dict[str, str | None], same: bool, element: str) -> dict[str, str]:
+    """Two-port rule: TF (``same=False``: one effort in, one out) or GY (``same=True``)."""
+    ca, cb = assigned[a], assigned[b]
+    want = (lambda c: c) if same else opposite
+    if ca is not None and cb is not None:
+        if cb != want(ca):
+            kind = "gyrator" if same else "transformer"
+            raise CausalConflict(f"{kind} '{element}' has ports {a}={ca} and {b}={cb}")
+        return {}
+    if ca is not None:
+        return {b: want(ca)}
+    if cb is not None:
+        return {a: want(cb)}
+    return {}
+
+
+Modulus = Callable[[Callable[[str], cs.SX]], cs.SX]
+"""A modulating expression: a function of a look-up ``v(name)`` of graph variables."""
+
+
+@dataclass
+class StateSpec:
+    """Internal: one state declared by a law."""
+
+    name: str
+    symbol: cs.SX
+    initial: cs.SX
+    nominal: cs.SX | float
+    derivative: cs.SX | None = None
+    element: str = ""
+
+
+@dataclass
+class EventSpec:
+    """Internal: one zero-crossing indicator and its state reset."""
+
+    name: str
+    indicator: cs.SX
+    reset: dict[str, cs.SX] = field(default_factory=dict)
+    direction: int = -1
+    element: str = ""

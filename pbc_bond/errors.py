@@ -1,0 +1,29 @@
+"""Exceptions raised by pbc-bond.
+
+Every error names the element, port, bond or parameter at fault and says what to do.
+"""
+from __future__ import annotations
+
+
+class BondGraphError(Exception):
+    """Base class of all pbc-bond errors."""
+
+
+class ConnectionError_(BondGraphError):
+    """A port is unconnected, connected twice, or connected to a port of another domain."""
+
+
+class ParameterError(BondGraphError):
+    """An unknown, missing or out-of-range parameter."""
+
+
+class CausalityError(BondGraphError):
+    """The graph cannot be given a consistent causality (over-constrained, or a high-index DAE)."""
+
+
+class SolverError(BondGraphError):
+    """The integrator failed; the message says at what time and in which state."""
+
+
+# public alias that does not shadow the builtin when imported with *
+BondConnectionError = ConnectionError_

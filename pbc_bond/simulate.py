@@ -1,0 +1,400 @@
+"""Compile a bond graph once, then simulate it with casadi's SUNDIALS integrators.
+
+:class:`Model` holds the DAE and its casadi Functions; parameters stay symbolic, so a sweep
+or a fit reuses the same compiled functions.  States are scaled by their nominal values
+(from the initial state unless an element gives one) so one relative tolerance fits states
+that differ by ten orders of magnitude (a gas mass in kg and an energy in J).
+
+Events (zero-crossing indicators with state resets) are located by the engine itself:
+integration steps over the output grid, an indicator whose sign changes in the requested
+direction over a step is bracketed and its root found by the Illinois method on a
+normalised-time integrator, the reset applied, and integration restarted.  The energy a
+reset removes is booked in the ledger.
+"""
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass
+from typing import Mapping, Sequence
+
+import casadi as cs
+import numpy as np
+
+from .equations import DAE, build_dae
+from .errors import ParameterError, SolverError
+from .graph import BondGraph
+from .result import Result
+
+
+@dataclass
+class SolverOptions:
+    rtol: float = 1e-8
+    atol: float = 1e-8  # on scaled states (relative to each state's nominal value)
+    max_num_steps: int = 200000
+    max_step: float | None = None
+    jit: bool = False
+
+
+class Model:
+    """A compiled bond graph.
+
+    Parameters
+    ----------
+    graph : BondGraph
+    jit : bool
+        Compile the DAE functions with the system C compiler (gcc) before integrating.
+    """
+
+    def __init__(self, graph: BondGraph, jit: bool = False) -> None:
+        t0 = _time.perf_counter()
+        self.graph = graph
+        self.dae: DAE = build_dae(graph)
+        self.build_time = _time.perf_counter() - t0
+        d = self.dae
+        self.nx, self.nz, self.np_ = d.x.numel(), d.z.numel(), d.p.numel()
+        self.jit = jit
+        self._x0 = cs.Function("x0", [d.p], [d.x0, d.x_nominal])
+        checks = [c[1] for c in d.param_checks]
+        self._pcheck = cs.Function("pcheck", [d.p], [cs.vertcat(*checks)] if checks else [cs.DM(0, 1)])
+        self._y = cs.Function("y", [d.x, d.z, d.p, d.t], [d.y])
+        self._ind = cs.Function("ind", [d.x, d.z, d.p, d.t], [cs.vertcat(*[e.indicator for e in d.events])
+                                                              if d.events else cs.SX(0, 1)])
+        self._resets = [cs.Function(f"reset{i}", [d.x, d.z, d.p, d.t], [self._reset_expr(e)])
+                        for i, e in enumerate(d.events)]
+        self._energy = cs.Function("E", [d.x, d.z, d.p, d.t],
+                                   [cs.vertcat(*[d.y[d.y_names.index(k)] for k in d.energy_names.values()])
+                                    if d.energy_names else cs.SX(0, 1)])
+        self._alg = cs.Function("alg", [d.z, d.x, d.p, d.t], [d.alg]) if self.nz else None
+        self._integrators: dict = {}
+        self.p_index = {n: i for i, n in enumerate(d.p_names)}
+        self.x_index = {n: i for i, n in enumerate(d.x_names)}
+        self.solver = "idas" if self.nz else "cvodes"
+
+    # ---------------------------------------------------------------- parameters
+    def parameters(self, params: Mapping[str, float] | None = None) -> np.ndarray:
+        """Numeric parameter vector: defaults overridden by ``params`` (validated)."""
+        p = np.array(self.dae.p_default, dtype=float)
+        for k, v in (params or {}).items():
+            if k not in self.p_index:
+                import difflib
+                close = difflib.get_close_matches(k, list(self.p_index), n=4)
+                raise ParameterError(
+                    f"unknown parameter '{k}'; did you mean {close}? (Model.dae.p_names lists all)"
+                )
+            p[self.p_index[k]] = float(v)
+        self.check(p)
+        return p
+
+    def check(self, p: np.ndarray) -> None:
+        """Raise a :class:`ParameterError` for any parameter outside its declared range."""
+        vals = np.array(self._pcheck(p)).ravel()
+        for (name, _, (lo, hi), unit), v in zip(self.dae.param_checks, vals):
+            if not np.isfinite(v) or v < lo or v > hi:
+                raise ParameterError(
+                    f"parameter '{name}' = {v:.6g} {unit} is outside its allowed range [{lo}, {hi}] {unit}; "
+                    "give a value inside it"
+                )
+
+    def _reset_expr(self, e) -> cs.SX:
+        d = self.dae
+        xs = [d.x[i] for i in range(self.nx)]
+        for k, expr in e.reset.items():
+            xs[d.x_names.index(k)] = expr
+        return cs.vertcat(*xs)
+
+    # ---------------------------------------------------------------- integrators
+    def _scaled(self, normalised: bool):
+        d = self.dae
+        nom = cs.SX.sym("nom", self.nx)
+        xs = cs.SX.sym("xs", self.nx)
+        t0 = cs.SX.sym("t0")
+        dt = cs.SX.sym("dt")
+        tau = cs.SX.sym("tau")
+        x = xs * nom
+        if normalised:
+            t = t0 + tau * dt
+            scale_t = dt
+            pe = cs.vertcat(d.p, nom, t0, dt)
+        else:
+            t = tau
+            scale_t = 1
+            pe = cs.vertcat(d.p, nom)
+        sub = lambda e: cs.substitute(cs.substitute(e, d.x, x), d.t, t)
+        dae = {"x": xs, "p": pe, "t": tau, "ode": scale_t * sub(d.ode) / nom}
+        if self.nz:
+            dae["z"] = d.z
+            dae["alg"] = sub(d.alg)
+        if d.quad.numel():
+            dae["quad"] = scale_t * sub(d.quad)
+        return dae
+
+    def _opts(self, o: SolverOptions) -> dict:
+        opts = {"abstol": o.atol, "reltol": o.rtol, "max_num_steps": o.max_num_steps}
+        if o.max_step:
+            opts["max_step_size"] = o.max_step
+        if o.jit or self.jit:
+            opts["jit"] = True
+            opts["compiler"] = "shell"
+            opts["jit_options"] = {"flags": ["-O2"], "verbose": False}
+        return opts
+
+    def integrator(self, grid: Sequence[float] | None, o: SolverOptions):
+        """A cached casadi integrator: on an output ``grid``, or normalised (one step) if None."""
+        key = (None if grid is None else tuple(np.round(np.asarray(grid, float), 15)),
+               o.rtol, o.atol, o.max_num_steps, o.max_step, o.jit or self.jit)
+        if key not in self._integrators:
+            if grid is None:
+                self._integrators[key] = cs.integrator("Fn", self.solver, self._scaled(True), 0.0, 1.0, self._opts(o))
+            else:
+                g = np.asarray(grid, float)
+                self._integrators[key] = cs.integrator("Fg", self.solver, self._scaled(False), g[0], g, self._opts(o))
+        return self._integrators[key]
+
+    def consistent_z(self, x: np.ndarray, p: np.ndarray, t: float, z0: np.ndarray | None = None) -> np.ndarray:
+        """Algebraic variables consistent with ``x`` (Newton on the algebraic equations)."""
+        if not self.nz:
+            return np.zeros(0)
+        if not hasattr(self, "_rf"):
+            self._rf = cs.rootfinder("rf", "newton", self._alg, {"abstol": 1e-12, "max_iter": 100})
+        guess = np.zeros(self.nz) if z0 is None else z0
+        try:
+            return np.array(self._rf(guess, x, p, t)).ravel()
+        except RuntimeError as exc:
+            raise SolverError(f"could not find consistent algebraic variables at t={t}: {exc}") from None
+
+
+def _state_text(model: Model, x: np.ndarray) -> str:
+    return ", ".join(f"{n}={v:.6g}" for n, v in zip(model.dae.x_names, x))
+
+
+def simulate(
+    graph_or_model: BondGraph | Model,
+    t_end: float,
+    n_out: int = 201,
+    t_grid: Sequence[float] | None = None,
+    params: Mapping[str, float] | None = None,
+    x0: Mapping[str, float] | None = None,
+    rtol: float = 1e-9,
+    atol: float = 1e-9,
+    max_step: float | None = None,
+    max_num_steps: int = 200000,
+    jit: bool = False,
+    t_start: float = 0.0,
+) -> Result:
+    """Simulate a bond graph (or a compiled :class:`Model`) over ``[t_start, t_end]``.
+
+    Parameters
+    ----------
+    graph_or_model : BondGraph or Model
+        A graph is compiled once and the Model cached on it.
+    t_end : float
+        Final time (s).
+    n_out : int
+        Number of output points (ignored if ``t_grid`` is given).
+    params : mapping
+        Parameter values by name (``"element.param"`` or a graph-level name), SI.
+    x0 : mapping
+        Initial-state overrides by state name.
+    rtol, atol : float
+        Relative and (scaled) absolute tolerance.
+
+    Returns
+    -------
+    Result
+
+    Raises
+    ------
+    SolverError
+        If the integrator fails; the message gives the time interval and the last good state.
+    """
+    model = _model_of(graph_or_model, jit)
+    o = SolverOptions(rtol, atol, max_num_steps, max_step, jit)
+    grid = np.asarray(t_grid, float) if t_grid is not None else np.linspace(t_start, t_end, n_out)
+    p = model.parameters(params)
+    x_init, nom = (np.array(v).ravel() for v in model._x0(p))
+    for k, v in (x0 or {}).items():
+        if k not in model.x_index:
+            raise ParameterError(f"unknown state '{k}' in x0; states: {model.dae.x_names}")
+        x_init[model.x_index[k]] = v
+    nom = np.where(nom > 0, nom, 1.0)
+    t_wall = _time.perf_counter()
+    if model.dae.events:
+        X, Z, Q, log, losses = _run_events(model, grid, p, x_init, nom, o)
+        stats = {"events": len(log)}
+    else:
+        X, Z, Q, stats = _run_grid(model, grid, p, x_init, nom, o)
+        log, losses = [], {}
+    stats["wall_s"] = _time.perf_counter() - t_wall
+    stats["solver"] = model.solver
+    if not np.all(np.isfinite(X)):
+        bad = int(np.argmax(~np.all(np.isfinite(X), axis=0)))
+        raise SolverError(f"non-finite state at t={grid[bad]:.6g}; last good state: "
+                          f"{_state_text(model, X[:, max(bad - 1, 0)])}")
+    return _result(model, grid, p, X, Z, Q, stats, log, losses)
+
+
+def _model_of(g: BondGraph | Model, jit: bool) -> Model:
+    if isinstance(g, Model):
+        return g
+    cached = getattr(g, "_model_cache", None)
+    if cached is not None and cached[0] == g._version and cached[1].jit == jit:
+        return cached[1]
+    m = Model(g, jit=jit)
+    g._model_cache = (g._version, m)
+    return m
+
+
+def _run_grid(model: Model, grid, p, x_init, nom, o):
+    F = model.integrator(grid, o)
+    z0 = model.consistent_z(x_init, p, grid[0])
+    args = {"x0": x_init / nom, "p": np.concatenate([p, nom])}
+    if model.nz:
+        args["z0"] = z0
+    try:
+        out = F(**args)
+    except RuntimeError as exc:
+        _locate_failure(model, grid, p, x_init, nom, o, exc)
+        raise  # pragma: no cover
+    X = np.array(out["xf"]) * nom[:, None]
+    Z = np.array(out["zf"]) if model.nz else np.zeros((0, len(grid)))
+    Q = np.array(out["qf"]) if model.dae.quad.numel() else np.zeros((0, len(grid)))
+    st = F.stats()
+    stats = {k: st.get(k) for k in ("nsteps", "nfevals", "nlinsetups", "netfails", "nniters", "njevals") if k in st}
+    return X, Z, Q, stats
+
+
+def _step(model: Model, o: SolverOptions, x, z, p, nom, t0, t1):
+    F = model.integrator(None, o)
+    args = {"x0": x / nom, "p": np.concatenate([p, nom, [t0, t1 - t0]])}
+    if model.nz:
+        args["z0"] = z
+    out = F(**args)
+    xf = np.array(out["xf"]).ravel() * nom
+    zf = np.array(out["zf"]).ravel() if model.nz else np.zeros(0)
+    qf = np.array(out["qf"]).ravel() if model.dae.quad.numel() else np.zeros(0)
+    return xf, zf, qf
+
+
+def _locate_failure(model, grid, p, x_init, nom, o, exc):
+    x = x_init
+    z = model.consistent_z(x, p, grid[0])
+    for t0, t1 in zip(grid[:-1], grid[1:]):
+        try:
+            x_new, z, _ = _step(model, o, x, z, p, nom, t0, t1)
+        except RuntimeError as e2:
+            raise SolverError(
+                f"{model.solver} failed between t={t0:.6g} s and t={t1:.6g} s; state at t={t0:.6g}: "
+                f"{_state_text(model, x)}. Solver said: {str(e2).splitlines()[-1][:300]}"
+            ) from None
+        x = x_new
+    raise SolverError(f"{model.solver} failed ({str(exc)[:300]}) but not when stepping the grid; "
+                      f"final state {_state_text(model, x)}")
+
+
+def _run_events(model: Model, grid, p, x_init, nom, o):
+    """Step over the grid, locating and applying events (see module docstring)."""
+    nq = model.dae.quad.numel()
+    X = np.zeros((model.nx, len(grid)))
+    Z = np.zeros((model.nz, len(grid)))
+    Q = np.zeros((nq, len(grid)))
+    x = x_init.copy()
+    z = model.consistent_z(x, p, grid[0])
+    q = np.zeros(nq)
+    X[:, 0], Z[:, 0] = x, z
+    log, losses = [], {}
+    dirs = np.array([e.direction for e in model.dae.events])
+    ind = lambda xx, zz, tt: np.array(model._ind(xx, zz, p, tt)).ravel()
+    energy = lambda xx, zz, tt: float(np.sum(np.array(model._energy(xx, zz, p, tt))))
+    for k in range(1, len(grid)):
+        t = grid[k - 1]
+        t_target = grid[k]
+        guard = 0
+        while t < t_target:
+            g0 = ind(x, z, t)
+            try:
+                x1, z1, q1 = _step(model, o, x, z, p, nom, t, t_target)
+            except RuntimeError as e2:
+                raise SolverError(f"{model.solver} failed between t={t:.6g} and t={t_target:.6g}; state at "
+                                  f"t={t:.6g}: {_state_text(model, x)}. Solver said: {str(e2)[-300:]}") from None
+            g1 = ind(x1, z1, t_target)
+            crossed = [i for i in range(len(g0)) if _crosses(g0[i], g1[i], dirs[i])]
+            if not crossed:
+                x, z, q, t = x1, z1, q + q1, t_target
+                break
+            # locate the earliest root among crossed indicators
+            best = None
+            for i in crossed:
+                te = _illinois(lambda tt: ind(*_step(model, o, x, z, p, nom, t, tt)[:2], tt)[i],
+                               t, t_target, g0[i], g1[i])
+                if best is None or te < best[0]:
+                    best = (te, i)
+            te, i = best
+            xe, ze, qe = _step(model, o, x, z, p, nom, t, te)
+            e_before = energy(xe, ze, te)
+            xr = np.array(model._resets[i](xe, ze, p, te)).ravel()
+            zr = model.consistent_z(xr, p, te, ze)
+            loss = e_before - energy(xr, zr, te)
+            name = model.dae.events[i].element + ".event"
+            losses[name] = losses.get(name, 0.0) + loss
+            log.append({"t": te, "event": model.dae.events[i].name, "energy_removed": loss})
+            x, z, q, t = xr, zr, q + qe, te
+            guard += 1
+            if guard > 10000:
+                raise SolverError(f"more than 10000 events between t={grid[k-1]} and t={t_target} "
+                                  f"(Zeno behaviour?) from '{model.dae.events[i].element}'")
+            # after a reset, make sure the indicator has left zero in the crossing direction
+            if t_target - t < 1e-14:
+                break
+        X[:, k], Z[:, k], Q[:, k] = x, z, q
+    return X, Z, Q, log, losses
+
+
+def _crosses(a: float, b: float, direction: int) -> bool:
+    if direction < 0:
+        return a > 0 >= b
+    if direction > 0:
+        return a < 0 <= b
+    return (a > 0 >= b) or (a < 0 <= b)
+
+
+def _illinois(fun, ta, tb, fa, fb, tol=1e-13, maxit=100) -> float:
+    """Root of ``fun`` in [ta, tb] (regula falsi, Illinois variant); returns a point just past it."""
+    side = 0
+    for _ in range(maxit):
+        tc = (ta * fb - tb * fa) / (fb - fa) if fb != fa else 0.5 * (ta + tb)
+        if not (ta < tc < tb):
+            tc = 0.5 * (ta + tb)
+        fc = fun(tc)
+        if (fc <= 0) == (fb <= 0) and (fc > 0) == (fb > 0):
+            tb, fb = tc, fc
+            if side == -1:
+                fa *= 0.5
+            side = -1
+        else:
+            ta, fa = tc, fc
+            if side == 1:
+                fb *= 0.5
+            side = 1
+        if tb - ta < tol * max(1.0, abs(tb)):
+            break
+    return tb
+
+
+def _result(model: Model, grid, p, X, Z, Q, stats, log, losses) -> Result:
+    d = model.dae
+    N = len(grid)
+    Y = np.array(model._y.map(N)(X, Z if model.nz else np.zeros((0, N)), np.tile(p[:, None], (1, N)), grid))
+    series: dict[str, np.ndarray] = {}
+    for i, n in enumerate(d.x_names):
+        series[n] = X[i]
+    for i, n in enumerate(d.z_names):
+        series.setdefault(n, Z[i])
+    for i, n in enumerate(d.y_names):
+        series[n] = Y[i]
+    for i, n in enumerate(d.q_names):
+        series[n] = Q[i]
+    spec = {"source": d.ledger.get("source", []), "dissipator": d.ledger.get("dissipator", []),
+            "energy": d.energy_names, "conserving": d.junctions, "event_losses": losses}
+    stats = dict(stats)
+    stats["build_s"] = model.build_time
+    return Result(grid, series, stats, spec, log, model.graph)
