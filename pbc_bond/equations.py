@@ -134,10 +134,22 @@ class _Context:
         self.b.states[f"{self.el.name}.{name}"].derivative = cs.SX(expr)
 
     def ref(self, name: str) -> cs.SX:
+        """A graph variable by name; inside a flattened compound, names resolve in its scope first."""
+        for scope in getattr(self.el, "_scope", []):
+            if self.b.knows(scope + name):
+                return self.b.ref(scope + name, self.el.name)
         return self.b.ref(name, self.el.name)
 
     def energy(self, expr) -> None:
         self.b.energy[self.el.name] = cs.SX(expr)
+
+    def dissipation(self, expr) -> None:
+        """Declare this element's internal dissipated power (a storage with losses)."""
+        self.b.dissipation[self.el.name] = cs.SX(expr)
+
+    def integral(self, name: str, expr) -> None:
+        """Integrate ``expr`` as a quadrature of the DAE, reported as ``"<element>.<name>"``."""
+        self.b.integrals[f"{self.el.name}.{name}"] = cs.SX(expr)
 
     def output(self, name: str, expr) -> None:
         self.b.extra_outputs[f"{self.el.name}.{name}"] = cs.SX(expr)
@@ -160,6 +172,8 @@ class _Builder:
         self.states: dict[str, StateSpec] = {}
         self.energy: dict[str, cs.SX] = {}
         self.extra_outputs: dict[str, cs.SX] = {}
+        self.dissipation: dict[str, cs.SX] = {}
+        self.integrals: dict[str, cs.SX] = {}
         self.events: list[EventSpec] = []
         self.refs: dict[str, tuple[cs.SX, str]] = {}
         self.p_syms: list[cs.SX] = []
@@ -202,6 +216,11 @@ class _Builder:
         self.param_checks.append((full, expr, spec.bounds, spec.unit))
         self._param_cache[key] = expr
         return expr
+
+    def knows(self, name: str) -> bool:
+        """Whether ``name`` could be a variable: its element prefix names an element."""
+        head = name.rpartition(".")[0]
+        return head in self.g.elements or head.rpartition(".")[0] in self.g.elements
 
     def ref(self, name: str, who: str) -> cs.SX:
         if name == "t":
@@ -315,8 +334,14 @@ def build_dae(graph: BondGraph, caus: Causality | None = None) -> DAE:
             p_in += port.domain.power(b.sym[(bond.name, "e")], sgn * b.sym[(bond.name, "f")])
         powers[el.name] = p_in
         roles.setdefault(el.role, []).append(el.name)
+    for n in b.dissipation:  # storages with internal losses also appear among dissipators
+        if n not in roles["dissipator"]:
+            roles["dissipator"].append(n)
     quad_names = [f"{n}.supplied" for n in roles["source"]] + [f"{n}.dissipated" for n in roles["dissipator"]]
-    quad_exprs = [-powers[n] for n in roles["source"]] + [powers[n] for n in roles["dissipator"]]
+    quad_exprs = ([-powers[n] for n in roles["source"]]
+                  + [b.dissipation.get(n, powers[n]) for n in roles["dissipator"]])
+    quad_names += list(b.integrals)
+    quad_exprs += list(b.integrals.values())
 
     outputs: list[tuple[str, cs.SX]] = []
     for bond in graph.bonds:

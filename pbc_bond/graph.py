@@ -242,6 +242,7 @@ class BondGraph:
             if hasattr(el, "_ports"):
                 new._ports = list(el._ports)  # junction port lists
             new.name = prefix + el.name
+            new._scope = [prefix + sc for sc in getattr(el, "_scope", [])] + [prefix]
             mapping[el.name] = new.name
             self.add(new)
         for b in sub.bonds:

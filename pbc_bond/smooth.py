@@ -43,10 +43,26 @@ def reg_root(x, delta):
     return x / (x**2 + delta**2) ** 0.25
 
 
-def ramp_contact(pen, width):
-    """Smooth penetration: tends to ``pen`` when ``pen >> width`` and to 0 when ``pen << -width``.
+def ramp(x, width):
+    """C1 ramp: exactly 0 for x <= 0, ``x^2/(2 width)`` on [0, width], ``x - width/2`` beyond.
 
-    Uses a softplus, whose value at ``pen << -width`` is exponentially small (not a constant
-    offset, unlike :func:`smooth_pos`), so an open contact exerts no spurious force.
+    Exact zero off contact (no spurious force at a distance), continuous slope, exact
+    piecewise derivatives.  Its slope is :func:`ramp_slope`, its integral :func:`ramp_integral`.
     """
-    return width * cs.log1p(cs.exp(pen / width))
+    return cs.if_else(x <= 0, 0, cs.if_else(x < width, x**2 / (2 * width), x - width / 2))
+
+
+def ramp_slope(x, width):
+    """Derivative of :func:`ramp`: 0, ``x/width``, 1 (continuous)."""
+    return cs.if_else(x <= 0, 0, cs.if_else(x < width, x / width, 1))
+
+
+def ramp_integral(x, width):
+    """Integral of :func:`ramp` from 0 (the energy of a ramp spring of unit stiffness)."""
+    return cs.if_else(x <= 0, 0, cs.if_else(x < width, x**3 / (6 * width),
+                                            x**2 / 2 - width * x / 2 + width**2 / 6))
+
+
+def clamp01(x, width):
+    """C1 clamp of x to [0, 1]: exactly 0 below 0 and exactly 1 above 1 (``ramp(x) - ramp(x-1)``)."""
+    return ramp(x, width) - ramp(x - 1, width)

@@ -1,0 +1,140 @@
+"""Compound components that recur across pneumatic converters (PBC, buck-boost, Ćuk).
+
+Each function returns a :class:`~pbc_bond.graph.BondGraph` with exposed ports; adding it to
+a graph flattens it under its name.  A change here changes every converter that uses it.
+Parameters may be floats or casadi expressions of the parent graph's parameters.
+"""
+from __future__ import annotations
+
+from typing import Mapping
+
+import casadi as cs
+
+from pbc_bond.domains import TRANSLATION, VOLUME_FLOW
+from pbc_bond.graph import BondGraph
+from pbc_bond.smooth import clamp01, ramp
+
+from .generic import TF, C, One, Zero
+from .mechanical import Damper, EndStop, Mass
+from .pneumatic import GasVolume, Orifice, PressureSource
+
+Gas = Mapping[str, object]  # {"gamma": ..., "R": ..., "cp": ...}
+
+
+def check_valve(name: str, *, r: object, face_area: object, m_disk: object, k: object, preload: object,
+                b: object, x_max: object, k_stop: object, c_stop: object, cd: object, gas: Gas,
+                closing_force0: object, stop_width: float = 2e-6, quasi_static: bool = False,
+                reg: float = 1e-4) -> BondGraph:
+    """A spring-loaded disk check valve, thesis eq 23, 25-26: the "nonlinear check-valve TF".
+
+    The disk (mass ``m_disk``) is pushed open by the upstream pressure on ``face_area`` and
+    closed by the downstream pressure and a preloaded spring (``preload`` = cracking pressure
+    x face area, force at zero lift); its lift is limited to ``[0, x_max]`` by two compliant
+    stops; the orifice area is ``2 pi r y`` (eq 26).  With ``quasi_static=True`` the lift is the
+    static equilibrium, clamped smoothly, instead of the disk dynamics (eq 25).
+
+    Exposed ports: ``inlet``, ``outlet`` (fluid), and for the dynamic valve ``face_in``,
+    ``face_out`` (volume-flow ports that couple the disk face to the upstream and downstream
+    volumes' walls).
+    ``closing_force0`` is the net closing force at t = 0, used to start the disk in
+    equilibrium on its seat.
+    """
+    g = BondGraph(name)
+    if quasi_static:
+        def area(v):
+            pin, pout = v("orifice.a.e")[0], v("orifice.b.e")[0]
+            y = x_max * clamp01((face_area * (pin - pout) - preload) / (k * x_max), 1e-3)
+            return 2 * cs.pi * r * y
+        g.add(Orifice("orifice", area_law=area, cd=cd, reg=reg, **gas))
+        g.expose("orifice.a", "inlet")
+        g.expose("orifice.b", "outlet")
+        return g
+    j = One("j", TRANSLATION)
+    # start in equilibrium on the seat: lift y0 = -penetration; stops measure from the state at t=0
+    seat_pen0 = closing_force0 / k_stop + stop_width / 2
+    g.add(
+        Mass("disk", m=m_disk, g=0.0, z0=-seat_pen0),  # lift y = disk.z; seated (y < 0) at t = 0
+        C("spring", TRANSLATION, c=1.0 / k, q0=preload / k),
+        Damper("damper", b),
+        EndStop("seat", gap=-seat_pen0, k=k_stop, c=c_stop, width=stop_width, direction=-1.0),
+        EndStop("limiter", gap=x_max + seat_pen0, k=k_stop, c=c_stop, width=stop_width, direction=1.0),
+        TF("face_up", TRANSLATION, VOLUME_FLOW, m=face_area),
+        TF("face_down", TRANSLATION, VOLUME_FLOW, m=face_area),
+        j,
+        Orifice("orifice", area_law=lambda v: 2 * cs.pi * r * ramp(v("disk.z"), stop_width), cd=cd,
+                reg=reg, **gas),
+    )
+    for el in ("disk", "spring", "damper", "seat", "limiter"):
+        g.connect("j", el)
+    g.connect("face_up.p1", "j")
+    g.connect("j", "face_down.p1")
+    g.expose("face_up.p2", "face_in")
+    g.expose("face_down.p2", "face_out")
+    g.expose("orifice.a", "inlet")
+    g.expose("orifice.b", "outlet")
+    return g
+
+
+def ball_tube_cell(name: str, *, D: object, m_ball: object, b: object, g_acc: object, L1: object,
+                   h_vent: object, A_vent: object, z_ceiling: object, V1_0: object, V2_0: object,
+                   p_atm: object, T0: object, A_leak: object, cd: object, gas: Gas, k_stop: object,
+                   c_floor: object, c_ceiling: object, vent: str = "slot", face: bool = True,
+                   stop_width: float = 1e-5, reg: float = 1e-4) -> BondGraph:
+    """The ball-in-tube "inertance + vent" cell: the PBC's inductor and switch.
+
+    A ball (mass ``m_ball``, damping ``b``, gravity; thesis eq 1-2) divides a tube of area
+    ``A = pi D^2/4`` into V1 below (``V1_0 + A z``, eq 3-4) and V2 above (``V2_0 - A z``,
+    eq 5-6).  A vent slot of height ``h_vent`` starting at ``L1`` joins the volume on each side
+    of the ball's equator to atmosphere (eq 20-22): with ``vent="slot"`` the area below the
+    equator is ``A_vent * clamp((z + D/2 - L1)/h_vent)`` (the rest above it); with
+    ``vent="step"`` the whole area switches at ``z_vent = L1 - D/2`` (eq 22), regularised over
+    0.1 mm.  A leak ``A_leak`` joins V1 and V2 (eq 19, 24).  Floor (z = 0) and ceiling
+    (``z_ceiling``) are compliant, damped end stops.
+
+    Exposed ports: ``inlet`` (V1, fluid), ``outlet`` (V2, fluid) and, if ``face``, ``face``
+    (V2's wall, for a check-valve disk).
+    """
+    A = cs.pi * D**2 / 4
+    g = BondGraph(name)
+    if vent == "slot":
+        frac = lambda v: clamp01((v("ball.z") + D / 2 - L1) / h_vent, 1e-3)
+    elif vent == "step":
+        frac = lambda v: clamp01((v("ball.z") + D / 2 - L1) / 1e-4 + 0.5, 1e-3)
+    else:
+        raise ValueError(f"ball_tube_cell '{name}': vent must be 'slot' or 'step', not {vent!r}")
+    jb = One("j", TRANSLATION)
+    v2wall = Zero("V2wall", VOLUME_FLOW)
+    g.add(
+        Mass("ball", m=m_ball, g=g_acc),
+        Damper("damper", b),
+        EndStop("floor", gap=0.0, k=k_stop, c=c_floor, width=stop_width, direction=-1.0),
+        EndStop("ceiling", gap=z_ceiling, k=k_stop, c=c_ceiling, width=stop_width, direction=1.0),
+        TF("area1", TRANSLATION, VOLUME_FLOW, m=A),
+        TF("area2", TRANSLATION, VOLUME_FLOW, m=A),
+        jb, v2wall,
+        GasVolume("V1", ("inlet", "vent", "leak"), wall=True, V0=V1_0, p0=p_atm, T0=T0, **gas),
+        GasVolume("V2", ("vent", "leak", "outlet"), wall=True, V0=V2_0, p0=p_atm, T0=T0, **gas),
+        Orifice("leak", area=A_leak, cd=cd, reg=reg, **gas),
+        Orifice("vent1", area_law=lambda v: A_vent * frac(v), cd=cd, reg=reg, **gas),
+        Orifice("vent2", area_law=lambda v: A_vent * (1 - frac(v)), cd=cd, reg=reg, **gas),
+        PressureSource("atm1", p=p_atm, T=T0),
+        PressureSource("atm2", p=p_atm, T=T0),
+    )
+    for el in ("ball", "damper", "floor", "ceiling"):
+        g.connect("j", el)
+    g.connect("V1.wall", "area1.p2")
+    g.connect("area1.p1", "j")
+    g.connect("j", "area2.p1")
+    g.connect("area2.p2", "V2wall")
+    g.connect("V2wall", "V2.wall")
+    g.connect("V1.leak", "leak.a")
+    g.connect("leak.b", "V2.leak")
+    g.connect("V1.vent", "vent1.a")
+    g.connect("vent1.b", "atm1")
+    g.connect("V2.vent", "vent2.a")
+    g.connect("vent2.b", "atm2")
+    g.expose("V1.inlet", "inlet")
+    g.expose("V2.outlet", "outlet")
+    if face:
+        g.expose(("V2wall", v2wall.grow_port()), "face")
+    return g

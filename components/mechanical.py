@@ -1,0 +1,135 @@
+"""Mechanical (translation) components: a mass under gravity, dampers, springs, end stops.
+
+Energies follow thesis eq 28 (kinetic plus gravitational potential of the ball).
+"""
+from __future__ import annotations
+
+import math
+
+import casadi as cs
+
+from pbc_bond.domains import TRANSLATION
+from pbc_bond.element import EFFORT_OUT, FLOW_OUT, Element, Parameter, Port
+from pbc_bond.smooth import ramp, ramp_integral, ramp_slope
+
+from .generic import R
+
+G0 = 9.80665  # m/s^2, as the thesis's 9806.65 mm/s^2
+
+
+class Mass(Element):
+    """A rigid body moving along z under gravity (an I element with a position state).
+
+    Thesis eq 1-2: ``m z'' = F_port - m g`` where ``F_port`` is the sum of the forces the
+    graph applies (pressure forces A(P1 - P2), damping -b z', contacts).
+
+    States ``p`` (momentum) and ``z`` (position); stored energy ``p^2/2m + m g z`` (eq 28).
+
+    Parameters
+    ----------
+    m : float
+        Mass (kg).
+    g : float
+        Gravitational acceleration (m/s^2), acting towards -z.
+    z0, v0 : float
+        Initial position (m) and velocity (m/s).
+    """
+
+    kind = "mass"
+    role = "storage"
+    PARAMS = (
+        Parameter("m", None, "kg", (0.0, math.inf), "mass"),
+        Parameter("g", G0, "m/s^2", (0.0, math.inf), "gravity, towards -z"),
+        Parameter("z0", 0.0, "m", doc="initial position"),
+        Parameter("v0", 0.0, "m/s", doc="initial velocity"),
+    )
+
+    def port_list(self):
+        return [Port("p", TRANSLATION)]
+
+    def preferred_causality(self):
+        return {"p": FLOW_OUT}
+
+    def law(self, ctx):
+        m, g = ctx.param("m"), ctx.param("g")
+        if ctx.causality("p") != FLOW_OUT:
+            raise NotImplementedError(
+                f"mass '{self.name}' is in derivative causality; give the body it is tied to a compliance")
+        p = ctx.state("p", m * ctx.param("v0"), nominal=m * 1.0)
+        z = ctx.state("z", ctx.param("z0"), nominal=0.1)
+        v = p / m
+        ctx.der("p", ctx.e("p") - m * g)
+        ctx.der("z", v)
+        ctx.set_f("p", v)
+        ctx.energy(p**2 / (2 * m) + m * g * z)
+        ctx.output("v", v)
+
+
+def Damper(name: str, b: float | cs.SX) -> R:
+    """Viscous damper ``F = b v`` (thesis eq 35), a linear R on a translation port."""
+    return R(name, TRANSLATION, r=b)
+
+
+class EndStop(Element):
+    """A compliant, damped end stop (contact) with its own displacement state.
+
+    The state ``q`` integrates the velocity *into* the stop (power-in flow).  With
+    ``direction = +1`` the stop is hit by motion towards +z (a ceiling), with ``-1`` by
+    motion towards -z (a floor) when bonded from the body's 1-junction to the stop.
+    Penetration ``d = direction*q - gap``; force ``k ramp(d) + c ramp'(d) d'`` (a C1
+    Kelvin-Voigt law, exactly zero off contact); stored energy ``k ∫ramp``, dissipation
+    ``c ramp'(d) d'^2``.
+
+    Parameters
+    ----------
+    gap : float
+        Distance to contact at t = 0 (m); negative means initial penetration.
+    k : float
+        Contact stiffness (N/m).
+    c : float
+        Contact damping (N s/m); see :func:`restitution_damping`.
+    width : float
+        Width of the C1 blend of the ramp (m).
+    direction : float
+        +1 or -1 (see above).
+    """
+
+    kind = "end stop"
+    role = "storage"
+    PARAMS = (
+        Parameter("gap", 0.0, "m", doc="distance to contact at t=0"),
+        Parameter("k", None, "N/m", (0.0, math.inf), "contact stiffness"),
+        Parameter("c", 0.0, "N s/m", (0.0, math.inf), "contact damping"),
+        Parameter("width", 1e-6, "m", (0.0, math.inf), "C1 blend width"),
+        Parameter("direction", 1.0, "1", (-1.0, 1.0), "+1 ceiling, -1 floor"),
+    )
+
+    def port_list(self):
+        return [Port("p", TRANSLATION)]
+
+    def preferred_causality(self):
+        return {"p": EFFORT_OUT}
+
+    def law(self, ctx):
+        k, c, w, s = ctx.param("k"), ctx.param("c"), ctx.param("width"), ctx.param("direction")
+        q = ctx.state("q", 0.0, nominal=cs.fmax(w, 1e-6))
+        v = ctx.f("p")
+        ctx.der("q", v)
+        d = s * q - ctx.param("gap")
+        dd = s * v
+        force = k * ramp(d, w) + c * ramp_slope(d, w) * dd
+        ctx.set_e("p", s * force)
+        ctx.energy(k * ramp_integral(d, w))
+        ctx.dissipation(c * ramp_slope(d, w) * dd**2)
+        ctx.output("penetration", d)
+        ctx.output("force", force)
+
+
+def restitution_damping(e: float, k: float, m: float) -> float:
+    """Damping ``c`` that gives a linear contact of stiffness ``k`` with mass ``m`` the
+    coefficient of restitution ``e`` (``zeta = -ln e / sqrt(pi^2 + ln^2 e)``, ``c = 2 zeta sqrt(k m)``)."""
+    if not 0 < e <= 1:
+        raise ValueError(f"coefficient of restitution must be in (0, 1], got {e}")
+    le = math.log(e)
+    zeta = -le / math.sqrt(math.pi**2 + le**2)
+    return 2 * zeta * math.sqrt(k * m)

@@ -1,0 +1,217 @@
+"""Pneumatic (thermofluid) components: gas volumes, orifices, pressure sources.
+
+A fluid bond carries effort (p, T) and flow (m_dot, H_dot): a convection (pseudo) bond
+graph.  Gas volumes are C-fields, orifices are R-fields computing the mass flow from the two
+pressures (Richer & Hurmuzlu, thesis eq 9-12, both directions as eq 17-19, 23) and carrying
+the enthalpy flow ``H_dot = m_dot c_p T_upstream`` (eq 15-16).  Laws live once, in
+:func:`orifice_mass_flow`.
+"""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import casadi as cs
+
+from pbc_bond.domains import THERMOFLUID, VOLUME_FLOW
+from pbc_bond.element import EFFORT_OUT, FLOW_OUT, Element, Modulus, Parameter, Port
+from pbc_bond.smooth import reg_root, smooth_step
+
+POS = (0.0, math.inf)
+GAS_PARAMS = (
+    Parameter("gamma", 1.4, "1", (1.0 + 1e-9, 2.0), "heat capacity ratio"),
+    Parameter("R", 287.0, "J/(kg K)", (1.0, 1e5), "specific gas constant"),
+    Parameter("cp", 1012.0, "J/(kg K)", (1.0, 1e6), "specific heat at constant pressure (eq 7, 17)"),
+)
+
+
+def critical_ratio(gamma):
+    """Critical pressure ratio P_cr, thesis eq 12."""
+    return (2 / (gamma + 1)) ** (gamma / (gamma - 1))
+
+
+def flow_constants(gamma, R):
+    """C1 and C2 of thesis eq 10-11."""
+    c1 = cs.sqrt(gamma / R * (2 / (gamma + 1)) ** ((gamma + 1) / (gamma - 1)))
+    c2 = cs.sqrt(2 * gamma / (R * (gamma - 1)))
+    return c1, c2
+
+
+def orifice_mass_flow(pa, Ta, pb, Tb, area, cd, gamma, R, reg=1e-4):
+    """Mass flow from side a to side b through an orifice, and the upwind temperature.
+
+    Thesis eq 9-12 (Richer & Hurmuzlu), valid in both directions (eq 17-19, 23):
+
+    ``m_dot = cd A C2 Pu/sqrt(Tu) r^(1/gamma) sqrt(1 - r^((gamma-1)/gamma))`` for
+    ``r = Pd/Pu > P_cr``, and its value at ``r = P_cr`` (= ``cd A C1 Pu/sqrt(Tu)``, choked) below.
+
+    Regularisation: the factor ``sqrt(1 - r^k)`` is written as ``reg_root(s)`` of the signed
+    ``s = (pa^k - pb^k)/Pu^k``, linear for ``|s| < reg`` (a laminar region), so the flow is C1 in
+    both pressures at ``pa = pb`` and its Jacobian exact and finite.  The choked/subsonic switch
+    is C1 by itself (the subsonic law has zero slope at ``P_cr``).  The upwind temperature is
+    blended with a smooth step of width ``reg`` in ``s``.
+
+    Returns
+    -------
+    m_dot, T_up : SX
+    """
+    k = (gamma - 1) / gamma
+    pu = cs.fmax(pa, pb)
+    pd = cs.fmin(pa, pb)
+    r = pd / pu
+    s = (pa**k - pb**k) / pu**k
+    T_up = Tb + (Ta - Tb) * smooth_step(s, reg)
+    c1, c2 = flow_constants(gamma, R)
+    pcr = critical_ratio(gamma)
+    g_sub = r ** (1 / gamma) * reg_root(s, reg)
+    g_cr = pcr ** (1 / gamma) * cs.sqrt(1 - pcr**k)
+    g = cs.if_else(r > pcr, g_sub, cs.sign(s) * g_cr)
+    return cd * area * c2 * pu / cs.sqrt(T_up) * g, T_up
+
+
+class GasVolume(Element):
+    """An ideal-gas control volume, adiabatic: a C-field (thesis eq 7-8, 15-16, 27).
+
+    States: gas mass ``m``, internal energy ``U`` and, with a wall, volume ``V``.
+    ``p = (gamma-1) U / V`` (eq 27), ``T = p V / (m R)`` (eq 8),
+    ``m' = sum m_dot``, ``U' = sum H_dot - p V'``, ``V' = -f_wall``.  Eliminating U gives
+    exactly eq 7: ``p' = ((gamma-1) sum m_dot c_p T_flow - gamma p V') / V``.
+
+    Ports: one thermofluid port per name in ``fluid_ports`` (effort (p, T), flow in
+    (m_dot, H_dot)), and ``wall`` (volume-flow domain: effort p, flow = rate of volume
+    *decrease*, so power in = -p V') if ``wall=True``.
+
+    Parameters
+    ----------
+    V0 : float
+        Initial volume (m^3), > 0.
+    p0, T0 : float
+        Initial pressure (Pa) and temperature (K).
+    gamma, R, cp : float
+        Gas properties.
+    """
+
+    kind = "gas volume"
+    role = "storage"
+    PARAMS = (Parameter("V0", None, "m^3", (1e-15, math.inf), "initial volume"),
+              Parameter("p0", 101325.0, "Pa", (1e-3, math.inf), "initial pressure"),
+              Parameter("T0", 293.0, "K", (1e-3, math.inf), "initial temperature")) + GAS_PARAMS
+
+    def __init__(self, name: str, fluid_ports: Sequence[str] = ("fluid",), wall: bool = False, **params):
+        self.fluid_ports = tuple(fluid_ports)
+        self.wall = wall
+        super().__init__(name, **params)
+
+    def port_list(self):
+        ports = [Port(n, THERMOFLUID) for n in self.fluid_ports]
+        if self.wall:
+            ports.append(Port("wall", VOLUME_FLOW))
+        return ports
+
+    def preferred_causality(self):
+        return {p.name: EFFORT_OUT for p in self.port_list()}
+
+    def law(self, ctx):
+        for p in self.port_list():
+            if ctx.causality(p.name) != EFFORT_OUT:
+                raise NotImplementedError(
+                    f"gas volume '{self.name}': port '{p.name}' is in derivative causality; connect volumes "
+                    "through orifices (R), not directly")
+        gam, R = ctx.param("gamma"), ctx.param("R")
+        V0, p0, T0 = ctx.param("V0"), ctx.param("p0"), ctx.param("T0")
+        m0 = p0 * V0 / (R * T0)  # eq 14
+        U0 = p0 * V0 / (gam - 1)  # eq 27
+        m = ctx.state("m", m0)
+        U = ctx.state("U", U0)
+        if self.wall:
+            V = ctx.state("V", V0)
+        else:
+            V = V0
+        p = (gam - 1) * U / V
+        T = p * V / (m * R)
+        mdot = sum(ctx.f(n)[0] for n in self.fluid_ports)
+        hdot = sum(ctx.f(n)[1] for n in self.fluid_ports)
+        work = 0
+        if self.wall:
+            fw = ctx.f("wall")
+            ctx.der("V", -fw)
+            ctx.set_e("wall", p)
+            work = p * fw
+        ctx.der("m", mdot)
+        ctx.der("U", hdot + work)
+        for n in self.fluid_ports:
+            ctx.set_e(n, cs.vertcat(p, T))
+        ctx.energy(U)
+        ctx.output("p", p)
+        ctx.output("T", T)
+        ctx.output("V", V)
+
+
+class Orifice(Element):
+    """A compressible-flow orifice between ports ``a`` and ``b`` (an R-field of fixed causality).
+
+    Mass flow :func:`orifice_mass_flow` (thesis eq 9-12), enthalpy flow ``m_dot c_p T_up``.
+    It transports enthalpy without loss (throttling is isenthalpic), so its ledger
+    dissipation is zero; it reports the mass and enthalpy it passed as ``<name>.m_passed``
+    and ``<name>.H_passed`` (quadratures, positive a -> b) and ``<name>.mdot``.
+
+    Parameters
+    ----------
+    area : float
+        Orifice area (m^2); or give ``area_law(v)`` (a modulated R: vent, check valve).
+    cd : float
+        Discharge coefficient (eq 9).
+    reg : float
+        Width of the laminar regularisation in ``s`` (dimensionless, see orifice_mass_flow).
+    """
+
+    kind = "orifice"
+    role = "dissipator"
+    PARAMS = (Parameter("area", 0.0, "m^2", POS, "orifice area"),
+              Parameter("cd", 1.0, "1", (0.0, 1.0), "discharge coefficient"),
+              Parameter("reg", 1e-4, "1", (1e-12, 0.1), "regularisation width")) + GAS_PARAMS
+
+    def __init__(self, name: str, area_law: Modulus | None = None, **params) -> None:
+        self.area_law = area_law
+        super().__init__(name, **params)
+
+    def port_list(self):
+        return [Port("a", THERMOFLUID), Port("b", THERMOFLUID)]
+
+    def fixed_causality(self):
+        return {"a": FLOW_OUT, "b": FLOW_OUT}
+
+    def law(self, ctx):
+        ea, eb = ctx.e("a"), ctx.e("b")
+        area = self.area_law(ctx.ref) if self.area_law else ctx.param("area")
+        mdot, T_up = orifice_mass_flow(ea[0], ea[1], eb[0], eb[1], area, ctx.param("cd"),
+                                       ctx.param("gamma"), ctx.param("R"), ctx.param("reg"))
+        hdot = mdot * ctx.param("cp") * T_up
+        ctx.set_f("a", cs.vertcat(mdot, hdot))
+        ctx.set_f("b", -cs.vertcat(mdot, hdot))
+        ctx.output("mdot", mdot)
+        ctx.output("area", area)
+        ctx.integral("m_passed", mdot)
+        ctx.integral("H_passed", hdot)
+
+
+class PressureSource(Element):
+    """A reservoir at fixed pressure and temperature (atmosphere, supply line): a fluid Se.
+
+    It reports the mass it delivered as ``<name>.m_delivered`` (quadrature).
+    """
+
+    kind = "pressure source"
+    role = "source"
+    PARAMS = (Parameter("p", 101325.0, "Pa", (0.0, math.inf), "pressure"),
+              Parameter("T", 293.0, "K", (0.0, math.inf), "temperature"))
+
+    def port_list(self):
+        return [Port("p", THERMOFLUID)]
+
+    def fixed_causality(self):
+        return {"p": EFFORT_OUT}
+
+    def law(self, ctx):
+        ctx.set_e("p", cs.vertcat(ctx.param("p"), ctx.param("T")))
+        ctx.integral("m_delivered", -ctx.f("p")[0])

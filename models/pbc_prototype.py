@@ -1,0 +1,240 @@
+"""The Chapter III pneumatic boost converter prototype, assembled as a bond graph.
+
+Exhaust chamber (piston + tubing 1, at supply pressure) -> solenoid orifice -> tubing 2 (at
+atmosphere) -> inlet orifice -> ball-in-tube cell (V1 | ball | V2, vent, leak) -> check valve
+-> tank (500 cc + adjuster + tubing, at supply pressure).  Thesis Fig 3-2/3-3, Table 3-2,
+Appendix B.  Only the public API of pbc_bond is used.
+
+Named outputs per event (:func:`event_outputs`): tank pressure rise, reclaimed energy
+(eq 29) and the enthalpy the check valve actually passed, exhaust energy (eq 32), efficiency
+(eq 34), and the full energy ledger.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import casadi as cs
+import numpy as np
+
+from pbc_bond import BondGraph, Model, simulate
+from pbc_bond.components.compounds import ball_tube_cell, check_valve
+from pbc_bond.components.mechanical import restitution_damping
+from pbc_bond.components.pneumatic import GasVolume, Orifice
+from pbc_bond.errors import ParameterError
+from pbc_bond.params import load_parameters
+from pbc_bond.units import psig_to_pa
+
+PARAMETER_FILE = Path(__file__).with_name("parameters") / "pbc_prototype.toml"
+
+
+@dataclass(frozen=True)
+class PrototypeOptions:
+    """Named modelling choices where the thesis does not pin the model down.
+
+    Attributes
+    ----------
+    cd_on : str
+        Which areas eq 9's discharge coefficient c_d = 0.8 multiplies.  ``"geometric"``
+        (default): the areas taken from geometry (vent slot, leak gap, check-valve curtain
+        2 pi r y), not the "effective" areas derived from flow coefficients C_v by eq 13
+        (solenoid, inlet), which already contain the discharge losses.  ``"all"``: every area
+        (eq 9 read literally).  ``"none"``: no area.
+    leak_area : str
+        ``"appendix"``: 1.6*0.99 mm^2 (App. B, = Table 3-2's 1.60 mm^2); ``"gap_inch"``: eq 24
+        with a radial gap of 0.00105 inch; ``"gap_mm"``: eq 24 with 0.00105 mm as printed.
+    vent : str
+        ``"slot"`` (area shared across the 3.175 mm slot as the equator passes) or ``"step"``
+        (eq 20-22 switch at z_vent = L1 - D/2).
+    check_valve : str
+        ``"dynamic"`` (eq 25-26 disk dynamics) or ``"quasi_static"``.
+    cp_law : str
+        ``"cp"``: eq 7 with (gamma-1) c_p, c_p = 1012 J/(kg K) (thesis); ``"gamma_R"``:
+        c_p = gamma R/(gamma-1), thermodynamically consistent with the ideal gas.
+    """
+
+    cd_on: str = "geometric"
+    leak_area: str = "appendix"
+    vent: str = "slot"
+    check_valve: str = "dynamic"
+    cp_law: str = "cp"
+
+
+# graph-level (symbolic) parameters: can be swept and fitted without recompiling
+SYMBOLIC = ("p_supply", "p_tank0", "L2", "b", "A_leak", "e_ceiling", "c_d")
+
+
+def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path = PARAMETER_FILE) -> BondGraph:
+    """Assemble the prototype bond graph.
+
+    Graph-level parameters (SI): ``p_supply`` (supply pressure, absolute, also the initial
+    exhaust pressure), ``p_tank0`` (initial tank pressure), ``L2``, ``b``, ``A_leak``,
+    ``e_ceiling``, ``c_d``.
+    """
+    P = load_parameters(parameter_file)
+    v = lambda k: P[k].value
+    g = BondGraph("pbc")
+    p_supply = g.param("p_supply", psig_to_pa(80.0), "Pa", (v("P_atm") * 1.0001, 5e6),
+                       "supply pressure, absolute (initial exhaust and line pressure)")
+    p_tank0 = g.param("p_tank0", psig_to_pa(80.0), "Pa", (v("P_atm"), 5e6), "initial tank pressure, absolute")
+    D = v("D")
+    L2 = g.param("L2", v("L2"), "m", (D - v("h_vent") + 1e-4, 1.0),
+                 "vent-to-top length; the ball (D) must fit above the vent slot")
+    b = g.param("b", v("b"), "N s/m", (0.0, 10.0), "effective ball damping (eq 1, 35)")
+    if options.leak_area == "appendix":
+        a_leak0 = v("A_leak")
+    elif options.leak_area in ("gap_inch", "gap_mm"):
+        gap = P["R_gap"].raw * (0.0254 if options.leak_area == "gap_inch" else 1e-3)
+        a_leak0 = math.pi / 4 * ((D + 2 * gap) ** 2 - D**2)  # eq 24
+    else:
+        raise ParameterError(f"option leak_area must be appendix|gap_inch|gap_mm, not {options.leak_area!r}")
+    A_leak = g.param("A_leak", a_leak0, "m^2", (0.0, 1e-4), "leak area around the ball")
+    e_ceiling = g.param("e_ceiling", v("e_ceiling"), "1", (0.01, 1.0), "ball/ceiling restitution")
+    c_d = g.param("c_d", v("c_d"), "1", (0.05, 1.0), "discharge coefficient")
+    if options.cd_on not in ("geometric", "all", "none"):
+        raise ParameterError(f"option cd_on must be geometric|all|none, not {options.cd_on!r}")
+    cd_geo = 1.0 if options.cd_on == "none" else c_d  # vent, leak, check valve
+    cd_eff = c_d if options.cd_on == "all" else 1.0  # C_v-derived solenoid and inlet areas
+    gam, R = v("gamma"), v("R_air")
+    cp = v("cp_air") if options.cp_law == "cp" else gam * R / (gam - 1)
+    gas = {"gamma": gam, "R": R, "cp": cp}
+    T0, p_atm = v("T_room"), v("P_atm")
+
+    # geometry (App. B)
+    A = math.pi * D**2 / 4
+    h = v("h_vent")
+    L_total = v("L1") + L2 + h
+    V_ball = 4 / 3 * math.pi * (D / 2) ** 3
+    V_bb = 1 / 3 * math.pi * (D / 2) ** 3
+    V_pbc = A * L_total + v("V_dead_top") - V_ball - V_bb
+    A_tub = math.pi * v("R_tubing") ** 2
+    V_exhaust = math.pi / 4 * v("D_piston") ** 2 * v("L_piston") + A_tub * v("L_tubing1")
+    V_tank = v("V_tank_vessel") + math.pi / 4 * v("D_adjuster") ** 2 * v("L_adjuster") + A_tub * v("L_tank_tubing")
+    m_ball = v("rho_steel") * math.pi / 6 * D**3
+
+    k_stop = v("k_ball_stop")
+    cell = ball_tube_cell(
+        "cell", D=D, m_ball=m_ball, b=b, g_acc=v("g"), L1=v("L1"), h_vent=h, A_vent=v("A_vent"),
+        z_ceiling=L_total - D, V1_0=v("V_dead_bot") + V_bb, V2_0=V_pbc, p_atm=p_atm, T0=T0,
+        A_leak=A_leak, cd=cd_geo, gas=gas, k_stop=k_stop,
+        c_floor=restitution_damping(v("e_floor"), k_stop, m_ball),
+        c_ceiling=_restitution_damping_sx(e_ceiling, k_stop, m_ball),
+        vent=options.vent, face=options.check_valve == "dynamic",
+    )
+    # check valve (App. B, eq 25-26)
+    r_cv = v("r_cv")
+    A_cs = math.pi * r_cv**2
+    m_cv = math.pi * v("R_disk") ** 2 * v("t_disk") * v("rho_disk")
+    k_cv = v("k_cv")
+    x_max = v("A_cv_max") / (2 * math.pi * r_cv)
+    k_cvs = v("k_cv_stop")
+    valve = check_valve(
+        "cv", r=r_cv, face_area=A_cs, m_disk=m_cv, k=k_cv, preload=v("P_crack") * A_cs,
+        b=2 * v("zeta_cv") * math.sqrt(k_cv * m_cv), x_max=x_max, k_stop=k_cvs,
+        c_stop=restitution_damping(v("e_cv_stop"), k_cvs, m_cv), cd=cd_geo, gas=gas,
+        closing_force0=v("P_crack") * A_cs + A_cs * (p_tank0 - p_atm),
+        quasi_static=options.check_valve == "quasi_static",
+    )
+    dyn = options.check_valve == "dynamic"
+    g.add(
+        GasVolume("exhaust", ("out",), V0=V_exhaust, p0=p_supply, T0=T0, **gas),
+        GasVolume("tubing2", ("in", "out"), V0=A_tub * v("L_tubing2"), p0=p_atm, T0=T0, **gas),
+        Orifice("solenoid", area=v("A_sol"), cd=cd_eff, **gas),
+        Orifice("inlet", area=v("A_inlet"), cd=cd_eff, **gas),
+        GasVolume("tank", ("in",), wall=dyn, V0=V_tank, p0=p_tank0, T0=T0, **gas),
+        cell, valve,
+    )
+    g.connect("exhaust.out", "solenoid.a")
+    g.connect("solenoid.b", "tubing2.in")
+    g.connect("tubing2.out", "inlet.a")
+    g.connect("inlet.b", "cell.inlet")
+    g.connect("cell.outlet", "cv.inlet")
+    g.connect("cv.outlet", "tank.in")
+    if dyn:
+        g.connect("cell.face", "cv.face_in")
+        g.connect("cv.face_out", "tank.wall")
+    g.meta = {"V_tank": V_tank, "V_exhaust": V_exhaust, "gamma": gam, "P_atm": p_atm, "A": A,
+              "m_ball": m_ball, "options": asdict(options)}
+    return g
+
+
+def _restitution_damping_sx(e, k: float, m: float):
+    le = cs.log(e)
+    zeta = -le / cs.sqrt(cs.pi**2 + le**2)
+    return 2 * zeta * cs.sqrt(k * m)
+
+
+# ------------------------------------------------------------------------ model cache & outputs
+_MODELS: dict[PrototypeOptions, Model] = {}
+
+
+def model(options: PrototypeOptions = PrototypeOptions()) -> Model:
+    """The compiled prototype (one per option set, cached)."""
+    if options not in _MODELS:
+        _MODELS[options] = Model(build(options))
+    return _MODELS[options]
+
+
+def exhaust_energy(p_exhaust: float, V_exhaust: float, p_atm: float, gamma: float) -> float:
+    """Potential energy of the exhaust gas, thesis eq 32."""
+    return (p_exhaust - p_atm * (p_exhaust / p_atm) ** (1 / gamma)) * V_exhaust / (gamma - 1)
+
+
+@dataclass
+class EventResult:
+    supply_pa: float
+    L2: float
+    b: float
+    dP_tank: float  # Pa
+    E_reclaimed: float  # J, eq 29
+    H_check_valve: float  # J, enthalpy passed by the check valve
+    E_exhaust: float  # J, eq 32
+    efficiency: float  # eq 34 (fraction)
+    ledger: object
+    result: object = field(repr=False, default=None)
+
+
+def check_inputs(supply_pa: float, L2: float, b: float) -> None:
+    """Bad input gets an error naming the parameter and its allowed range."""
+    P = load_parameters(PARAMETER_FILE)
+    D, h, p_atm = P["D"].value, P["h_vent"].value, P["P_atm"].value
+    if not supply_pa > p_atm:
+        raise ParameterError(f"supply pressure {supply_pa/1e3:.4g} kPa abs is not above atmosphere "
+                             f"({p_atm/1e3:.4g} kPa): give a supply in ({p_atm/1e3:.4g}, 5000] kPa abs")
+    if not L2 > D - h:
+        raise ParameterError(f"L2 = {L2*1e3:.4g} mm is too short for the {D*1e3:.4g} mm ball: "
+                             f"L2 must exceed D - h_vent = {(D-h)*1e3:.4g} mm (allowed range "
+                             f"({(D-h)*1e3:.4g}, 1000] mm)")
+    if b < 0:
+        raise ParameterError(f"damping b = {b} N s/m is negative: allowed range [0, 10] N s/m")
+
+
+def run_event(supply_pa: float, L2: float, b: float = 0.26, p_tank0: float | None = None,
+              options: PrototypeOptions = PrototypeOptions(), t_end: float = 0.4, n_out: int = 801,
+              extra: dict | None = None, rtol: float = 1e-8) -> EventResult:
+    """Simulate one reclamation event from rest and compute its named outputs."""
+    check_inputs(supply_pa, L2, b)
+    m = model(options)
+    params = {"p_supply": supply_pa, "p_tank0": supply_pa if p_tank0 is None else p_tank0, "L2": L2, "b": b}
+    params.update(extra or {})
+    res = simulate(m, t_end, n_out=n_out, params=params, rtol=rtol, atol=rtol)
+    meta = m.graph.meta
+    p_tank = res["tank.p"]
+    dP = float(p_tank[-1] - p_tank[0])
+    E_rec = dP * meta["V_tank"] / (meta["gamma"] - 1)
+    E_exh = exhaust_energy(supply_pa, meta["V_exhaust"], meta["P_atm"], meta["gamma"])
+    return EventResult(supply_pa, L2, b, dP, E_rec, float(res["cv.orifice.H_passed"][-1]), E_exh,
+                       E_rec / E_exh, res.ledger(), res)
+
+
+def run_actuations(supply_pa: float, L2: float, b: float = 0.26, n: int = 6,
+                   options: PrototypeOptions = PrototypeOptions(), **kw) -> list[EventResult]:
+    """The experimental protocol: ``n`` consecutive events, ball reset, tank *not* reset."""
+    out = []
+    p_tank = supply_pa
+    for _ in range(n):
+        ev = run_event(supply_pa, L2, b, p_tank0=p_tank, options=options, **kw)
+        out.append(ev)
+        p_tank = float(ev.result["tank.p"][-1])
+    return out

@@ -1,0 +1,91 @@
+"""Command-line entry points of the prototype: ``table33`` and ``simulate``."""
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+
+from pbc_bond.units import pa_to_psig, psig_to_pa
+
+from . import pbc_prototype as pp
+from . import table33
+
+
+def register_cli(sub) -> None:
+    t = sub.add_parser("table33", help="reproduce Table 3-3 and Fig 3-13 of the thesis")
+    t.add_argument("--b", type=float, default=0.26, help="ball damping, N s/m (default 0.26)")
+    t.add_argument("--plot", default="table33.png", help="Fig 3-13 style plot file (default table33.png)")
+    t.add_argument("--json", action="store_true", help="print one JSON object")
+    t.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    t.set_defaults(func=table33.main)
+
+    s = sub.add_parser("simulate", help="simulate reclamation events of the prototype")
+    s.add_argument("--supply-psig", type=float, default=80.0, help="supply pressure, psig")
+    s.add_argument("--L2", type=float, default=91.4, help="vent-to-top length, mm")
+    s.add_argument("--b", type=float, default=0.26, help="ball damping, N s/m")
+    s.add_argument("--actuations", type=int, default=1, help="consecutive events, tank not reset")
+    s.add_argument("--plot", default=None, help="pressure-trace plot file (Fig 3-5/3-6 style)")
+    s.add_argument("--json", action="store_true")
+    s.add_argument("--quiet", action="store_true")
+    s.set_defaults(func=simulate_main)
+
+
+def simulate_main(args) -> int:
+    supply = psig_to_pa(args.supply_psig)
+    events = []
+    p_tank = supply
+    for k in range(args.actuations):
+        ev = pp.run_event(supply, args.L2 * 1e-3, args.b, p_tank0=p_tank)
+        p_tank = float(ev.result["tank.p"][-1])
+        events.append(ev)
+        if not (args.quiet or args.json) and args.actuations > 1:
+            print(f"  actuation {k + 1}/{args.actuations}: dP = {ev.dP_tank / 1e3:.3f} kPa", file=sys.stderr)
+    out = {
+        "supply_psig": args.supply_psig, "L2_mm": args.L2, "b": args.b,
+        "events": [{
+            "dP_kPa": e.dP_tank / 1e3, "E_reclaimed_J": e.E_reclaimed, "H_check_valve_J": e.H_check_valve,
+            "E_exhaust_J": e.E_exhaust, "eta_pct": 100 * e.efficiency,
+            "tank_start_kPa": float(e.result["tank.p"][0]) / 1e3, "tank_end_kPa": float(e.result["tank.p"][-1]) / 1e3,
+            "ledger": {"supplied": e.ledger.supplied, "stored_change": e.ledger.stored,
+                       "dissipated": e.ledger.dissipated, "closure_J": e.ledger.closure,
+                       "relative_closure": e.ledger.relative_closure},
+        } for e in events],
+    }
+    if args.plot:
+        plot_traces(events, args.plot)
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"PBC prototype, supply {args.supply_psig} psig, L2 = {args.L2} mm, b = {args.b} N s/m")
+    for i, e in enumerate(out["events"]):
+        print(f"event {i + 1}: tank {e['tank_start_kPa']:.3f} -> {e['tank_end_kPa']:.3f} kPa, "
+              f"dP = {e['dP_kPa']:.3f} kPa, E (eq 29) = {e['E_reclaimed_J']:.3f} J, "
+              f"H through check valve = {e['H_check_valve_J']:.3f} J, E_exhaust (eq 32) = {e['E_exhaust_J']:.2f} J, "
+              f"eta (eq 34) = {e['eta_pct']:.3f} %")
+    print(events[-1].ledger.table())
+    if args.plot:
+        print(f"plot written to {args.plot}")
+    return 0
+
+
+def plot_traces(events, path: str) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    for i, e in enumerate(events):
+        r = e.result
+        a1.plot(r.t, pa_to_psig(r["cell.V1.p"]), lw=1, label=f"event {i + 1}" if len(events) > 1 else "exhaust (below ball)")
+        a2.plot(r.t, pa_to_psig(r["tank.p"]), lw=1)
+    a1.set_ylabel("exhaust pressure below ball (psig)")
+    a2.set_ylabel("tank pressure (psig)")
+    a2.set_xlabel("time (s)")
+    a1.set_title("Fig 3-5/3-6 style: simulated exhaust and tank pressure")
+    for a in (a1, a2):
+        a.grid(True)
+    a1.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
