@@ -42,7 +42,13 @@ class Mass(Element):
         Parameter("g", G0, "m/s^2", (0.0, math.inf), "gravity, towards -z"),
         Parameter("z0", 0.0, "m", doc="initial position"),
         Parameter("v0", 0.0, "m/s", doc="initial velocity"),
+        Parameter("restitution", 1.0, "1", (0.0, 1.0), "coefficient of restitution of the event floor"),
+        Parameter("floor", 0.0, "m", doc="position of the event floor (with event_floor=True)"),
     )
+
+    def __init__(self, name: str, event_floor: bool = False, **params) -> None:
+        self.event_floor = event_floor
+        super().__init__(name, **params)
 
     def port_list(self):
         return [Port("p", TRANSLATION)]
@@ -63,6 +69,10 @@ class Mass(Element):
         ctx.set_f("p", v)
         ctx.energy(p**2 / (2 * m) + m * g * z)
         ctx.output("v", v)
+        if self.event_floor:
+            # a rigid floor as an event: z crosses the floor downwards -> p := -e p
+            ctx.event(z - ctx.param("floor"), {"p": -ctx.param("restitution") * p}, direction=-1,
+                      name=f"{self.name}.floor")
 
 
 def Damper(name: str, b: float | cs.SX) -> R:
