@@ -212,7 +212,7 @@ def check_inputs(supply_pa: float, L2: float, b: float) -> None:
 
 def run_event(supply_pa: float, L2: float, b: float = 0.26, p_tank0: float | None = None,
               options: PrototypeOptions = PrototypeOptions(), t_end: float = 0.4, n_out: int = 801,
-              extra: dict | None = None, rtol: float = 1e-8) -> EventResult:
+              extra: dict | None = None, rtol: float = 1e-9) -> EventResult:
     """Simulate one reclamation event from rest and compute its named outputs."""
     check_inputs(supply_pa, L2, b)
     m = model(options)

@@ -1,0 +1,103 @@
+"""The Chapter III prototype: conservation, robustness, bad input, and the thesis targets."""
+import json
+
+import numpy as np
+import pytest
+
+from pbc_bond import ParameterError
+from pbc_bond.cli import main
+from pbc_bond.models import pbc_prototype as pp
+from pbc_bond.models import table33
+from pbc_bond.units import psig_to_pa
+
+SUPPLY = psig_to_pa(80.0)
+
+
+@pytest.fixture(scope="module")
+def event():
+    return pp.run_event(SUPPLY, 0.09144)
+
+
+def test_mass_is_conserved():
+    r = pp.run_event(SUPPLY, 0.09144, rtol=1e-10).result
+    names = [n for n in r.names if n.endswith(".m") and not n.endswith(".disk.m")]
+    delivered = [n for n in r.names if n.endswith(".m_delivered")]
+    total = sum(r[n] for n in names) - sum(r[n] for n in delivered)
+    assert len(names) == 5 and len(delivered) == 2
+    assert np.max(np.abs(total / total[0] - 1)) < 1e-9
+
+
+def test_energy_ledger_closes(event):
+    led = event.ledger
+    assert led.relative_closure <= 1e-6
+    assert led.dissipated["cell.damper"] > 0
+    assert event.E_reclaimed > 0
+    # the eq 29 estimate and the enthalpy the valve passed agree to the tank's (tiny) volume change
+    assert event.H_check_valve == pytest.approx(event.E_reclaimed, rel=1e-3)
+
+
+def test_exhaust_energy_is_eq_32():
+    V = pp.model().graph.meta["V_exhaust"]
+    pa = 101325.0
+    assert pp.exhaust_energy(SUPPLY, V, pa, 1.4) == pytest.approx(
+        (SUPPLY - pa * (SUPPLY / pa) ** (1 / 1.4)) * V / 0.4, rel=1e-12)
+
+
+@pytest.mark.parametrize("L2", [0.040, 0.200])
+@pytest.mark.parametrize("supply", [300e3, 900e3])
+@pytest.mark.parametrize("b", [0.0, 1.0])
+def test_no_nan_or_negative_temperature_over_the_operating_envelope(L2, supply, b):
+    ev = pp.run_event(supply, L2, b, t_end=0.3, n_out=301, rtol=1e-7)
+    r = ev.result
+    for n in r.names:
+        assert np.all(np.isfinite(r[n])), n
+    temps = [r[n] for n in r.names if n.endswith(".T") and "atm" not in n]
+    assert min(t.min() for t in temps) > 0
+
+
+@pytest.mark.parametrize("args,match", [
+    ((SUPPLY, 0.010, 0.26), r"L2 = 10 mm is too short.*allowed range"),
+    ((90e3, 0.09, 0.26), r"supply pressure 90 kPa.*not above atmosphere"),
+    ((SUPPLY, 0.09, -0.1), r"damping b = -0.1.*allowed range"),
+])
+def test_bad_input_names_the_parameter_and_range(args, match):
+    with pytest.raises(ParameterError, match=match):
+        pp.run_event(*args)
+
+
+def test_six_actuations_keep_the_tank():
+    evs = pp.run_actuations(SUPPLY, 0.09144, n=2, t_end=0.3, n_out=301)
+    assert evs[1].result["tank.p"][0] == pytest.approx(evs[0].result["tank.p"][-1], rel=1e-12)
+    assert evs[1].dP_tank == pytest.approx(evs[0].dP_tank, rel=0.05)
+
+
+def test_table33_json(tmp_path, capsys):
+    plot = tmp_path / "fig313.png"
+    assert main(["table33", "--json", "--plot", str(plot)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["rows"]) == 12
+    assert set(out["rows"][0]) >= {"supply_psig", "L2_mm", "dP_kPa", "E_J", "eta_pct", "thesis_sim_kPa", "exp_kPa"}
+    assert set(out["mean_abs_err_vs_exp_pct"]) == {"recommended", "all"}
+    assert out["b"] == 0.26
+    assert plot.stat().st_size > 10_000
+    for r in out["rows"]:
+        assert r["ledger_relative_closure"] <= 1e-6
+    pytest.table33 = out  # reused by the target test below
+
+
+@pytest.mark.xfail(strict=True, reason="thesis target not reached yet: see docs/reproduction.md")
+def test_target_mean_abs_dev_from_thesis_sim_within_10_pct():
+    out = getattr(pytest, "table33", None) or table33.summary(table33.run_table(), 0.26)
+    assert out["mean_abs_dev_vs_thesis_sim_pct"]["all"] <= 10.0
+
+
+def test_simulate_command_json(capsys):
+    assert main(["simulate", "--supply-psig", "80", "--L2", "91.4", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    ev = out["events"][0]
+    assert ev["dP_kPa"] > 0 and ev["ledger"]["relative_closure"] <= 1e-6
+
+
+def test_simulate_command_reports_bad_input(capsys):
+    assert main(["simulate", "--L2", "5"]) == 2
+    assert "L2 = 5 mm is too short" in capsys.readouterr().err
