@@ -77,6 +77,7 @@ class BondGraph:
         self.aliases: dict[str, PortRef] = {}
         self.params: dict[str, GraphParameter] = {}
         self._connected: dict[PortRef, Bond] = {}
+        self._bond_names: set[str] = set()
         self._version = 0
 
     # ------------------------------------------------------------------ verbs
@@ -118,9 +119,10 @@ class BondGraph:
                 "insert a transducer (TF/GY) between them"
             )
         bond = Bond(name or f"{t}>{h}", t, h)
-        if any(b.name == bond.name for b in self.bonds):
+        if bond.name in self._bond_names:
             raise ConnectionError_(f"a bond named '{bond.name}' already exists")
         self.bonds.append(bond)
+        self._bond_names.add(bond.name)
         self._connected[t] = bond
         self._connected[h] = bond
         self.nx.add_edge(t.element, h.element, key=bond.name, bond=bond)
