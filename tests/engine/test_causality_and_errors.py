@@ -132,3 +132,14 @@ def test_causal_strokes_are_exposed_on_every_bond():
     assert caus.effort_setter[vb.name].element == "V"
     cb = g.bond_at(g.port_ref("C.p"))
     assert caus.effort_setter[cb.name].element == "C"
+
+
+def test_solver_failure_says_when_and_in_which_state():
+    """A capacitor whose law blows up in finite time: the error names the time and the state."""
+    from pbc_bond import SolverError
+    g = BondGraph("blowup")
+    g.add(Sf("I", f=1.0), C("C", law=lambda q, p: -1.0 / (1.0 - q), energy=lambda q, p: q), R("R", r=1e6),
+          Zero("n"))
+    g.connect("I", "n"); g.connect("n", "C"); g.connect("n", "R")
+    with pytest.raises(SolverError, match=r"failed between t=.*state at t=.*C\.q="):
+        simulate(g, 2.0, n_out=21)

@@ -96,3 +96,21 @@ def test_compound_components_flatten_with_a_prefix():
     h.connect("n1", "j2"); h.connect("j2", "R2"); h.connect("j2", "n2"); h.connect("n2", "C2"); h.connect("n2", "load")
     ref = simulate(h, 20.0, n_out=41)
     assert np.max(np.abs(res["s2.C.q"] - ref["C2.q"])) < 1e-8
+
+
+def test_c_field_two_port_matches_two_coupled_capacitors():
+    """A 2-port C-field with H = q1^2/2c + q2^2/2c + q1 q2/k behaves as its gradient says."""
+    from pbc_bond.components.generic import CField
+    from pbc_bond.domains import GENERIC
+    c, kc = 1.0, 4.0
+    H = lambda q, p: q[0] ** 2 / (2 * c) + q[1] ** 2 / (2 * c) + q[0] * q[1] / kc
+    g = BondGraph("field")
+    g.add(CField("F", [("a", GENERIC), ("b", GENERIC)], H, q0=[1.0, 0.0]), R("Ra", r=1.0), R("Rb", r=2.0))
+    g.connect("F.a", "Ra"); g.connect("F.b", "Rb")
+    res = simulate(g, 3.0, n_out=61, rtol=1e-11, atol=1e-11)
+    from scipy.linalg import expm
+    K = np.array([[1 / c, 1 / kc], [1 / kc, 1 / c]])
+    A = -np.diag([1 / 1.0, 1 / 2.0]) @ K  # q' = -e/R, e = K q
+    exact = np.array([expm(A * t) @ [1.0, 0.0] for t in res.t])
+    assert np.max(np.abs(res["F.q_a"] - exact[:, 0])) < 1e-7
+    assert res.ledger().relative_closure < 1e-6
