@@ -135,11 +135,15 @@ class EndStop(Element):
         ctx.output("force", force)
 
 
-def restitution_damping(e: float, k: float, m: float) -> float:
+def restitution_damping(e, k, m):
     """Damping ``c`` that gives a linear contact of stiffness ``k`` with mass ``m`` the
-    coefficient of restitution ``e`` (``zeta = -ln e / sqrt(pi^2 + ln^2 e)``, ``c = 2 zeta sqrt(k m)``)."""
-    if not 0 < e <= 1:
-        raise ValueError(f"coefficient of restitution must be in (0, 1], got {e}")
-    le = math.log(e)
-    zeta = -le / math.sqrt(math.pi**2 + le**2)
-    return 2 * zeta * math.sqrt(k * m)
+    coefficient of restitution ``e`` (``zeta = -ln e / sqrt(pi^2 + ln^2 e)``, ``c = 2 zeta sqrt(k m)``).
+
+    Works on floats and on casadi expressions (a restitution that is a graph parameter)."""
+    if isinstance(e, (int, float)):
+        if not 0 < e <= 1:
+            raise ValueError(f"coefficient of restitution must be in (0, 1], got {e}")
+        le = math.log(e)
+        return 2 * (-le / math.sqrt(math.pi**2 + le**2)) * math.sqrt(k * m)
+    le = cs.log(e)
+    return 2 * (-le / cs.sqrt(cs.pi**2 + le**2)) * cs.sqrt(k * m)

@@ -15,7 +15,6 @@ import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-import casadi as cs
 import numpy as np
 
 from pbc_bond import BondGraph, Model, simulate
@@ -119,7 +118,7 @@ def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path =
         z_ceiling=L_total - D, V1_0=v("V_dead_bot") + V_bb, V2_0=V_pbc, p_atm=p_atm, T0=T0,
         A_leak=A_leak, cd=cd_geo, gas=gas, k_stop=k_stop,
         c_floor=restitution_damping(v("e_floor"), k_stop, m_ball),
-        c_ceiling=_restitution_damping_sx(e_ceiling, k_stop, m_ball),
+        c_ceiling=restitution_damping(e_ceiling, k_stop, m_ball),
         vent=options.vent, face=options.check_valve == "dynamic",
     )
     # check valve (App. B, eq 25-26)
@@ -157,12 +156,6 @@ def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path =
     g.meta = {"V_tank": V_tank, "V_exhaust": V_exhaust, "gamma": gam, "P_atm": p_atm, "A": A,
               "m_ball": m_ball, "options": asdict(options)}
     return g
-
-
-def _restitution_damping_sx(e, k: float, m: float):
-    le = cs.log(e)
-    zeta = -le / cs.sqrt(cs.pi**2 + le**2)
-    return 2 * zeta * cs.sqrt(k * m)
 
 
 # ------------------------------------------------------------------------ model cache & outputs
