@@ -12,6 +12,7 @@ Named outputs per event (:func:`event_outputs`): tank pressure rise, reclaimed e
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -26,6 +27,12 @@ from pbc_bond.params import load_parameters
 from pbc_bond.units import psig_to_pa
 
 PARAMETER_FILE = Path(__file__).with_name("parameters") / "pbc_prototype.toml"
+
+
+@lru_cache(maxsize=None)
+def parameters(path: Path = PARAMETER_FILE):
+    """The parameter file, in SI (read once)."""
+    return load_parameters(path)
 
 
 @dataclass(frozen=True)
@@ -71,7 +78,7 @@ def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path =
     exhaust pressure), ``p_tank0`` (initial tank pressure), ``L2``, ``b``, ``A_leak``,
     ``e_ceiling``, ``c_d``.
     """
-    P = load_parameters(parameter_file)
+    P = parameters(parameter_file)
     v = lambda k: P[k].value
     g = BondGraph("pbc")
     p_supply = g.param("p_supply", psig_to_pa(80.0), "Pa", (v("P_atm") * 1.0001, 5e6),
@@ -190,7 +197,7 @@ class EventResult:
 
 def check_inputs(supply_pa: float, L2: float, b: float) -> None:
     """Bad input gets an error naming the parameter and its allowed range."""
-    P = load_parameters(PARAMETER_FILE)
+    P = parameters()
     D, h, p_atm = P["D"].value, P["h_vent"].value, P["P_atm"].value
     if not supply_pa > p_atm:
         raise ParameterError(f"supply pressure {supply_pa/1e3:.4g} kPa abs is not above atmosphere "
