@@ -354,7 +354,43 @@ class One(_Junction):
 
 
 # ---------------------------------------------------------------------------- fields
-class CField(Element):
+class _StorageField(Element):
+    """Multiport storage field: states integrate the port inputs, outputs are the gradient of H."""
+
+    role = "storage"
+    _out = EFFORT_OUT  # causality of every port in integral form
+    _prefix = "q"
+
+    def __init__(self, name: str, ports, energy: Callable, x0, params: tuple[Parameter, ...] = (), **values):
+        self._plist = [Port(n, d) for n, d in ports]
+        self.H = energy
+        self.x0 = list(x0)
+        self.PARAMS = tuple(params)
+        super().__init__(name, **values)
+
+    def port_list(self):
+        return self._plist
+
+    def preferred_causality(self):
+        return {p.name: self._out for p in self._plist}
+
+    def law(self, ctx):
+        xs = []
+        for p, x0 in zip(self._plist, self.x0):
+            if ctx.causality(p.name) != self._out:
+                raise NotImplementedError(f"{self.kind} '{self.name}': port {p.name} in derivative causality")
+            name = f"{self._prefix}_{p.name}"
+            xs.append(ctx.state(name, x0, nominal=max(abs(x0), 1e-12) if x0 else 1.0))
+            ctx.der(name, ctx.f(p.name) if self._out == EFFORT_OUT else ctx.e(p.name))
+        x = cs.vertcat(*xs)
+        H = self.H(x, ctx.param)
+        grad = cs.gradient(H, x)
+        for i, p in enumerate(self._plist):
+            (ctx.set_e if self._out == EFFORT_OUT else ctx.set_f)(p.name, grad[i])
+        ctx.energy(H)
+
+
+class CField(_StorageField):
     """Multiport capacitive field ``e = dH/dq`` from an energy function ``H(q, param)``.
 
     Parameters
@@ -362,72 +398,19 @@ class CField(Element):
     ports : list of (name, Domain)
     energy : callable
         ``energy(q: SX vector, param) -> SX`` stored energy; efforts are its gradient.
-    q0 : sequence of float
+    x0 : sequence of float
+        Initial displacements (states ``q_<port>``).
     """
 
     kind = "C-field"
-    role = "storage"
-
-    def __init__(self, name: str, ports, energy: Callable, q0, params: tuple[Parameter, ...] = (), **values):
-        self._plist = [Port(n, d) for n, d in ports]
-        self.H = energy
-        self.q0 = list(q0)
-        self.PARAMS = tuple(params)
-        super().__init__(name, **values)
-
-    def port_list(self):
-        return self._plist
-
-    def preferred_causality(self):
-        return {p.name: EFFORT_OUT for p in self._plist}
-
-    def law(self, ctx):
-        qs = []
-        for p, q0 in zip(self._plist, self.q0):
-            if ctx.causality(p.name) != EFFORT_OUT:
-                raise NotImplementedError(f"C-field '{self.name}': port {p.name} in derivative causality")
-            qs.append(ctx.state(f"q_{p.name}", q0, nominal=max(abs(q0), 1e-12) if q0 else 1.0))
-            ctx.der(f"q_{p.name}", ctx.f(p.name))
-        q = cs.vertcat(*qs)
-        H = self.H(q, ctx.param)
-        grad = cs.gradient(H, q)
-        for i, p in enumerate(self._plist):
-            ctx.set_e(p.name, grad[i])
-        ctx.energy(H)
 
 
-class IField(Element):
-    """Multiport inertive field ``f = dH/dp`` from a co-energy/energy function ``H(p, param)``."""
+class IField(_StorageField):
+    """Multiport inertive field ``f = dH/dp`` from an energy function ``H(p, param)`` (states ``p_<port>``)."""
 
     kind = "I-field"
-    role = "storage"
-
-    def __init__(self, name: str, ports, energy: Callable, p0, params: tuple[Parameter, ...] = (), **values):
-        self._plist = [Port(n, d) for n, d in ports]
-        self.H = energy
-        self.p0 = list(p0)
-        self.PARAMS = tuple(params)
-        super().__init__(name, **values)
-
-    def port_list(self):
-        return self._plist
-
-    def preferred_causality(self):
-        return {p.name: FLOW_OUT for p in self._plist}
-
-    def law(self, ctx):
-        ps = []
-        for p, p0 in zip(self._plist, self.p0):
-            if ctx.causality(p.name) != FLOW_OUT:
-                raise NotImplementedError(f"I-field '{self.name}': port {p.name} in derivative causality")
-            ps.append(ctx.state(f"p_{p.name}", p0, nominal=max(abs(p0), 1e-12) if p0 else 1.0))
-            ctx.der(f"p_{p.name}", ctx.e(p.name))
-        pv = cs.vertcat(*ps)
-        H = self.H(pv, ctx.param)
-        grad = cs.gradient(H, pv)
-        for i, p in enumerate(self._plist):
-            ctx.set_f(p.name, grad[i])
-        ctx.energy(H)
+    _out = FLOW_OUT
+    _prefix = "p"
 
 
 class RField(Element):

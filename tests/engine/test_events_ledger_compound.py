@@ -105,7 +105,7 @@ def test_c_field_two_port_matches_two_coupled_capacitors():
     c, kc = 1.0, 4.0
     H = lambda q, p: q[0] ** 2 / (2 * c) + q[1] ** 2 / (2 * c) + q[0] * q[1] / kc
     g = BondGraph("field")
-    g.add(CField("F", [("a", GENERIC), ("b", GENERIC)], H, q0=[1.0, 0.0]), R("Ra", r=1.0), R("Rb", r=2.0))
+    g.add(CField("F", [("a", GENERIC), ("b", GENERIC)], H, x0=[1.0, 0.0]), R("Ra", r=1.0), R("Rb", r=2.0))
     g.connect("F.a", "Ra"); g.connect("F.b", "Rb")
     res = simulate(g, 3.0, n_out=61, rtol=1e-11, atol=1e-11)
     from scipy.linalg import expm
