@@ -21,6 +21,22 @@ from .pneumatic import GasVolume, Orifice, PressureSource
 Gas = Mapping[str, object]  # {"gamma": ..., "R": ..., "cp": ...}
 
 
+def _add_sliding_body(g: BondGraph, body: Mass, b: object, area: object, lower: str, upper: str,
+                      parts: tuple = ()) -> None:
+    """Add a body sliding in a bore: on a 1-junction ``j`` with a damper ``b``, ``parts``
+    (springs, end stops) and two area transformers, ``lower`` (gas below pushes it up)
+    and ``upper`` (gas above pushes it down); their ``p2`` ports are left for the volumes.
+
+    The ball in its tube and the check-valve disk in its seat are both such a body.
+    """
+    g.add(One("j", TRANSLATION), body, Damper("damper", b), *parts,
+          TF(lower, TRANSLATION, VOLUME_FLOW, m=area), TF(upper, TRANSLATION, VOLUME_FLOW, m=area))
+    for el in (body.name, "damper", *(p.name for p in parts)):
+        g.connect("j", el)
+    g.connect(f"{lower}.p1", "j")
+    g.connect("j", f"{upper}.p1")
+
+
 def check_valve(name: str, *, r: object, face_area: object, m_disk: object, k: object, preload: object,
                 b: object, x_max: object, k_stop: object, c_stop: object, cd: object, gas: Gas,
                 closing_force0: object, stop_width: float = 2e-6, quasi_static: bool = False,
@@ -49,25 +65,15 @@ def check_valve(name: str, *, r: object, face_area: object, m_disk: object, k: o
         g.expose("orifice.a", "inlet")
         g.expose("orifice.b", "outlet")
         return g
-    j = One("j", TRANSLATION)
     # start in equilibrium on the seat: lift y0 = -penetration; stops measure from the state at t=0
     seat_pen0 = closing_force0 / k_stop + stop_width / 2
-    g.add(
-        Mass("disk", m=m_disk, g=0.0, z0=-seat_pen0),  # lift y = disk.z; seated (y < 0) at t = 0
-        C("spring", TRANSLATION, c=1.0 / k, q0=preload / k),
-        Damper("damper", b),
-        EndStop("seat", gap=-seat_pen0, k=k_stop, c=c_stop, width=stop_width, direction=-1.0),
-        EndStop("limiter", gap=x_max + seat_pen0, k=k_stop, c=c_stop, width=stop_width, direction=1.0),
-        TF("face_up", TRANSLATION, VOLUME_FLOW, m=face_area),
-        TF("face_down", TRANSLATION, VOLUME_FLOW, m=face_area),
-        j,
-        Orifice("orifice", area_law=lambda v: 2 * cs.pi * r * ramp(v("disk.z"), stop_width), cd=cd,
-                reg=reg, **gas),
-    )
-    for el in ("disk", "spring", "damper", "seat", "limiter"):
-        g.connect("j", el)
-    g.connect("face_up.p1", "j")
-    g.connect("j", "face_down.p1")
+    _add_sliding_body(
+        g, Mass("disk", m=m_disk, g=0.0, z0=-seat_pen0), b, face_area, "face_up", "face_down",
+        parts=(C("spring", TRANSLATION, c=1.0 / k, q0=preload / k),
+               EndStop("seat", gap=-seat_pen0, k=k_stop, c=c_stop, width=stop_width, direction=-1.0),
+               EndStop("limiter", gap=x_max + seat_pen0, k=k_stop, c=c_stop, width=stop_width, direction=1.0)))
+    g.add(Orifice("orifice", area_law=lambda v: 2 * cs.pi * r * ramp(v("disk.z"), stop_width), cd=cd,
+                  reg=reg, **gas))
     g.expose("face_up.p2", "face_in")
     g.expose("face_down.p2", "face_out")
     g.expose("orifice.a", "inlet")
@@ -102,16 +108,13 @@ def ball_tube_cell(name: str, *, D: object, m_ball: object, b: object, g_acc: ob
         frac = lambda v: clamp01((v("ball.z") + D / 2 - L1) / 1e-4 + 0.5, 1e-3)
     else:
         raise ValueError(f"ball_tube_cell '{name}': vent must be 'slot' or 'step', not {vent!r}")
-    jb = One("j", TRANSLATION)
     v2wall = Zero("V2wall", VOLUME_FLOW)
+    _add_sliding_body(
+        g, Mass("ball", m=m_ball, g=g_acc), b, A, "area1", "area2",
+        parts=(EndStop("floor", gap=0.0, k=k_stop, c=c_floor, width=stop_width, direction=-1.0),
+               EndStop("ceiling", gap=z_ceiling, k=k_stop, c=c_ceiling, width=stop_width, direction=1.0)))
     g.add(
-        Mass("ball", m=m_ball, g=g_acc),
-        Damper("damper", b),
-        EndStop("floor", gap=0.0, k=k_stop, c=c_floor, width=stop_width, direction=-1.0),
-        EndStop("ceiling", gap=z_ceiling, k=k_stop, c=c_ceiling, width=stop_width, direction=1.0),
-        TF("area1", TRANSLATION, VOLUME_FLOW, m=A),
-        TF("area2", TRANSLATION, VOLUME_FLOW, m=A),
-        jb, v2wall,
+        v2wall,
         GasVolume("V1", ("inlet", "vent", "leak"), wall=True, V0=V1_0, p0=p_atm, T0=T0, **gas),
         GasVolume("V2", ("vent", "leak", "outlet"), wall=True, V0=V2_0, p0=p_atm, T0=T0, **gas),
         Orifice("leak", area=A_leak, cd=cd, reg=reg, **gas),
@@ -120,11 +123,7 @@ def ball_tube_cell(name: str, *, D: object, m_ball: object, b: object, g_acc: ob
         PressureSource("atm1", p=p_atm, T=T0),
         PressureSource("atm2", p=p_atm, T=T0),
     )
-    for el in ("ball", "damper", "floor", "ceiling"):
-        g.connect("j", el)
     g.connect("V1.wall", "area1.p2")
-    g.connect("area1.p1", "j")
-    g.connect("j", "area2.p1")
     g.connect("area2.p2", "V2wall")
     g.connect("V2wall", "V2.wall")
     g.connect("V1.leak", "leak.a")

@@ -156,7 +156,7 @@ class BondGraph:
 
     def port_ref(self, port: PortLike) -> PortRef:
         """Resolve a port designation (as :meth:`connect` accepts it)."""
-        return self._resolve(port, allow_connected=True)
+        return self._resolve(port)
 
     def parameter_table(self) -> dict[str, tuple[object, Parameter]]:
         """All parameters: ``{"elem.p" or "graph_param": (value, Parameter)}``."""
@@ -180,7 +180,7 @@ class BondGraph:
         self._version += 1
 
     # ------------------------------------------------------------------ internals
-    def _resolve(self, port: PortLike, allow_connected: bool = False) -> PortRef:
+    def _resolve(self, port: PortLike) -> PortRef:
         if isinstance(port, PortRef):
             ref = port
         elif isinstance(port, Element):
@@ -208,11 +208,9 @@ class BondGraph:
             raise ConnectionError_(f"graph '{self.name}' has no element '{ref.element}'")
         el = self.elements[ref.element]
         if ref.port not in el.ports:
-            grow = getattr(el, "grow_port", None)
-            if grow is None or ref.port != "new":
-                raise ConnectionError_(
-                    f"element '{el.name}' ({el.kind}) has no port '{ref.port}'; its ports: {', '.join(el.ports)}"
-                )
+            raise ConnectionError_(
+                f"element '{el.name}' ({el.kind}) has no port '{ref.port}'; its ports: {', '.join(el.ports)}"
+            )
         return ref
 
     def _single_port(self, name: str) -> PortRef:
