@@ -16,7 +16,6 @@ from functools import lru_cache
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-import numpy as np
 
 from pbc_bond import BondGraph, Model, simulate
 from pbc_bond.components.compounds import ball_tube_cell, check_valve

@@ -4,7 +4,6 @@ from __future__ import annotations
 import json
 import sys
 
-import numpy as np
 
 from pbc_bond.units import pa_to_psig, psig_to_pa
 
