@@ -58,6 +58,13 @@ class Se(_OnePort):
         else:
             ctx.set_e("p", ctx.param("e") * cs.DM.ones(self.domain.dim))
 
+    def spice(self, sp):
+        a, b = sp.nodes("p")
+        if self.modulus is not None:
+            sp.card(f"B{sp.name} {a} {b} V = {sp.print(self.modulus(sp.ref))}")
+        else:
+            sp.card(f"V{sp.name} {a} {b} {sp.param('e'):.12g}")
+
 
 class Sf(_OnePort):
     """Flow source ``f_out = f0`` (flow delivered out of the source), or ``law(v)``: an MSf."""
@@ -76,6 +83,13 @@ class Sf(_OnePort):
     def law(self, ctx):
         value = self.modulus(ctx.ref) if self.modulus is not None else ctx.param("f")
         ctx.set_f("p", -value)  # power-in convention: flow into the source is -delivered
+
+    def spice(self, sp):
+        a, b = sp.nodes("p")  # delivered out of a: SPICE I pushes current out of its n- node
+        if self.modulus is not None:
+            sp.card(f"B{sp.name} {b} {a} I = {sp.print(self.modulus(sp.ref))}")
+        else:
+            sp.card(f"I{sp.name} {b} {a} {sp.param('f'):.12g}")
 
 
 def MSe(name: str, modulus: Modulus, domain: Domain = GENERIC) -> Se:
@@ -137,6 +151,16 @@ class C(_OnePort):
             ctx.set_f_derivative("p", c * e)
             ctx.energy(c * e**2 / 2)
 
+    def spice(self, sp):
+        if self.nl_law is not None:
+            raise NotImplementedError(f"C '{self.name}': a nonlinear capacitance has no SPICE card here")
+        a, b = sp.nodes("p")
+        c = sp.param("c")
+        sp.card(f"C{sp.name} {a} {b} {c:.12g} IC={sp.param('q0') / c:.12g}")
+
+    def spice_state(self, state, sp):
+        return sp.param("c") * sp.e("p") if state == "q" else None
+
 
 class I(_OnePort):
     """Inertive storage: state p (momentum), ``f = p / m``.
@@ -171,6 +195,14 @@ class I(_OnePort):
             f = ctx.f("p")
             ctx.set_e_derivative("p", m * f)
             ctx.energy(m * f**2 / 2)
+
+    def spice(self, sp):
+        a, b = sp.nodes("p")
+        m = sp.param("m")
+        sp.card(f"L{sp.name} {a} {b} {m:.12g} IC={sp.param('p0') / m:.12g}")
+
+    def spice_state(self, state, sp):
+        return sp.param("m") * sp.f("p") if state == "p" else None
 
 
 # ---------------------------------------------------------------------------- resistors
@@ -217,6 +249,16 @@ class R(_OnePort):
     def _lookup(self, ctx):
         return lambda name: ctx.param(name) if name in self.parameters else ctx.ref(name)
 
+    def spice(self, sp):
+        a, b = sp.nodes("p")
+        look = self._lookup(sp)
+        if self.flow_law is not None:
+            sp.card(f"B{sp.name} {a} {b} I = {sp.print(self.flow_law(sp.e('p'), look))}")
+        elif self.effort_law is not None:
+            sp.card(f"B{sp.name} {a} {b} V = {sp.print(self.effort_law(sp.f('p'), look))}")
+        else:
+            sp.card(f"R{sp.name} {a} {b} {sp.param('r'):.12g}")
+
 
 def MR(name: str, modulus: Modulus, domain: Domain = GENERIC) -> R:
     """Modulated linear resistor ``e = r(v) f``; ``modulus(v)`` gives the resistance."""
@@ -260,6 +302,15 @@ class TF(_TwoPort):
             ctx.set_e("p2", ctx.e("p1") / m)
             ctx.set_f("p1", -ctx.f("p2") / m)
 
+    def spice(self, sp):
+        """e1 = m e2 (E source at port 1), f2_in = -m f1_in (F source at port 2)."""
+        if self.modulus is not None:
+            raise NotImplementedError(f"MTF '{self.name}': modulated transformers have no SPICE card here")
+        m = sp.param("m")
+        (a1, b1), (a2, b2) = sp.nodes("p1"), sp.nodes("p2")
+        sp.card(f"E{sp.name} {a1} {b1} {a2} {b2} {m:.12g}")
+        sp.card(f"F{sp.name} {a2} {b2} {sp.sense('p1')} {-m:.12g}")
+
 
 def MTF(name: str, modulus: Modulus, domain1: Domain = GENERIC, domain2: Domain | None = None) -> TF:
     return TF(name, domain1, domain2, modulus=modulus)
@@ -291,6 +342,15 @@ class GY(_TwoPort):
             ctx.set_f("p2", -ctx.e("p1") / r)
             ctx.set_f("p1", ctx.e("p2") / r)
 
+    def spice(self, sp):
+        """Admittance form f1_in = e2 / r, f2_in = -e1 / r (two G sources)."""
+        if self.modulus is not None:
+            raise NotImplementedError(f"MGY '{self.name}': modulated gyrators have no SPICE card here")
+        r = sp.param("r")
+        (a1, b1), (a2, b2) = sp.nodes("p1"), sp.nodes("p2")
+        sp.card(f"G{sp.name}_1 {a1} {b1} {a2} {b2} {1 / r:.12g}")
+        sp.card(f"G{sp.name}_2 {a2} {b2} {a1} {b1} {-1 / r:.12g}")
+
 
 def MGY(name: str, modulus: Modulus, domain1: Domain = GENERIC, domain2: Domain | None = None) -> GY:
     return GY(name, domain1, domain2, modulus=modulus)
@@ -319,6 +379,9 @@ class Zero(_Junction):
 
     kind = "0"
 
+    def spice_wiring(self):
+        return "parallel"
+
     def propagate(self, assigned):
         return exactly_one(self._ports, assigned, FLOW_OUT, self.name, "effort")
 
@@ -337,6 +400,9 @@ class One(_Junction):
     """1-junction: common flow (bond direction), efforts (power-in) sum to zero."""
 
     kind = "1"
+
+    def spice_wiring(self):
+        return "series"
 
     def propagate(self, assigned):
         return exactly_one(self._ports, assigned, EFFORT_OUT, self.name, "flow")

@@ -197,6 +197,9 @@ def simulate(
         Initial-state overrides by state name.
     rtol, atol : float
         Relative and (scaled) absolute tolerance.
+    max_step : float, optional
+        Largest solver step (s).  Elements may impose a smaller one (``max_step_hint``, e.g.
+        a PWM switch: a quarter of its shorter phase), so that no pulse is stepped over.
 
     Returns
     -------
@@ -208,6 +211,10 @@ def simulate(
         If the integrator fails; the message gives the time interval and the last good state.
     """
     model = _model_of(graph_or_model, jit)
+    hints = [h for el in model.graph.elements.values()
+             if (h := getattr(el, "max_step_hint", None)) is not None]
+    if hints and (max_step is None or max_step > min(hints)):
+        max_step = min(hints)  # an element (a clocked switch) must not be stepped over
     o = SolverOptions(rtol, atol, max_num_steps, max_step, jit)
     grid = np.asarray(t_grid, float) if t_grid is not None else np.linspace(t_start, t_end, n_out)
     p = model.parameters(params)

@@ -1,0 +1,220 @@
+"""Electrical components and a node-based circuit builder that writes bond graphs.
+
+The linear parts are the generic elements in the electrical domain.  The switching parts
+are resistors with a law:
+
+* :class:`Diode` — smooth piecewise-linear diode, eq :func:`diode_current`; its ideal
+  limit is ``g_on -> inf, g_off -> 0, width -> 0``;
+* :class:`Switch` — a conductance moved between ``1/r_off`` and ``1/r_on`` by a control
+  signal ``s in [0, 1]`` that is any expression of the graph (:func:`pwm` for a clocked
+  switch, a function of a state for a state-switched one).
+
+:class:`Circuit` lets a user think in nodes: ``c.add(element, "a", "b")`` places a two-terminal
+element between nodes ``a`` and ``b`` (``"0"`` is ground) and writes the bond graph: a
+0-junction per node, a 1-junction per branch.  The result is an ordinary
+:class:`~pbc_bond.BondGraph`, so everything (causality, simulation, ledger, SPICE, analogue)
+works on it.
+"""
+from __future__ import annotations
+
+import math
+
+import casadi as cs
+
+from pbc_bond.domains import ELECTRICAL
+from pbc_bond.element import Element, Modulus, Parameter
+from pbc_bond.graph import BondGraph
+from pbc_bond.smooth import smooth_pos, smooth_step
+
+from .generic import C, I, One, R, Se, Sf, Zero
+
+GROUND = "0"
+
+
+# ---------------------------------------------------------------------------- laws
+def diode_current(v, g_on, g_off, v_f, width):
+    """Smooth piecewise-linear diode ``i = g_off v + (g_on - g_off) pos(v - v_f)``.
+
+    ``pos`` is :func:`pbc_bond.smooth.smooth_pos` with transition ``width`` (V): C-infinity, so
+    the Jacobian is exact; with ``width -> 0`` it is the ideal-switch diode of the thesis's
+    eq (1)-(4) regime change (conducting when the switch opens).
+    """
+    return g_off * v + (g_on - g_off) * smooth_pos(v - v_f, width)
+
+
+def switch_conductance(s, g_on, g_off):
+    """Conductance of a switch at control level ``s`` in [0, 1] (linear blend)."""
+    return g_off + (g_on - g_off) * s
+
+
+def pwm(period: float, duty: float, edge: float, delay: float = 0.0) -> Modulus:
+    """A clock ``s(t)`` in [0, 1]: on for ``duty * period`` from ``delay`` on, every period.
+
+    Parameters
+    ----------
+    period, duty : float
+        Switching period (s) and on-fraction.
+    edge : float
+        Rise/fall time (s) of the tanh edges; the signal is C-infinity within a period and its
+        jump at the period boundary (mid-off, where ``s ~ exp(-off/edge)``) is negligible.
+    delay : float
+        Start of the first on-interval (s).
+
+    Returns
+    -------
+    callable
+        ``v -> SX`` modulus (uses ``v("t")``), for :class:`Switch` ``control=``.
+    """
+    if not 0.0 < duty < 1.0:
+        raise ValueError(f"pwm duty must be in (0, 1), got {duty}")
+    if not 0.0 < edge < 0.1 * min(duty, 1 - duty) * period:
+        raise ValueError(f"pwm edge {edge} s must be positive and well below the on/off times")
+
+    def s(v):
+        x = (v("t") - delay) / period - duty / 2 + 0.5  # centre of on-interval at phase 0.5
+        u = x - cs.floor(x) - 0.5                         # distance (periods) from the centre
+        half = duty / 2
+        dist = cs.sqrt(u**2 + (1e-3 * half) ** 2)
+        return smooth_step((half - dist) * period, edge)
+
+    # a step longer than the on- or off-time could jump over a whole pulse unnoticed
+    s.max_step = min(duty, 1 - duty) * period / 4
+    return s
+
+
+# ---------------------------------------------------------------------------- elements
+class Diode(R):
+    """Smooth diode (anode at the bond's power-in side), law :func:`diode_current`.
+
+    Parameters
+    ----------
+    g_on, g_off : float
+        On and off conductance (S).
+    v_f : float
+        Knee voltage (V); 0 for the ideal diode.
+    width : float
+        Knee width (V).
+    """
+
+    kind = "D"
+    PARAMS = (Parameter("g_on", 1e3, "S", (0.0, math.inf), "on conductance"),
+              Parameter("g_off", 1e-6, "S", (0.0, math.inf), "off conductance"),
+              Parameter("v_f", 0.0, "V", (-math.inf, math.inf), "knee voltage"),
+              Parameter("width", 1e-3, "V", (0.0, math.inf), "knee width"))
+
+    def __init__(self, name: str, **params) -> None:
+        super().__init__(name, ELECTRICAL,
+                         flow_law=lambda v, look: diode_current(v, look("g_on"), look("g_off"),
+                                                                look("v_f"), look("width")),
+                         **params)
+
+
+class Switch(R):
+    """Controlled switch: ``i = g(s) v`` with ``g`` from :func:`switch_conductance`.
+
+    Parameters
+    ----------
+    control : callable
+        ``v -> s`` in [0, 1] (1 = closed), e.g. :func:`pwm`, or a function of any graph variable.
+    r_on, r_off : float
+        Closed and open resistance (ohm).
+    """
+
+    kind = "SW"
+    PARAMS = (Parameter("r_on", 1e-2, "ohm", (0.0, math.inf), "closed resistance"),
+              Parameter("r_off", 1e6, "ohm", (0.0, math.inf), "open resistance"))
+
+    def __init__(self, name: str, control: Modulus, **params) -> None:
+        self.control = control
+        self.max_step_hint = getattr(control, "max_step", None)
+
+        def g(look):
+            return switch_conductance(control(look), 1 / look("r_on"), 1 / look("r_off"))
+
+        # either causality: i = g v (admittance) or v = i / g (impedance), whichever the graph needs
+        super().__init__(name, ELECTRICAL, flow_law=lambda v, look: g(look) * v,
+                         effort_law=lambda i, look: i / g(look), **params)
+
+
+def Resistor(name: str, r: float) -> R:
+    return R(name, ELECTRICAL, r=r)
+
+
+def Capacitor(name: str, c: float, v0: float = 0.0) -> C:
+    """Capacitor with initial voltage ``v0`` (state: charge ``q``)."""
+    return C(name, ELECTRICAL, c=c, q0=c * v0)
+
+
+def Inductor(name: str, l: float, i0: float = 0.0) -> I:
+    """Inductor with initial current ``i0`` (state: flux linkage ``p``)."""
+    return I(name, ELECTRICAL, m=l, p0=l * i0)
+
+
+def VoltageSource(name: str, v: float = 0.0, law: Modulus | None = None) -> Se:
+    return Se(name, ELECTRICAL, law=law, e=v)
+
+
+def CurrentSource(name: str, i: float = 0.0, law: Modulus | None = None) -> Sf:
+    return Sf(name, ELECTRICAL, law=law, f=i)
+
+
+# ---------------------------------------------------------------------------- circuit builder
+class Circuit(BondGraph):
+    """A bond graph assembled from two-terminal elements placed between named nodes.
+
+    ``add(element, a, b)``: a passive element takes power in with voltage ``V_a - V_b`` and
+    current from ``a`` to ``b``; a source (role ``"source"``) delivers power with its plus
+    terminal at ``a``.  Node ``"0"`` is ground.  The node ``n`` is the 0-junction
+    ``"n_<n>"``; its voltage is ``result.effort("n_<n>", ...)`` or :meth:`node_voltage`.
+    """
+
+    def __init__(self, name: str = "circuit") -> None:
+        super().__init__(name)
+        self.nodes: dict[str, str] = {}
+        self.branches: dict[str, tuple[str, str]] = {}
+
+    def node(self, n: str) -> str:
+        """The 0-junction of node ``n`` (created on first use)."""
+        if n == GROUND:
+            raise ValueError("ground has no junction")
+        if n not in self.nodes:
+            j = Zero(f"n_{n}", ELECTRICAL)
+            BondGraph.add(self, j)
+            self.nodes[n] = j.name
+        return self.nodes[n]
+
+    def add(self, *items, **kw):  # type: ignore[override]
+        """``add(element, a, b)`` places an element; ``add(x, y, ...)`` of elements/compounds as usual."""
+        if len(items) == 3 and isinstance(items[0], Element) and all(isinstance(x, str) for x in items[1:]):
+            return self.place(*items)
+        return BondGraph.add(self, *items, **kw)
+
+    def place(self, element: Element, a: str, b: str) -> "Circuit":
+        if a == b:
+            raise ValueError(f"element '{element.name}' has both terminals on node '{a}'")
+        BondGraph.add(self, element)
+        self.branches[element.name] = (a, b)
+        source = element.role == "source"
+        if b == GROUND and not source:
+            self.connect(self.node(a), element)
+        elif b == GROUND and source:
+            self.connect(element, self.node(a))
+        else:
+            j = One(f"b_{element.name}", ELECTRICAL)
+            BondGraph.add(self, j)
+            if source:
+                self.connect(element, j)
+                if a != GROUND:
+                    self.connect(j, self.node(a))
+                self.connect(self.node(b), j)
+            else:
+                if a != GROUND:
+                    self.connect(self.node(a), j)
+                self.connect(j, self.node(b))
+                self.connect(j, element)
+        return self
+
+    def node_voltage(self, result, n: str):
+        """Voltage of node ``n`` against ground, from a simulation result."""
+        j = self.element(self.nodes[n])
+        return result.effort(j.name, j.port_list()[0].name)

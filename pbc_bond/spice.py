@@ -1,0 +1,337 @@
+"""SPICE netlists from electrical bond graphs, and ngspice runs read back.
+
+Any bond graph whose elements can print themselves (a ``spice(sp)`` method) becomes a
+circuit by the port construction:
+
+* every bond ``k`` is a terminal pair ``(P_k, N_k)`` with effort ``e = V(P_k) - V(N_k)`` and
+  flow = the current that enters the element's side at ``P_k`` (the engine's power-in
+  convention for both ends);
+* a 0-junction joins all its ``P`` terminals and all its ``N`` terminals (parallel);
+* a 1-junction strings its ports into one series loop: with ``(a, b) = (P, N)`` for a bond
+  that points into the junction and ``(N, P)`` for one that points out, it wires
+  ``b_i`` to ``a_{i+1}`` cyclically, so that ``sum(sign_i e_i) = 0`` and the current is common;
+* every element port gets a 0 V sense source in series at ``P`` so that its current is a
+  SPICE branch current; each galvanically separate part of the circuit is tied to ground at
+  one node (one wire between separate parts carries no current).
+
+Nonlinear laws are printed from the same casadi expressions we simulate
+(:mod:`pbc_bond.infix`), as ngspice B sources.
+"""
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import casadi as cs
+import numpy as np
+
+from .errors import BondGraphError, SolverError
+from .graph import BondGraph, PortRef
+from .infix import to_infix
+
+
+class _UnionFind:
+    def __init__(self) -> None:
+        self.parent: dict = {}
+
+    def find(self, a):
+        self.parent.setdefault(a, a)
+        while self.parent[a] != a:
+            self.parent[a] = self.parent[self.parent[a]]
+            a = self.parent[a]
+        return a
+
+    def union(self, a, b) -> None:
+        ra, rb = self.find(a), self.find(b)
+        if ra != rb:
+            self.parent[rb] = ra
+
+
+@dataclass
+class Netlist:
+    """A SPICE netlist and how to read the graph's port variables out of its results.
+
+    Attributes
+    ----------
+    text : str
+        The netlist (ngspice dialect).
+    probes : dict
+        ``"element.port" -> (node_plus, node_minus, sense_source)``.
+    """
+
+    text: str
+    probes: dict[str, tuple[str, str, str]] = field(default_factory=dict)
+    t_end: float = 0.0
+
+    def write(self, path: str) -> None:
+        with open(path, "w") as fh:
+            fh.write(self.text)
+
+
+class SpiceContext:
+    """What an element's ``spice(sp)`` method may use to print itself."""
+
+    def __init__(self, emitter: "_Emitter", element) -> None:
+        self._em, self.el = emitter, element
+
+    @property
+    def name(self) -> str:
+        """A SPICE-safe name of the element."""
+        return re.sub(r"[^A-Za-z0-9_]", "_", self.el.name)
+
+    def nodes(self, port: str) -> tuple[str, str]:
+        """``(plus, minus)`` nodes of a port, after its sense source."""
+        return self._em.port_nodes(self.el.name, port)
+
+    def sense(self, port: str) -> str:
+        """Name of the 0 V source whose current is the port's power-in flow."""
+        return self._em.sense_name(self.el.name, port)
+
+    def param(self, name: str) -> float:
+        return self._em.param_value(self.el, name)
+
+    def e(self, port: str) -> cs.SX:
+        """Symbol of the port's effort ``V(plus, minus)``."""
+        a, b = self.nodes(port)
+        return self._em.symbol(f"V({a},{b})" if b != "0" else f"V({a})")
+
+    def f(self, port: str) -> cs.SX:
+        """Symbol of the port's power-in flow ``I(sense)``."""
+        return self._em.symbol(f"I({self.sense(port)})")
+
+    def ref(self, name: str) -> cs.SX:
+        return self._em.ref(name, self.el)
+
+    def print(self, expr) -> str:
+        """The expression in B-source syntax."""
+        return to_infix(cs.substitute(cs.SX(expr), self._em.param_syms, self._em.param_vals),
+                        self._em.names)
+
+    def card(self, line: str) -> None:
+        self._em.cards.append(line)
+
+
+class _Emitter:
+    def __init__(self, graph: BondGraph, params: Mapping[str, float] | None) -> None:
+        self.g = graph
+        self.cards: list[str] = []
+        self.names: dict[str, str] = {}
+        self._syms: dict[str, cs.SX] = {}
+        self.t = self.symbol("time")
+        self.overrides = dict(params or {})
+        unknown = [k for k in self.overrides if k not in graph.parameter_table()]
+        if unknown:
+            raise BondGraphError(f"unknown parameter(s) {unknown} for the netlist of graph '{graph.name}'")
+        gp = [(gp.symbol, self.overrides.get(n, gp.value)) for n, gp in graph.params.items()]
+        self.param_syms = cs.vertcat(*[s for s, _ in gp]) if gp else cs.SX(0, 1)
+        self.param_vals = cs.vertcat(*[cs.SX(v) for _, v in gp]) if gp else cs.SX(0, 1)
+        self._wire()
+
+    # ------------------------------------------------------------ symbols
+    def symbol(self, text: str) -> cs.SX:
+        if text not in self._syms:
+            s = cs.SX.sym(f"__sp{len(self._syms)}")
+            self._syms[text] = s
+            self.names[s.name()] = text
+        return self._syms[text]
+
+    def param_value(self, el, name: str) -> float:
+        key = f"{el.name}.{name}"
+        if key in self.overrides:
+            return float(self.overrides[key])
+        v = el.value_of(name)
+        if isinstance(v, (cs.SX, cs.MX)):
+            v = cs.evalf(cs.substitute(cs.SX(v), self.param_syms, self.param_vals))
+        return float(v)
+
+    def ref(self, name: str, who):
+        if name == "t":
+            return self.t
+        scopes = [*getattr(who, "_scope", []), ""]
+        for sc in scopes:
+            full = sc + name
+            if full in self.g.params:
+                return float(self.overrides.get(full, self.g.params[full].value))
+            head, _, last = full.rpartition(".")
+            if head in self.g.elements:
+                el = self.g.elements[head]
+                if last in el.parameters:
+                    return self.param_value(el, last)
+                hook = getattr(el, "spice_state", None)
+                if hook is not None:
+                    out = hook(last, SpiceContext(self, el))
+                    if out is not None:
+                        return out
+            pel, _, port = head.rpartition(".")
+            if last in ("e", "f") and pel in self.g.elements and port in self.g.elements[pel].ports:
+                sp = SpiceContext(self, self.g.elements[pel])
+                return sp.e(port) if last == "e" else sp.f(port)
+        raise BondGraphError(
+            f"element '{who.name}' refers to '{name}', which has no SPICE equivalent; a netlist can "
+            "use time, parameters, port efforts/flows and the states of C and I elements")
+
+    # ------------------------------------------------------------ topology
+    def _wire(self) -> None:
+        g = self.g
+        if g.unconnected_ports():
+            raise BondGraphError(f"cannot write a netlist: unconnected ports {[str(r) for r in g.unconnected_ports()]}")
+        uf = _UnionFind()
+        self.bond_index = {b.name: k for k, b in enumerate(g.bonds)}
+        for k in range(len(g.bonds)):
+            uf.find(("P", k)), uf.find(("N", k))
+        self.junctions = set()
+        for el in g.elements.values():
+            wiring = getattr(el, "spice_wiring", lambda: None)()
+            if wiring is None:
+                continue
+            self.junctions.add(el.name)
+            ports = list(el.ports)
+            ks = [self.bond_index[g.bond_at(PortRef(el.name, p)).name] for p in ports]
+            if wiring == "parallel":
+                for k in ks[1:]:
+                    uf.union(("P", ks[0]), ("P", k))
+                    uf.union(("N", ks[0]), ("N", k))
+            elif wiring == "series":
+                ab = []
+                for p, k in zip(ports, ks):
+                    into = g.bond_at(PortRef(el.name, p)).head == PortRef(el.name, p)
+                    ab.append((("P", k), ("N", k)) if into else (("N", k), ("P", k)))
+                for i in range(len(ab)):
+                    uf.union(ab[i][1], ab[(i + 1) % len(ab)][0])
+            else:
+                raise BondGraphError(f"element '{el.name}': unknown SPICE wiring {wiring!r}")
+        # galvanic parts: each element port joins its two terminals
+        conn = _UnionFind()
+        for k in range(len(g.bonds)):
+            conn.union(uf.find(("P", k)), uf.find(("N", k)))
+        roots = {uf.find(t) for k in range(len(g.bonds)) for t in (("P", k), ("N", k))}
+        ground: dict = {}
+        sources = [k for k, b in enumerate(g.bonds)
+                   if getattr(g.elements[b.tail.element], "role", "") == "source"
+                   or getattr(g.elements[b.head.element], "role", "") == "source"]
+        for k in sources + list(range(len(g.bonds))):
+            part = conn.find(uf.find(("N", k)))
+            ground.setdefault(part, uf.find(("N", k)))
+        names: dict = {}
+        for r in sorted(roots, key=str):
+            if ground.get(conn.find(r)) == r:
+                names[r] = "0"
+        i = 0
+        for r in sorted(roots, key=lambda x: (x[1], x[0])):
+            if r not in names:
+                i += 1
+                names[r] = f"n{i}"
+        self.node = lambda term: names[uf.find(term)]
+
+    def _port_bond(self, el: str, port: str) -> int:
+        return self.bond_index[self.g.bond_at(PortRef(el, port)).name]
+
+    def sense_name(self, el: str, port: str) -> str:
+        return f"Vs_{self._port_bond(el, port)}_{re.sub(r'[^A-Za-z0-9_]', '_', el)}"
+
+    def port_nodes(self, el: str, port: str) -> tuple[str, str]:
+        k = self._port_bond(el, port)
+        return f"x{k}_{re.sub(r'[^A-Za-z0-9_]', '_', el)}", self.node(("N", k))
+
+    def emit(self, title: str) -> Netlist:
+        probes: dict[str, tuple[str, str, str]] = {}
+        for el in self.g.elements.values():
+            if el.name in self.junctions:
+                continue
+            hook = getattr(el, "spice", None)
+            if hook is None:
+                raise BondGraphError(
+                    f"element '{el.name}' ({el.kind}) has no SPICE equivalent; netlists cover "
+                    "Se, Sf, C, I, R (linear or with a law), TF, GY and junctions")
+            for p in el.ports:
+                k = self._port_bond(el.name, p)
+                x, _ = self.port_nodes(el.name, p)
+                vs = self.sense_name(el.name, p)
+                self.cards.append(f"{vs} {self.node(('P', k))} {x} 0")
+                probes[f"{el.name}.{p}"] = (self.node(("P", k)), self.node(("N", k)), vs)
+            hook(SpiceContext(self, el))
+        return Netlist("\n".join([f"* {title}", *self.cards]), probes)
+
+
+def netlist(graph: BondGraph, params: Mapping[str, float] | None = None) -> Netlist:
+    """The SPICE netlist of an electrical bond graph (elements and wiring, no analysis cards).
+
+    Raises
+    ------
+    BondGraphError
+        If an element cannot be printed (the message names it) or a port is unconnected.
+    """
+    return _Emitter(graph, params).emit(f"pbc-bond netlist of graph '{graph.name}'")
+
+
+@dataclass
+class SpiceResult:
+    """Waveforms of an ngspice transient run, by graph port (power-in convention)."""
+
+    t: np.ndarray
+    vectors: dict[str, np.ndarray]
+    probes: dict[str, tuple[str, str, str]]
+    log: str = ""
+
+    def _v(self, node: str) -> np.ndarray:
+        return np.zeros_like(self.t) if node == "0" else self.vectors[f"v({node})".lower()]
+
+    def effort(self, element: str, port: str) -> np.ndarray:
+        a, b, _ = self.probes[f"{element}.{port}"]
+        return self._v(a) - self._v(b)
+
+    def flow(self, element: str, port: str) -> np.ndarray:
+        _, _, vs = self.probes[f"{element}.{port}"]
+        return self.vectors[f"i({vs})".lower()]
+
+
+def ngspice_available() -> bool:
+    return shutil.which("ngspice") is not None
+
+
+def run_ngspice(net: Netlist, t_end: float, t_step: float, max_step: float | None = None,
+                reltol: float = 1e-6, timeout_s: float = 300.0) -> SpiceResult:
+    """Run a transient analysis of ``net`` with ``ngspice -b`` and read every probe back.
+
+    Initial conditions are the graph's (``uic``).  Raises :class:`SolverError` with ngspice's
+    log if it fails, and a clear error if ngspice is not installed.
+    """
+    exe = shutil.which("ngspice")
+    if exe is None:
+        raise BondGraphError("ngspice is not installed: `apt-get install -y ngspice` (Debian package)")
+    vecs = []
+    for a, b, vs in net.probes.values():
+        vecs += [f"v({n})" for n in (a, b) if n != "0"] + [f"i({vs})"]
+    vecs = list(dict.fromkeys(vecs))
+    with tempfile.TemporaryDirectory() as d:
+        out = os.path.join(d, "out.txt")
+        tmax = max_step if max_step is not None else t_step
+        text = "\n".join([
+            net.text,
+            f".options reltol={reltol} abstol=1e-12 vntol=1e-9 method=gear maxord=2 itl4=100",
+            f".tran {t_step:.6g} {t_end:.6g} 0 {tmax:.6g} uic",
+            ".control", "set wr_singlescale", "set wr_vecnames", "run",
+            f"wrdata {out} " + " ".join(vecs), ".endc", ".end", ""])
+        cir = os.path.join(d, "circuit.cir")
+        with open(cir, "w") as fh:
+            fh.write(text)
+        try:
+            proc = subprocess.run([exe, "-b", cir], capture_output=True, text=True, timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            raise SolverError(f"ngspice did not finish within {timeout_s} s") from None
+        log = proc.stdout + proc.stderr
+        # ngspice -b exits 1 after a successful .control run without .print lines: judge by output
+        failed = re.search(r"^\s*(error|fatal)", log, re.IGNORECASE | re.MULTILINE)
+        if failed or not os.path.exists(out):
+            raise SolverError(f"ngspice failed (exit {proc.returncode}):\n{log[-3000:]}")
+        with open(out) as fh:
+            header = fh.readline().split()
+        data = np.loadtxt(out, skiprows=1, ndmin=2)
+    cols = {h.lower(): data[:, i] for i, h in enumerate(header)}
+    t = cols.pop("time")
+    return SpiceResult(t, cols, net.probes, log)
