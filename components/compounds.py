@@ -37,6 +37,27 @@ def _add_sliding_body(g: BondGraph, body: Mass, b: object, area: object, lower: 
     g.connect("j", f"{upper}.p1")
 
 
+def one_way_orifice(name: str, *, a_max: object, p_crack: object, dp_full: object, cd: object,
+                    gas: Gas, reg: float = 1e-4, width: float = 1e-3) -> BondGraph:
+    """A quasi-static check valve: an orifice whose area opens with the pressure difference.
+
+    ``area = a_max * clamp01((p_in - p_out - p_crack) / dp_full)`` (C1 clamp, exactly closed
+    below ``p_crack``): the static equilibrium of a spring-loaded disk (thesis eq 25 with the
+    disk's inertia neglected), and with ``p_crack = 0`` and a small ``dp_full`` the ideal
+    one-way valve of Chapter II (eq 18, flow only for P2 > P_s).  Exposed: ``inlet``, ``outlet``.
+    """
+    g = BondGraph(name)
+
+    def area(v):
+        dp = v("orifice.a.e")[0] - v("orifice.b.e")[0]
+        return a_max * clamp01((dp - p_crack) / dp_full, width)
+
+    g.add(Orifice("orifice", area_law=area, cd=cd, reg=reg, **gas))
+    g.expose("orifice.a", "inlet")
+    g.expose("orifice.b", "outlet")
+    return g
+
+
 def check_valve(name: str, *, r: object, face_area: object, m_disk: object, k: object, preload: object,
                 b: object, x_max: object, k_stop: object, c_stop: object, cd: object, gas: Gas,
                 closing_force0: object, stop_width: float = 2e-6, quasi_static: bool = False,
@@ -55,16 +76,10 @@ def check_valve(name: str, *, r: object, face_area: object, m_disk: object, k: o
     ``closing_force0`` is the net closing force at t = 0, used to start the disk in
     equilibrium on its seat.
     """
-    g = BondGraph(name)
     if quasi_static:
-        def area(v):
-            pin, pout = v("orifice.a.e")[0], v("orifice.b.e")[0]
-            y = x_max * clamp01((face_area * (pin - pout) - preload) / (k * x_max), 1e-3)
-            return 2 * cs.pi * r * y
-        g.add(Orifice("orifice", area_law=area, cd=cd, reg=reg, **gas))
-        g.expose("orifice.a", "inlet")
-        g.expose("orifice.b", "outlet")
-        return g
+        return one_way_orifice(name, a_max=2 * cs.pi * r * x_max, p_crack=preload / face_area,
+                               dp_full=k * x_max / face_area, cd=cd, gas=gas, reg=reg)
+    g = BondGraph(name)
     # start in equilibrium on the seat: lift y0 = -penetration; stops measure from the state at t=0
     seat_pen0 = closing_force0 / k_stop + stop_width / 2
     _add_sliding_body(
@@ -85,7 +100,8 @@ def ball_tube_cell(name: str, *, D: object, m_ball: object, b: object, g_acc: ob
                    h_vent: object, A_vent: object, z_ceiling: object, V1_0: object, V2_0: object,
                    p_atm: object, T0: object, A_leak: object, cd: object, gas: Gas, k_stop: object,
                    c_floor: object, c_ceiling: object, vent: str = "slot", face: bool = True,
-                   stop_width: float = 1e-5, reg: float = 1e-4) -> BondGraph:
+                   stop_width: float = 1e-5, reg: float = 1e-4, p1_0: object = None,
+                   inlet: bool = True) -> BondGraph:
     """The ball-in-tube "inertance + vent" cell: the PBC's inductor and switch.
 
     A ball (mass ``m_ball``, damping ``b``, gravity; thesis eq 1-2) divides a tube of area
@@ -97,8 +113,11 @@ def ball_tube_cell(name: str, *, D: object, m_ball: object, b: object, g_acc: ob
     0.1 mm.  A leak ``A_leak`` joins V1 and V2 (eq 19, 24).  Floor (z = 0) and ceiling
     (``z_ceiling``) are compliant, damped end stops.
 
-    Exposed ports: ``inlet`` (V1, fluid), ``outlet`` (V2, fluid) and, if ``face``, ``face``
-    (V2's wall, for a check-valve disk).
+    V1 starts at ``p1_0`` (default ``p_atm``), V2 at ``p_atm``, both at ``T0``.
+
+    Exposed ports: ``inlet`` (V1, fluid; omitted with ``inlet=False``, when V1 itself holds the
+    exhaust gas as in Chapter II), ``outlet`` (V2, fluid) and, if ``face``, ``face`` (V2's wall,
+    for a check-valve disk).
     """
     A = cs.pi * D**2 / 4
     g = BondGraph(name)
@@ -115,7 +134,8 @@ def ball_tube_cell(name: str, *, D: object, m_ball: object, b: object, g_acc: ob
                EndStop("ceiling", gap=z_ceiling, k=k_stop, c=c_ceiling, width=stop_width, direction=1.0)))
     g.add(
         v2wall,
-        GasVolume("V1", ("inlet", "vent", "leak"), wall=True, V0=V1_0, p0=p_atm, T0=T0, **gas),
+        GasVolume("V1", ("inlet", "vent", "leak") if inlet else ("vent", "leak"), wall=True, V0=V1_0,
+                  p0=p_atm if p1_0 is None else p1_0, T0=T0, **gas),
         GasVolume("V2", ("vent", "leak", "outlet"), wall=True, V0=V2_0, p0=p_atm, T0=T0, **gas),
         Orifice("leak", area=A_leak, cd=cd, reg=reg, **gas),
         Orifice("vent1", area_law=lambda v: A_vent * frac(v), cd=cd, reg=reg, **gas),
@@ -132,7 +152,8 @@ def ball_tube_cell(name: str, *, D: object, m_ball: object, b: object, g_acc: ob
     g.connect("vent1.b", "atm1")
     g.connect("V2.vent", "vent2.a")
     g.connect("vent2.b", "atm2")
-    g.expose("V1.inlet", "inlet")
+    if inlet:
+        g.expose("V1.inlet", "inlet")
     g.expose("V2.outlet", "outlet")
     if face:
         g.expose(("V2wall", v2wall.grow_port()), "face")

@@ -69,6 +69,16 @@ def orifice_mass_flow(pa, Ta, pb, Tb, area, cd, gamma, R, reg=1e-4):
     return cd * area * c2 * pu / cs.sqrt(T_up) * g, T_up
 
 
+def adiabatic_expansion_energy(p, V, p_atm, gamma):
+    """Work a gas volume at ``p`` does expanding adiabatically to ``p_atm`` (thesis eq 14-15 = eq 32).
+
+    ``E = p V (1 - (p_atm/p)^((gamma-1)/gamma)) / (gamma-1)``: the "potential energy" of a
+    volume of pressurised air the thesis books as the exhaust energy and as V1's and V2's
+    energies in Fig 2-10/2-11.  Works on floats, numpy arrays and casadi expressions.
+    """
+    return p * V * (1 - (p_atm / p) ** ((gamma - 1) / gamma)) / (gamma - 1)
+
+
 class GasVolume(Element):
     """An ideal-gas control volume, adiabatic: a C-field (thesis eq 7-8, 15-16, 27).
 

@@ -20,7 +20,7 @@ from pathlib import Path
 from pbc_bond import BondGraph, Model, simulate
 from pbc_bond.components.compounds import ball_tube_cell, check_valve
 from pbc_bond.components.mechanical import restitution_damping
-from pbc_bond.components.pneumatic import GasVolume, Orifice
+from pbc_bond.components.pneumatic import GasVolume, Orifice, adiabatic_expansion_energy
 from pbc_bond.errors import ParameterError
 from pbc_bond.params import load_parameters
 from pbc_bond.units import psig_to_pa
@@ -176,8 +176,8 @@ def model(options: PrototypeOptions = PrototypeOptions()) -> Model:
 
 
 def exhaust_energy(p_exhaust: float, V_exhaust: float, p_atm: float, gamma: float) -> float:
-    """Potential energy of the exhaust gas, thesis eq 32."""
-    return (p_exhaust - p_atm * (p_exhaust / p_atm) ** (1 / gamma)) * V_exhaust / (gamma - 1)
+    """Potential energy of the exhaust gas, thesis eq 32 (= eq 14 of Chapter II)."""
+    return adiabatic_expansion_energy(p_exhaust, V_exhaust, p_atm, gamma)
 
 
 @dataclass
