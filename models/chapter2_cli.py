@@ -1,0 +1,97 @@
+"""Command line of Chapter II: ``lossless`` (lossless PBC) and ``boost`` (electrical boost)."""
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+
+from pbc_bond.spice import netlist, run_ngspice
+
+from . import boost_converter as bc
+from . import pbc_lossless as pl
+
+
+def register_cli(sub) -> None:
+    lo = sub.add_parser("lossless", help="the lossless PBC of Chapter II: exhaust, reclaimed energy, efficiency")
+    lo.add_argument("--json", action="store_true", help="print one JSON object")
+    lo.add_argument("--plot", default=None, help="Fig 2-7/2-8/2-10/2-11 plot file")
+    lo.add_argument("--map", default=None, help="also run the Fig 2-9 L1 x L2 sweep and plot it to this file")
+    lo.add_argument("--geometry", default="eq10", choices=pl.GEOMETRIES, help="V2 geometry (default eq10)")
+    lo.add_argument("--quiet", action="store_true")
+    lo.set_defaults(func=lossless_main)
+
+    b = sub.add_parser("boost", help="the electrical boost converter of Chapter II (Fig 2-2..2-5)")
+    b.add_argument("--set", default="thesis", choices=sorted(bc.parameter_sets()), help="parameter set")
+    b.add_argument("--spice", action="store_true", help="also run the emitted netlist in ngspice and compare")
+    b.add_argument("--plot", default=None, help="Fig 2-2..2-5 plot file")
+    b.add_argument("--json", action="store_true")
+    b.set_defaults(func=boost_main)
+
+
+def lossless_sweep(n1: int = 10, n2: int = 5, parallel: str = "thread"):
+    """Fig 2-9 grid: L1 = 125-350 mm x L2 = 25-35 mm; returns (L1, L2, E, SweepResult)."""
+    from pbc_bond.sweep import sweep
+    L1, L2 = np.meshgrid(np.linspace(0.125, 0.35, n1), np.linspace(0.025, 0.035, n2))
+    r = sweep(pl.model(), {"L1": L1.ravel(), "L2": L2.ravel()}, pl.value("t_end"), ["cv.orifice.H_passed"],
+              parallel=parallel, rtol=1e-8, atol=1e-8)
+    return L1, L2, r.values[:, 0].reshape(L1.shape), r
+
+
+def lossless_main(args) -> int:
+    run = pl.run(geometry=args.geometry)
+    out = {"E_exhaust_J": run.E_exhaust, "E_reclaimed_J": run.E_reclaimed, "efficiency_pct": run.efficiency_pct,
+           "ledger_relative_closure": run.result.ledger().relative_closure, "geometry": args.geometry}
+    if args.plot:
+        from .chapter2_figures import lossless_figures
+        lossless_figures(run, args.plot)
+    if args.map:
+        from .chapter2_figures import sweep_figure
+        if not (args.quiet or args.json):
+            print("sweeping L1 x L2 (50 points, serial then 2 threads) ...", file=sys.stderr)
+        L1, L2, E, rt = lossless_sweep(parallel="thread")
+        _, _, _, rs = lossless_sweep(parallel="serial")
+        i = np.unravel_index(np.argmax(E), E.shape)
+        out["map"] = {"best_L1_mm": float(L1[i] * 1e3), "best_L2_mm": float(L2[i] * 1e3),
+                      "best_E_reclaimed_J": float(E[i]), "wall_serial_s": rs.wall_s, "wall_thread_s": rt.wall_s,
+                      "speedup": rs.wall_s / rt.wall_s}
+        sweep_figure(L1, L2, E, args.map)
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"exhaust energy (eq 14):        {run.E_exhaust:.3f} J")
+    print(f"reclaimed energy (eq 17):      {run.E_reclaimed:.3f} J")
+    print(f"efficiency:                    {run.efficiency_pct:.2f} %")
+    if args.map:
+        m = out["map"]
+        print(f"Fig 2-9 best pair: L1 = {m['best_L1_mm']:.0f} mm, L2 = {m['best_L2_mm']:.1f} mm, "
+              f"{m['best_E_reclaimed_J']:.3f} J; sweep {m['wall_serial_s']:.2f} s serial, "
+              f"{m['wall_thread_s']:.2f} s on 2 threads ({m['speedup']:.2f}x)")
+    return 0
+
+
+def boost_main(args) -> int:
+    run = bc.run(args.set)
+    s = run.summary()
+    sr = None
+    if args.spice:
+        v = run.graph.meta
+        T = float(run.t[-1])
+        sr = run_ngspice(netlist(run.graph), T, T / 4000,
+                         max_step=v["period"] * min(v["duty"], 1 - v["duty"]) / 20)
+        for key, ours, theirs in (("v_out", run.v_out, sr.effort("C_load", "p")),
+                                  ("i_L", run.i_L, sr.flow("L", "p"))):
+            dev = np.max(np.abs(np.interp(run.t, sr.t, theirs) - ours)) / np.ptp(ours)
+            s[f"spice_max_dev_{key}_pct_of_range"] = 100 * dev
+    if args.plot:
+        from .chapter2_figures import boost_figures
+        boost_figures(run, args.plot, sr)
+    if args.json:
+        print(json.dumps(s, indent=2))
+        return 0
+    print(f"boost converter, parameter set '{args.set}'")
+    for k, v in s.items():
+        print(f"  {k:36s} {v:.6g}")
+    if args.plot:
+        print(f"plot written to {args.plot}")
+    return 0

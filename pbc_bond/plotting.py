@@ -1,0 +1,48 @@
+"""Plotting helpers (matplotlib, headless): figures with labelled, unit-bearing axes.
+
+Models compose their thesis figures from these; nothing here knows a model.
+"""
+from __future__ import annotations
+
+from typing import Mapping, Sequence
+
+import numpy as np
+
+
+def pyplot():
+    """matplotlib.pyplot on the non-interactive Agg backend (works without a screen)."""
+    import matplotlib
+    if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def panels(n: int, title: str = "", width: float = 8.0, height: float = 2.6, sharex: bool = True):
+    """A column of ``n`` axes; returns ``(fig, axes)``."""
+    plt = pyplot()
+    fig, axes = plt.subplots(n, 1, figsize=(width, height * n + 0.6), sharex=sharex, squeeze=False)
+    if title:
+        fig.suptitle(title)
+    return fig, list(axes[:, 0])
+
+
+def traces(ax, t: np.ndarray, series: Mapping[str, np.ndarray], ylabel: str, xlabel: str = "time (s)",
+           title: str = "", styles: Sequence[str] | None = None) -> None:
+    """Plot named series against time with labelled axes and a grid."""
+    for i, (name, y) in enumerate(series.items()):
+        ax.plot(t, y, styles[i] if styles else "-", lw=1.2, label=name)
+    ax.set_ylabel(ylabel)
+    ax.set_xlabel(xlabel)
+    if title:
+        ax.set_title(title, fontsize=10)
+    ax.grid(True, alpha=0.4)
+    if len(series) > 1:
+        ax.legend(fontsize=8)
+
+
+def save(fig, path: str, dpi: int = 120) -> str:
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    pyplot().close(fig)
+    return path
