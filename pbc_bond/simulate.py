@@ -103,7 +103,7 @@ class Model:
         return cs.vertcat(*xs)
 
     # ---------------------------------------------------------------- integrators
-    def _scaled(self, normalised: bool):
+    def _scaled(self, normalised: bool, quad: bool = True):
         d = self.dae
         nom = cs.SX.sym("nom", self.nx)
         xs = cs.SX.sym("xs", self.nx)
@@ -124,12 +124,16 @@ class Model:
         if self.nz:
             dae["z"] = d.z
             dae["alg"] = sub(d.alg)
-        if d.quad.numel():
+        if quad and d.quad.numel():
             dae["quad"] = scale_t * sub(d.quad)
         return dae
 
     def _opts(self, o: SolverOptions) -> dict:
-        opts = {"abstol": o.atol, "reltol": o.rtol, "max_num_steps": o.max_num_steps}
+        # max_num_dir 1: one forward-sensitivity direction per integration.  casadi 3.8's
+        # augmented system with >= 3 joint directions gives wrong Jacobians (casadi issue
+        # #4383) and on the PBC fails outright (CV_ERR_FAILURE) where each direction alone
+        # integrates; tests/engine/test_fit.py checks 3-parameter Jacobians against differences.
+        opts = {"abstol": o.atol, "reltol": o.rtol, "max_num_steps": o.max_num_steps, "max_num_dir": 1}
         if o.max_step:
             opts["max_step_size"] = o.max_step
         if o.jit or self.jit:
@@ -138,16 +142,22 @@ class Model:
             opts["jit_options"] = {"flags": ["-O2"], "verbose": False}
         return opts
 
-    def integrator(self, grid: Sequence[float] | None, o: SolverOptions):
-        """A cached casadi integrator: on an output ``grid``, or normalised (one step) if None."""
+    def integrator(self, grid: Sequence[float] | None, o: SolverOptions, quad: bool = True):
+        """A cached casadi integrator: on an output ``grid``, or normalised (one step) if None.
+
+        ``quad=False`` leaves the ledger quadratures out (fits that do not measure them: their
+        sensitivities are stiff and cost steps).
+        """
         key = (None if grid is None else tuple(np.round(np.asarray(grid, float), 15)),
-               o.rtol, o.atol, o.max_num_steps, o.max_step, o.jit or self.jit)
+               o.rtol, o.atol, o.max_num_steps, o.max_step, o.jit or self.jit, quad)
         if key not in self._integrators:
             if grid is None:
-                self._integrators[key] = cs.integrator("Fn", self.solver, self._scaled(True), 0.0, 1.0, self._opts(o))
+                self._integrators[key] = cs.integrator("Fn", self.solver, self._scaled(True, quad), 0.0, 1.0,
+                                                         self._opts(o))
             else:
                 g = np.asarray(grid, float)
-                self._integrators[key] = cs.integrator("Fg", self.solver, self._scaled(False), g[0], g, self._opts(o))
+                self._integrators[key] = cs.integrator("Fg", self.solver, self._scaled(False, quad), g[0], g,
+                                                         self._opts(o))
         return self._integrators[key]
 
     def consistent_z(self, x: np.ndarray, p: np.ndarray, t: float, z0: np.ndarray | None = None) -> np.ndarray:

@@ -1,0 +1,122 @@
+"""Fitting the prototype's uncertain parameters to the thesis's measurements.
+
+Data: Table 3-3's experimental mean tank pressure rise per event (``data/table_3_3.csv``),
+one experiment per row with its own supply pressure and L2.  Residuals are relative,
+``(Sim - Exp) / Exp``, matching the thesis's error measure up to the reference; the sigmas are
+weights (the scale is estimated from the residuals, ``sigma_known=False``).
+
+Parameters the thesis itself calls uncertain, each with physical bounds:
+
+* ``b`` — the effective ball damping, "tuned" to 0.26 N s/m (III.C): [0, 2] N s/m;
+* ``A_leak`` — the leak's effective area around the ball (eq 24 with a gap "estimated"):
+  [0.1, 20] mm^2 (20 mm^2 ~ a 0.33 mm radial gap);
+* ``e_ceiling`` — the ball/ceiling restitution, never measured: [0.05, 1].
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from pbc_bond import Model
+from pbc_bond.fit import Experiment, FitResult, Measurement, fit, residual_function
+from pbc_bond.units import psig_to_pa
+
+from . import pbc_prototype as pp
+from .thesis_data import table_3_3
+
+BOUNDS = {"b": (0.0, 2.0), "A_leak": (0.1e-6, 20e-6), "e_ceiling": (0.05, 1.0)}
+START = {"b": 0.26, "A_leak": None, "e_ceiling": None}  # None: the model's default value
+ROWS = ("recommended", "all80", "all")
+T_EVENT = 0.4  # s, one reclamation event from rest (as pbc_prototype.run_event)
+
+_JIT_MODEL: list[Model] = []
+
+
+def fit_model(jit: bool = True) -> Model:
+    """The prototype compiled once for fitting (JIT: forward sensitivities ~2.5x faster)."""
+    if not jit:
+        return pp.model()
+    if not _JIT_MODEL:
+        _JIT_MODEL.append(Model(pp.build(), jit=True))
+    return _JIT_MODEL[0]
+
+
+def select_rows(rows: str):
+    if rows not in ROWS:
+        raise ValueError(f"rows must be one of {ROWS}, not {rows!r}")
+    out = []
+    for r in table_3_3():
+        if rows == "all" or (rows == "all80" and r.supply_psig == 80) or (rows == "recommended" and r.recommended):
+            out.append(r)
+    return out
+
+
+def experiments(rows: str = "all80", rel_sigma: float = 0.05) -> list[Experiment]:
+    """One experiment per Table 3-3 row: tank pressure rise (delta of ``tank.p``) over one event."""
+    out = []
+    for r in select_rows(rows):
+        p = psig_to_pa(r.supply_psig)
+        out.append(Experiment(f"{r.supply_psig:.0f}psig_L2_{r.L2_mm:.2f}mm",
+                              {"p_supply": p, "p_tank0": p, "L2": r.L2_mm * 1e-3}, T_EVENT,
+                              [Measurement("tank.p", r.dP_exp_kPa * 1e3, rel_sigma, "delta", relative=True)]))
+    return out
+
+
+def estimate_spec(model: Model, params=("b",)) -> dict:
+    spec = {}
+    defaults = dict(zip(model.dae.p_names, model.dae.p_default))
+    for n in params:
+        if n not in BOUNDS:
+            raise ValueError(f"cannot fit '{n}': choose from {sorted(BOUNDS)} (the thesis's uncertain parameters)")
+        s = START[n] if START[n] is not None else defaults[n]
+        spec[n] = (s, *BOUNDS[n])
+    return spec
+
+
+def fit_prototype(params=("b",), rows: str = "all80", jit: bool = True, verbose: bool = False) -> FitResult:
+    """Fit ``params`` to the Table 3-3 experimental means of ``rows``."""
+    m = fit_model(jit)
+    return fit(m, estimate_spec(m, params), experiments(rows), rtol=1e-7, atol=1e-7, verbose=verbose)
+
+
+def brute_force_scan(b_values: np.ndarray, rows: str = "all80", fixed: dict | None = None,
+                     jit: bool = True) -> np.ndarray:
+    """The fit's objective ``sum(r^2)/2`` at each ``b`` (other parameters at ``fixed``/defaults).
+
+    The same residual function :func:`fit` minimises, mapped over the grid on 2 threads.
+    """
+    m = fit_model(jit)
+    names = ["b", *sorted(fixed or {})]
+    R, _, _ = residual_function(m, names, experiments(rows))
+    grid = np.vstack([np.asarray(b_values, float)] + [np.full(len(b_values), fixed[k]) for k in sorted(fixed or {})])
+    res = np.array(R.map(grid.shape[1], "thread", 2)(grid))
+    return 0.5 * np.sum(res**2, axis=0)
+
+
+def errors_after_fit(estimate: dict) -> dict:
+    """Mean |(Exp - Sim)/Sim| (thesis definition), recommended and all rows, at the estimate."""
+    from .table33 import run_table, summary
+    b = estimate.get("b", 0.26)
+    extra = {k: v for k, v in estimate.items() if k != "b"}
+    results = run_table(b, extra=extra or None)
+    return summary(results, b)["mean_abs_err_vs_exp_pct"]
+
+
+def fit_report(params=("b",), rows: str = "all80", jit: bool = True) -> dict:
+    """What ``pbc-bond fit --json`` prints."""
+    t0 = time.perf_counter()
+    res = fit_prototype(params, rows, jit)
+    wall = time.perf_counter() - t0
+    est = dict(zip(res.names, res.estimate.tolist()))
+    out = {"params": res.names, "estimate": est, "status": res.status, "success": res.success,
+           "iterations": res.iterations, "wall_s": wall, "rows": rows,
+           "std_error": dict(zip(res.names, res.std_error.tolist())),
+           "ci95_all": {n: ci for n, ci in zip(res.names, res.ci95.tolist())},
+           "correlation": res.correlation.tolist()}
+    if "b" in est:
+        out["b"] = est["b"]
+        out["ci95"] = res.ci95[res.names.index("b")].tolist()
+    if res.success:
+        out["mean_abs_err_vs_exp_pct"] = errors_after_fit(est)
+    return out

@@ -1,0 +1,92 @@
+"""Fitting: recovery of known parameters with valid intervals, both shooting methods, exact
+3-parameter Jacobians (casadi issue #4383), non-convergence reported."""
+import casadi as cs
+import numpy as np
+import pytest
+
+from pbc_bond import Model, ParameterError, SolverError
+from pbc_bond.components.electrical import Capacitor, Circuit, Inductor, Resistor, VoltageSource
+from pbc_bond.fit import Experiment, Measurement, fit, residual_function
+
+
+def _rlc():
+    c = Circuit("rlc")
+    c.add(VoltageSource("V", 1.0), "a", "0")
+    c.add(Resistor("R", 2.0), "a", "b")
+    c.add(Inductor("L", 1.0), "b", "c")
+    c.add(Capacitor("C", 0.5), "c", "0")
+    return Model(c)
+
+
+TS = np.linspace(0.2, 10.0, 40)
+
+
+def _data(m, truth, noise, seed):
+    from pbc_bond import simulate
+    res = simulate(m, 10.0, t_grid=np.concatenate([[0.0], TS]), params=truth, rtol=1e-10, atol=1e-12)
+    rng = np.random.default_rng(seed)
+    return res["C.q"][1:] + rng.normal(0, noise, TS.size)
+
+
+@pytest.mark.parametrize("method", ["single_shooting", "multiple_shooting"])
+def test_fit_recovers_two_parameters(method):
+    m = _rlc()
+    truth = {"R.r": 1.3, "C.c": 0.4}
+    y = _data(m, truth, 1e-3, 0)
+    exps = [Experiment("step", {}, 10.0, [Measurement("C.q", y, 1e-3, "series", TS)])]
+    r = fit(m, {"R.r": (2.0, 0.1, 10.0), "C.c": (0.5, 0.05, 5.0)}, exps, method=method, sigma_known=True,
+            rtol=1e-9, atol=1e-11).require_success()
+    for k, name in enumerate(r.names):
+        assert r.ci95[k, 0] < truth[name] < r.ci95[k, 1]
+        assert r.std_error[k] < 0.05 * truth[name]
+    assert r.correlation.shape == (2, 2) and abs(r.correlation[0, 1]) < 1
+
+
+def test_recovery_intervals_cover_the_truth_in_90_percent_of_trials():
+    m = _rlc()
+    truth = {"R.r": 1.3, "L.m": 0.8}
+    hits = {n: 0 for n in truth}
+    for seed in range(50):
+        y = _data(m, truth, 2e-3, seed)
+        exps = [Experiment("step", {}, 10.0, [Measurement("C.q", y, 2e-3, "series", TS)])]
+        r = fit(m, {"R.r": (2.0, 0.1, 10.0), "L.m": (1.0, 0.05, 5.0)}, exps, sigma_known=True,
+                rtol=1e-9, atol=1e-11).require_success()
+        for k, n in enumerate(r.names):
+            hits[n] += r.ci95[k, 0] < truth[n] < r.ci95[k, 1]
+    # each parameter's 95 % interval holds its true value in >= 90 % of the trials (expect ~47.5)
+    assert min(hits.values()) >= 45, hits
+
+
+def test_three_parameter_jacobian_matches_finite_differences():
+    m = _rlc()
+    exps = [Experiment("step", {}, 10.0, [Measurement("C.q", np.zeros(TS.size), 1.0, "series", TS)])]
+    R, _, _ = residual_function(m, ["R.r", "L.m", "C.c"], exps, rtol=1e-11, atol=1e-13)
+    th = cs.MX.sym("th", 3)
+    J = np.array(cs.Function("J", [th], [cs.jacobian(R(th), th)])([1.3, 0.8, 0.4]))
+    base = np.array([1.3, 0.8, 0.4])
+    for k in range(3):
+        h = 1e-5 * base[k]
+        e = np.eye(3)[k] * h
+        fd = (np.array(R(base + e)) - np.array(R(base - e))).ravel() / (2 * h)
+        assert np.max(np.abs(J[:, k] - fd)) < 1e-5 * np.max(np.abs(fd))
+
+
+def test_non_convergence_is_reported_not_returned_as_estimate():
+    m = _rlc()
+    y = _data(m, {"R.r": 1.3}, 1e-3, 1)
+    exps = [Experiment("step", {}, 10.0, [Measurement("C.q", y, 1e-3, "series", TS)])]
+    r = fit(m, {"R.r": (5.0, 0.1, 10.0)}, exps, max_iter=1)
+    assert not r.success and "Maximum_Iterations" in r.status
+    with pytest.raises(SolverError, match="did not converge"):
+        r.require_success()
+
+
+def test_fit_rejects_unknown_parameter_and_bad_bounds():
+    m = _rlc()
+    exps = [Experiment("e", {}, 1.0, [Measurement("C.q", 0.0, 1.0)])]
+    with pytest.raises(ParameterError, match="R.nope"):
+        fit(m, {"R.nope": (1.0, 0.0, 2.0)}, exps)
+    with pytest.raises(ParameterError, match="within bounds"):
+        fit(m, {"R.r": (5.0, 0.0, 2.0)}, exps)
+    with pytest.raises(ParameterError, match="outside its allowed range"):
+        fit(m, {"R.r": (1.0, -1.0, 2.0)}, exps)
