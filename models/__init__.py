@@ -1,4 +1,4 @@
 """Assembled systems and their parameter sets (installed as ``pbc_bond.models``)."""
 
 #: modules that add sub-commands to the ``pbc-bond`` command line
-CLI_MODULES = ("prototype_cli", "chapter2_cli", "fit_cli")
+CLI_MODULES = ("prototype_cli", "chapter2_cli", "fit_cli", "catalog_cli")

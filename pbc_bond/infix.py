@@ -77,20 +77,22 @@ def to_infix(expr, names: Mapping[str, str], max_nodes: int = 20000) -> str:
         if op == cs.OP_FMOD:
             b = w(e.dep(1))
             return f"({a}-{b}*floor({a}/{b}))"
+        # logic as arithmetic on ngspice's unit step u(x) (1 for x > 0): B-source Newton
+        # iterations differentiate these cleanly, unlike the ternary operator
         if op == cs.OP_LT:
-            return f"({a}<{w(e.dep(1))} ? 1 : 0)"
+            return f"u({w(e.dep(1))}-{a})"
         if op == cs.OP_LE:
-            return f"({a}<={w(e.dep(1))} ? 1 : 0)"
+            return f"(1-u({a}-{w(e.dep(1))}))"
         if op == cs.OP_NOT:
-            return f"({a}!=0 ? 0 : 1)"
+            return f"(1-{a})"
         if op == cs.OP_EQ:
-            return f"({a}=={w(e.dep(1))} ? 1 : 0)"
+            return f"(1-u({a}-{w(e.dep(1))})-u({w(e.dep(1))}-{a}))"
         if op == cs.OP_AND:
-            return f"(({a}!=0)&&({w(e.dep(1))}!=0) ? 1 : 0)"
+            return f"({a}*{w(e.dep(1))})"
         if op == cs.OP_OR:
-            return f"(({a}!=0)||({w(e.dep(1))}!=0) ? 1 : 0)"
+            return f"(1-(1-{a})*(1-{w(e.dep(1))}))"
         if op == cs.OP_IF_ELSE_ZERO:
-            return f"({a}!=0 ? {w(e.dep(1))} : 0)"
+            return f"({a}*{w(e.dep(1))})"
         raise BondGraphError(f"casadi operation code {op} has no netlist equivalent (expression {e})")
 
     return w(x)

@@ -326,7 +326,8 @@ def run_ngspice(net: Netlist, t_end: float, t_step: float, max_step: float | Non
             raise SolverError(f"ngspice did not finish within {timeout_s} s") from None
         log = proc.stdout + proc.stderr
         # ngspice -b exits 1 after a successful .control run without .print lines: judge by output
-        failed = re.search(r"^\s*(error|fatal)", log, re.IGNORECASE | re.MULTILINE)
+        failed = re.search(r"^\s*(error|fatal)|simulation\(s\) aborted|timestep too small", log,
+                           re.IGNORECASE | re.MULTILINE)
         if failed or not os.path.exists(out):
             raise SolverError(f"ngspice failed (exit {proc.returncode}):\n{log[-3000:]}")
         with open(out) as fh:

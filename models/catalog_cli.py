@@ -1,0 +1,87 @@
+"""``pbc-bond list-models`` and ``pbc-bond run MODEL [--param name=value ...] [--plot FILE] [--json]``."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+
+def _boost(params):
+    from . import boost_converter as bc
+    r = bc.run(params.pop("set", "thesis") if isinstance(params.get("set"), str) else "thesis", **params)
+    return r.result, r.summary()
+
+
+def _lossless(params):
+    from . import pbc_lossless as pl
+    r = pl.run(params or None)
+    return r.result, {"E_exhaust_J": r.E_exhaust, "E_reclaimed_J": r.E_reclaimed, "efficiency_pct": r.efficiency_pct}
+
+
+def _prototype(params):
+    from . import pbc_prototype as pp
+    from pbc_bond.units import psig_to_pa
+    supply = psig_to_pa(params.pop("supply_psig", 80.0))
+    ev = pp.run_event(supply, params.pop("L2", 0.09144), params.pop("b", 0.26), extra=params or None)
+    return ev.result, {"dP_kPa": ev.dP_tank / 1e3, "E_reclaimed_J": ev.E_reclaimed, "eta_pct": 100 * ev.efficiency}
+
+
+def _converter(name):
+    def run(params):
+        from . import converters as cv
+        s = cv.steady_output(name, **params)
+        return s.pop("result"), {k: v for k, v in s.items() if k != "graph"}
+    return run
+
+
+MODELS = {
+    "pbc_prototype": ("Chapter III prototype: one reclamation event (params supply_psig, L2 [m], b, A_leak ...)", _prototype),
+    "pbc_lossless": ("Chapter II lossless PBC (params L1, L2, A_vent, A_check, p_exhaust, p_supply; SI)", _lossless),
+    "boost": ("Chapter II electrical boost converter, thesis values (params: any of the set, SI)", _boost),
+    "buck_boost": ("electrical buck-boost converter, PWM (params duty, period, L, C, R ...; SI)", _converter("buck_boost")),
+    "cuk": ("electrical Cuk converter, PWM (params duty, period, L, C, C1, R ...; SI)", _converter("cuk")),
+}
+
+
+def register_cli(sub) -> None:
+    ls = sub.add_parser("list-models", help="list the assembled models")
+    ls.set_defaults(func=list_main)
+    r = sub.add_parser("run", help="run a model: pbc-bond run MODEL [--param name=value ...]")
+    r.add_argument("model", choices=sorted(MODELS))
+    r.add_argument("--param", action="append", default=[], help="name=value (SI), repeatable")
+    r.add_argument("--plot", default=None, help="plot the model's states to this file")
+    r.add_argument("--json", action="store_true")
+    r.set_defaults(func=run_main)
+
+
+def list_main(args) -> int:
+    for name, (doc, _) in MODELS.items():
+        print(f"{name:14s} {doc}")
+    return 0
+
+
+def run_main(args) -> int:
+    params = {}
+    for item in args.param:
+        if "=" not in item:
+            raise SystemExit(f"pbc-bond run: --param needs name=value, got {item!r}")
+        k, v = item.split("=", 1)
+        try:
+            params[k] = float(v)
+        except ValueError:
+            params[k] = v
+    res, summary = MODELS[args.model][1](params)
+    if args.plot:
+        from pbc_bond.plotting import panels, save, traces
+        states = [n for n in res.graph and res.names if n.endswith((".q", ".p", ".z", ".v"))][:6]
+        fig, ax = panels(max(len(states), 1), f"pbc-bond run {args.model}")
+        for a, n in zip(ax, states):
+            traces(a, res.t, {n: res[n]}, n)
+        save(fig, args.plot)
+    if args.json:
+        print(json.dumps({k: (float(v) if isinstance(v, (np.floating, float, int)) else v) for k, v in summary.items()},
+                         indent=2))
+    else:
+        for k, v in summary.items():
+            print(f"{k:32s} {v}")
+    return 0

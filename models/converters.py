@@ -1,0 +1,64 @@
+"""Electrical buck-boost and Cuk converters (thesis Chapter IV's next topologies), assembled
+from the electrical parts with a PWM switch; ideal ratio ``V_out / V_in = -D / (1 - D)``."""
+from __future__ import annotations
+
+import numpy as np
+
+from pbc_bond import simulate
+from pbc_bond.components.electrical import (Capacitor, Circuit, Diode, Inductor, Resistor, Switch,
+                                            VoltageSource, pwm)
+
+DEFAULTS = {"V_in": 12.0, "L": 100e-6, "C": 100e-6, "C1": 10e-6, "R": 10.0, "period": 20e-6, "duty": 0.5,
+            "r_on": 10e-3, "r_off": 1e6, "g_on": 1e3, "g_off": 1e-6, "edge": 20e-9, "C_sw": 10e-9,
+            "t_end": 10e-3}
+
+
+def _common(c: Circuit, v: dict) -> None:
+    c.add(VoltageSource("V_in", v["V_in"]), "in", "0")
+
+
+def buck_boost(**overrides) -> Circuit:
+    """Switch in -> sw, inductor sw -> 0, diode out -> sw (inverting), C || R at out."""
+    v = {**DEFAULTS, **overrides}
+    c = Circuit("buck_boost")
+    _common(c, v)
+    c.add(Switch("SW", pwm(v["period"], v["duty"], v["edge"]), r_on=v["r_on"], r_off=v["r_off"]), "in", "sw")
+    c.add(Inductor("L", v["L"]), "sw", "0")
+    c.add(Capacitor("C_sw", v["C_sw"]), "sw", "0")
+    c.add(Diode("D", g_on=v["g_on"], g_off=v["g_off"], v_f=0.0, width=1e-2), "out", "sw")
+    c.add(Capacitor("C_out", v["C"]), "out", "0")
+    c.add(Resistor("R_load", v["R"]), "out", "0")
+    c.meta = v
+    return c
+
+
+def cuk(**overrides) -> Circuit:
+    """L1 in -> a, switch a -> 0, coupling C1 a -> b, diode b -> 0, L2 b -> out, C || R at out."""
+    v = {**DEFAULTS, **overrides}
+    c = Circuit("cuk")
+    _common(c, v)
+    c.add(Inductor("L1", v["L"]), "in", "a")
+    c.add(Switch("SW", pwm(v["period"], v["duty"], v["edge"]), r_on=v["r_on"], r_off=v["r_off"]), "a", "0")
+    c.add(Capacitor("C_sw", v["C_sw"]), "a", "0")
+    c.add(Capacitor("C1", v["C1"]), "a", "b")
+    c.add(Diode("D", g_on=v["g_on"], g_off=v["g_off"], v_f=0.0, width=1e-2), "b", "0")
+    c.add(Inductor("L2", v["L"]), "b", "out")
+    c.add(Capacitor("C_out", v["C"]), "out", "0")
+    c.add(Resistor("R_load", v["R"]), "out", "0")
+    c.meta = v
+    return c
+
+
+BUILDERS = {"buck_boost": buck_boost, "cuk": cuk}
+
+
+def steady_output(name: str, **overrides) -> dict:
+    """Simulate to ``t_end``; mean output voltage over the last 20 % and the ideal ratio."""
+    g = BUILDERS[name](**overrides)
+    v = g.meta
+    res = simulate(g, v["t_end"], n_out=2001, rtol=1e-8, atol=1e-10)
+    vo = res.effort("C_out", "p")
+    n = len(vo)
+    return {"model": name, "duty": v["duty"], "v_out_mean_V": float(np.mean(vo[int(0.8 * n):])),
+            "ideal_V": -v["duty"] / (1 - v["duty"]) * v["V_in"],
+            "ledger_relative_closure": res.ledger().relative_closure, "result": res, "graph": g}
