@@ -43,7 +43,26 @@ MODELS = {
 }
 
 
+def _graph(name):
+    if name == "boost":
+        from . import boost_converter as bc
+        return bc.build("thesis")
+    if name in ("buck_boost", "cuk"):
+        from . import converters as cv
+        return cv.BUILDERS[name]()
+    if name == "pbc_lossless":
+        from . import pbc_lossless as pl
+        return pl.build()
+    from . import pbc_prototype as pp
+    return pp.build()
+
+
 def register_cli(sub) -> None:
+    an = sub.add_parser("analogue", help="emit a model's analogue graph in another domain (and its netlist)")
+    an.add_argument("model", choices=sorted(MODELS))
+    an.add_argument("--to", default="electrical", help="target domain: electrical, mechanical_translation, volume_flow")
+    an.add_argument("--netlist", default=None, help="write the SPICE netlist of the (electrical) analogue here")
+    an.set_defaults(func=analogue_main)
     ls = sub.add_parser("list-models", help="list the assembled models")
     ls.set_defaults(func=list_main)
     r = sub.add_parser("run", help="run a model: pbc-bond run MODEL [--param name=value ...]")
@@ -84,4 +103,17 @@ def run_main(args) -> int:
     else:
         for k, v in summary.items():
             print(f"{k:32s} {v}")
+    return 0
+
+
+def analogue_main(args) -> int:
+    from pbc_bond.analogue import analogue
+    from pbc_bond.spice import netlist
+    g = analogue(_graph(args.model), args.to)
+    print(f"{g.name}: {len(g.elements)} elements, {len(g.bonds)} bonds in domain '{args.to}'")
+    if args.netlist:
+        if args.to != "electrical":
+            raise SystemExit("pbc-bond analogue: --netlist needs --to electrical")
+        netlist(g).write(args.netlist)
+        print(f"netlist written to {args.netlist}")
     return 0
