@@ -181,11 +181,7 @@ def _shooting_function(model: Model, exp: Experiment, o: SolverOptions) -> cs.Fu
     quad = any(_series_index(model, m.output)[0] == "q" for m in exp.measurements)
     F = model.integrator(grid, o, quad=quad)
     P = cs.MX.sym("p", model.np_)
-    x0, nom = model._x0(P)
-    nom = cs.if_else(nom > 0, nom, 1.0)
-    args = {"x0": x0 / nom, "p": cs.vertcat(P, nom)}
-    if model.nz:
-        args["z0"] = cs.DM.zeros(model.nz)
+    args, nom = model.symbolic_start(P)
     out = F(**args)
     X = out["xf"] * cs.repmat(nom, 1, len(grid))
     Z = out["zf"] if model.nz else cs.MX(0, len(grid))

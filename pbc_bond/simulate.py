@@ -160,6 +160,16 @@ class Model:
                                                          self._opts(o))
         return self._integrators[key]
 
+    def symbolic_start(self, P: cs.MX) -> tuple[dict, cs.MX]:
+        """Integrator arguments from a symbolic parameter vector ``P`` (initial states, scaled):
+        ``(args, nominal)``, for building functions of the parameters (fits, sweeps)."""
+        x0, nom = self._x0(P)
+        nom = cs.if_else(nom > 0, nom, 1.0)
+        args = {"x0": x0 / nom, "p": cs.vertcat(P, nom)}
+        if self.nz:
+            args["z0"] = cs.DM.zeros(self.nz)
+        return args, nom
+
     def consistent_z(self, x: np.ndarray, p: np.ndarray, t: float, z0: np.ndarray | None = None) -> np.ndarray:
         """Algebraic variables consistent with ``x`` (Newton on the algebraic equations)."""
         if not self.nz:

@@ -41,11 +41,7 @@ def final_values(model: Model, t_end: float, outputs: Sequence[str], rtol: float
     o = SolverOptions(rtol, atol, max_num_steps, None, False)
     F = model.integrator([0.0, t_end], o)
     P = cs.MX.sym("p", model.np_)
-    x0, nom = model._x0(P)
-    nom = cs.if_else(nom > 0, nom, 1.0)
-    args = {"x0": x0 / nom, "p": cs.vertcat(P, nom)}
-    if model.nz:
-        args["z0"] = cs.DM.zeros(model.nz)
+    args, nom = model.symbolic_start(P)
     out = F(**args)
     cols = []
     for kind, i in idx:
