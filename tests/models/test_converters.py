@@ -32,3 +32,17 @@ def test_run_model_with_a_parameter(capsys):
     assert main(["run", "cuk", "--param", "duty=0.4", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["duty"] == 0.4 and out["v_out_mean_V"] < 0
+
+
+@pytest.mark.parametrize("name", ["buck_boost", "cuk"])
+def test_converters_match_ngspice_within_one_percent_of_range(name):
+    import numpy as np
+
+    from pbc_bond.spice import netlist, run_ngspice
+    s = cv.steady_output(name, duty=0.5, t_end=3e-3)
+    g, r = s["graph"], s["result"]
+    v = g.meta
+    # ngspice's own Newton needs reltol 1e-4 here (at 1e-6 it aborts at the first switch-off)
+    sr = run_ngspice(netlist(g), v["t_end"], v["t_end"] / 2000, max_step=v["period"] * 0.5 / 20, reltol=1e-4)
+    ours = r.effort("C_out", "p")
+    assert np.max(np.abs(np.interp(r.t, sr.t, sr.effort("C_out", "p")) - ours)) / np.ptp(ours) < 0.01
