@@ -8,7 +8,7 @@ import numpy as np
 
 def _boost(params):
     from . import boost_converter as bc
-    r = bc.run(params.pop("set", "thesis") if isinstance(params.get("set"), str) else "thesis", **params)
+    r = bc.run(str(params.pop("set", "thesis")), **params)
     return r.result, r.summary()
 
 
@@ -92,7 +92,7 @@ def run_main(args) -> int:
     res, summary = MODELS[args.model][1](params)
     if args.plot:
         from pbc_bond.plotting import panels, save, traces
-        states = [n for n in res.graph and res.names if n.endswith((".q", ".p", ".z", ".v"))][:6]
+        states = [n for n in res.names if n.endswith((".q", ".p", ".z", ".v"))][:6]
         fig, ax = panels(max(len(states), 1), f"pbc-bond run {args.model}")
         for a, n in zip(ax, states):
             traces(a, res.t, {n: res[n]}, n)

@@ -13,40 +13,51 @@ DEFAULTS = {"V_in": 12.0, "L": 100e-6, "C": 100e-6, "C1": 10e-6, "R": 10.0, "per
             "t_end": 10e-3}
 
 
-def _common(c: Circuit, v: dict) -> None:
+def _circuit(name: str, v: dict) -> Circuit:
+    """A circuit with the supply at node ``in`` (the part every converter starts from)."""
+    c = Circuit(name)
     c.add(VoltageSource("V_in", v["V_in"]), "in", "0")
+    c.meta = v
+    return c
+
+
+def _switch(v: dict) -> Switch:
+    return Switch("SW", pwm(v["period"], v["duty"], v["edge"]), r_on=v["r_on"], r_off=v["r_off"])
+
+
+def _diode(v: dict) -> Diode:
+    return Diode("D", g_on=v["g_on"], g_off=v["g_off"], v_f=0.0, width=1e-2)
+
+
+def _load(c: Circuit, v: dict) -> Circuit:
+    """Output capacitor and load resistor at node ``out``."""
+    c.add(Capacitor("C_out", v["C"]), "out", "0")
+    c.add(Resistor("R_load", v["R"]), "out", "0")
+    return c
 
 
 def buck_boost(**overrides) -> Circuit:
     """Switch in -> sw, inductor sw -> 0, diode out -> sw (inverting), C || R at out."""
     v = {**DEFAULTS, **overrides}
-    c = Circuit("buck_boost")
-    _common(c, v)
-    c.add(Switch("SW", pwm(v["period"], v["duty"], v["edge"]), r_on=v["r_on"], r_off=v["r_off"]), "in", "sw")
+    c = _circuit("buck_boost", v)
+    c.add(_switch(v), "in", "sw")
     c.add(Inductor("L", v["L"]), "sw", "0")
     c.add(Capacitor("C_sw", v["C_sw"]), "sw", "0")
-    c.add(Diode("D", g_on=v["g_on"], g_off=v["g_off"], v_f=0.0, width=1e-2), "out", "sw")
-    c.add(Capacitor("C_out", v["C"]), "out", "0")
-    c.add(Resistor("R_load", v["R"]), "out", "0")
-    c.meta = v
-    return c
+    c.add(_diode(v), "out", "sw")
+    return _load(c, v)
 
 
 def cuk(**overrides) -> Circuit:
     """L1 in -> a, switch a -> 0, coupling C1 a -> b, diode b -> 0, L2 b -> out, C || R at out."""
     v = {**DEFAULTS, **overrides}
-    c = Circuit("cuk")
-    _common(c, v)
+    c = _circuit("cuk", v)
     c.add(Inductor("L1", v["L"]), "in", "a")
-    c.add(Switch("SW", pwm(v["period"], v["duty"], v["edge"]), r_on=v["r_on"], r_off=v["r_off"]), "a", "0")
+    c.add(_switch(v), "a", "0")
     c.add(Capacitor("C_sw", v["C_sw"]), "a", "0")
     c.add(Capacitor("C1", v["C1"]), "a", "b")
-    c.add(Diode("D", g_on=v["g_on"], g_off=v["g_off"], v_f=0.0, width=1e-2), "b", "0")
+    c.add(_diode(v), "b", "0")
     c.add(Inductor("L2", v["L"]), "b", "out")
-    c.add(Capacitor("C_out", v["C"]), "out", "0")
-    c.add(Resistor("R_load", v["R"]), "out", "0")
-    c.meta = v
-    return c
+    return _load(c, v)
 
 
 BUILDERS = {"buck_boost": buck_boost, "cuk": cuk}
