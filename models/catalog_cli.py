@@ -63,6 +63,12 @@ def register_cli(sub) -> None:
     an.add_argument("--to", default="electrical", help="target domain: electrical, mechanical_translation, volume_flow")
     an.add_argument("--netlist", default=None, help="write the SPICE netlist of the (electrical) analogue here")
     an.set_defaults(func=analogue_main)
+    dr = sub.add_parser("draw", help="draw a model's bond graph (half-arrows, causal strokes): pbc-bond draw MODEL --out FILE.png")
+    dr.add_argument("model", choices=sorted(MODELS))
+    dr.add_argument("--out", required=True, help="image file to write (png, svg, pdf)")
+    dr.add_argument("--layout", default="auto", choices=("auto", "graphviz", "networkx"))
+    dr.add_argument("--params", type=int, default=2, help="parameter values shown per element")
+    dr.set_defaults(func=draw_main)
     ls = sub.add_parser("list-models", help="list the assembled models")
     ls.set_defaults(func=list_main)
     r = sub.add_parser("run", help="run a model: pbc-bond run MODEL [--param name=value ...]")
@@ -116,4 +122,13 @@ def analogue_main(args) -> int:
             raise SystemExit("pbc-bond analogue: --netlist needs --to electrical")
         netlist(g).write(args.netlist)
         print(f"netlist written to {args.netlist}")
+    return 0
+
+
+def draw_main(args) -> int:
+    from pbc_bond.draw import draw
+    g = _graph(args.model)
+    d = draw(g, layout=args.layout, params=args.params, title=f"{args.model} ({g.name})")
+    d.save(args.out)
+    print(f"{args.out}: {len(g.elements)} elements, {len(g.bonds)} bonds, layout {d.layout}")
     return 0

@@ -5,11 +5,13 @@ Public API
 BondGraph, new          assemble a graph (verbs: add, connect, expose, param)
 assign_causality        SCAP, returns a Causality
 build_dae               the casadi DAE of a graph
+draw                    render a graph as a bond graph (matplotlib)
 Model, simulate         compile once, simulate with cvodes/idas; Result with a Ledger
 domains, smooth, units  energy domains, smooth regularisations, unit helpers at the edges
 """
 from . import domains, smooth, units
 from .causality import Causality, assign_causality
+from .draw import Drawing, draw
 from .element import EFFORT_OUT, FLOW_OUT, Element, Parameter, Port
 from .equations import DAE, build_dae
 from .errors import (BondConnectionError, BondGraphError, CausalityError, ParameterError,
@@ -22,6 +24,6 @@ __all__ = [
     "BondGraph", "new", "PortRef", "Element", "Parameter", "Port", "EFFORT_OUT", "FLOW_OUT",
     "assign_causality", "Causality", "build_dae", "DAE", "Model", "simulate", "Result", "Ledger",
     "BondGraphError", "BondConnectionError", "CausalityError", "ParameterError", "SolverError",
-    "domains", "smooth", "units",
+    "draw", "Drawing", "domains", "smooth", "units",
 ]
 __version__ = "0.1.0"
