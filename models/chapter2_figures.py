@@ -11,7 +11,15 @@ from .boost_converter import BoostRun
 from .pbc_lossless import LosslessRun
 
 
-def boost_figures(run: BoostRun, path: str, spice=None) -> str:
+def _finish(fig, path: str | None):
+    """Save and close (returns the path), or return the figure when ``path`` is None."""
+    if path is None:
+        fig.tight_layout()
+        return fig
+    return save(fig, path)
+
+
+def boost_figures(run: BoostRun, path: str | None = None, spice=None):
     """Fig 2-2 load voltage, 2-3 inductor current, 2-4 energy exchange, 2-5 its zoom at switch-off."""
     v = run.graph.meta
     fig, ax = panels(4, f"Boost converter, {v['period'] * 1e3:g} ms period, duty {v['duty']:g} (Fig 2-2..2-5)",
@@ -31,10 +39,10 @@ def boost_figures(run: BoostRun, path: str, spice=None) -> str:
     w = (run.t > t_off - 0.1 * t_off) & (run.t < t_off + 0.5 * t_off)
     traces(ax[3], run.t[w] * 1e3, {"E_L": run.E_L[w], "E_C": run.E_C[w]}, "energy (J)",
            xlabel="time (ms)", title="Fig 2-5: zoom at switch opening")
-    return save(fig, path)
+    return _finish(fig, path)
 
 
-def lossless_figures(run: LosslessRun, path: str) -> str:
+def lossless_figures(run: LosslessRun, path: str | None = None):
     """Fig 2-7 P2 spike, 2-8 ball velocity, 2-10 the four energies, 2-11 their zoom."""
     r = run.result
     E = run.energies()
@@ -48,10 +56,10 @@ def lossless_figures(run: LosslessRun, path: str) -> str:
     n = np.searchsorted(r.t, 0.06)
     traces(ax[3], r.t[:n], {k: val[:n] for k, val in series.items()}, "energy (J)",
            title="Fig 2-11: first cycles")
-    return save(fig, path)
+    return _finish(fig, path)
 
 
-def sweep_figure(L1: np.ndarray, L2: np.ndarray, E: np.ndarray, path: str) -> str:
+def sweep_figure(L1: np.ndarray, L2: np.ndarray, E: np.ndarray, path: str | None = None):
     """Fig 2-9: reclaimed energy over L1 x L2 (a heat map)."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.5))
@@ -63,4 +71,4 @@ def sweep_figure(L1: np.ndarray, L2: np.ndarray, E: np.ndarray, path: str) -> st
     ax.set_ylabel("L2, vent to top (mm)")
     ax.set_title("Fig 2-9: energy reclaimed by tube lengths (lossless PBC)")
     ax.legend(loc="upper left", fontsize=8)
-    return save(fig, path)
+    return _finish(fig, path)

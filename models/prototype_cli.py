@@ -68,23 +68,24 @@ def simulate_main(args) -> int:
     return 0
 
 
-def plot_traces(events, path: str) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def plot_traces(events, path: str | None = None, title: str = "simulated exhaust and tank pressure"):
+    """Exhaust pressure below the ball and tank pressure (Fig 3-5..3-10 style), kPa with psig.
 
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    Returns the figure if ``path`` is None, else saves it and returns the path.
+    """
+    from pbc_bond.plotting import panels, psig_twin, save
+
+    fig, (a1, a2) = panels(2, title, height=3.0)
     for i, e in enumerate(events):
         r = e.result
-        a1.plot(r.t, pa_to_psig(r["cell.V1.p"]), lw=1, label=f"event {i + 1}" if len(events) > 1 else "exhaust (below ball)")
-        a2.plot(r.t, pa_to_psig(r["tank.p"]), lw=1)
-    a1.set_ylabel("exhaust pressure below ball (psig)")
-    a2.set_ylabel("tank pressure (psig)")
+        lab = f"event {i + 1}" if len(events) > 1 else "pbc-bond"
+        a1.plot(r.t, r["cell.V1.p"] * 1e-3, lw=1, label=lab)
+        a2.plot(r.t, r["tank.p"] * 1e-3, lw=1, label=lab)
+    a1.set_ylabel("exhaust pressure below ball (kPa abs)")
+    a2.set_ylabel("tank pressure (kPa abs)")
     a2.set_xlabel("time (s)")
-    a1.set_title("Fig 3-5/3-6 style: simulated exhaust and tank pressure")
     for a in (a1, a2):
-        a.grid(True)
-    a1.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+        a.grid(True, alpha=0.4)
+        psig_twin(a)
+    a1.legend(fontsize=8)
+    return fig if path is None else save(fig, path)

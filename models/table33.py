@@ -91,11 +91,13 @@ def format_table(results: list[RowResult], s: dict) -> str:
     return "\n".join(lines)
 
 
-def plot(results: list[RowResult], path: str) -> None:
-    """Fig 3-13: experimental means with min-max bars, the thesis's Sim, ours (80 psig)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def plot(results: list[RowResult], path: str | None = None):
+    """Fig 3-13: experimental means with min-max bars, the thesis's Sim, ours (80 psig).
+
+    Returns the figure if ``path`` is None, else saves it and returns the path.
+    """
+    from pbc_bond.plotting import pyplot, save
+    plt = pyplot()
 
     trials = exp_trials_80psig()
     fig, ax = plt.subplots(figsize=(8, 5))
@@ -123,9 +125,7 @@ def plot(results: list[RowResult], path: str) -> None:
     ax2.set_ylim(lo * 1e3 * V_tank / 0.4, hi * 1e3 * V_tank / 0.4)
     ax2.set_ylabel("energy reclaimed, eq 29 (J)")
     ax.legend(loc="lower center")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return fig if path is None else save(fig, path)
 
 
 def main(args) -> int:

@@ -46,3 +46,16 @@ def save(fig, path: str, dpi: int = 120) -> str:
     fig.savefig(path, dpi=dpi)
     pyplot().close(fig)
     return path
+
+
+def psig_twin(ax, label: str = "psig"):
+    """Add a right-hand axis in gauge psi to an axis whose data are absolute pressures in kPa.
+
+    Uses the thesis's conversion (:func:`pbc_bond.units.pa_to_psig`), so both scales agree
+    with the figures of the thesis.
+    """
+    from .units import pa_to_psig, psig_to_pa
+    sec = ax.secondary_yaxis("right", functions=(lambda kpa: pa_to_psig(np.asarray(kpa) * 1e3),
+                                                 lambda psig: psig_to_pa(np.asarray(psig)) * 1e-3))
+    sec.set_ylabel(label)
+    return sec
