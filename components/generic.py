@@ -52,6 +52,13 @@ class Se(_OnePort):
     def fixed_causality(self):
         return {"p": EFFORT_OUT}
 
+    def reflected(self, modulus, domain):
+        """Seen through ``e1 = A e2``: the effort ``e/A`` (a force becomes a pressure)."""
+        new = self._copy_in(domain, e=self.value_of("e") / modulus)
+        if self.modulus is not None:
+            new.modulus = lambda v: self.modulus(v) / modulus
+        return new
+
     def law(self, ctx):
         if self.modulus is not None:
             ctx.set_e("p", self.modulus(ctx.ref))
@@ -79,6 +86,13 @@ class Sf(_OnePort):
 
     def fixed_causality(self):
         return {"p": FLOW_OUT}
+
+    def reflected(self, modulus, domain):
+        """Seen through ``e1 = A e2``: the flow ``A f`` (a velocity becomes a volume flow)."""
+        new = self._copy_in(domain, f=self.value_of("f") * modulus)
+        if self.modulus is not None:
+            new.modulus = lambda v: self.modulus(v) * modulus
+        return new
 
     def law(self, ctx):
         value = self.modulus(ctx.ref) if self.modulus is not None else ctx.param("f")
@@ -135,6 +149,12 @@ class C(_OnePort):
     def accepts_derivative(self) -> bool:
         return self.nl_law is None
 
+    def reflected(self, modulus, domain):
+        """Seen through ``e1 = A e2``: ``c A^2``, displacement ``A q`` (a spring becomes a volume compliance)."""
+        if self.nl_law is not None:
+            return super().reflected(modulus, domain)
+        return self._copy_in(domain, c=self.value_of("c") * modulus**2, q0=self.value_of("q0") * modulus)
+
     def law(self, ctx):
         c = ctx.param("c")
         if ctx.causality("p") == EFFORT_OUT:
@@ -152,14 +172,23 @@ class C(_OnePort):
             ctx.energy(c * e**2 / 2)
 
     def spice(self, sp):
-        if self.nl_law is not None:
-            raise NotImplementedError(f"C '{self.name}': a nonlinear capacitance has no SPICE card here")
         a, b = sp.nodes("p")
         c = sp.param("c")
+        if self.nl_law is not None:
+            # the charge on an integrator node, the law as a behavioural voltage source
+            qn = f"q_{sp.name}"
+            sp.card(f"B{sp.name}_q 0 {qn} I = I({sp.sense('p')})")
+            sp.card(f"C{sp.name}_q {qn} 0 1 IC={sp.param('q0'):.12g}")
+            sp.card(f"B{sp.name} {a} {b} V = {sp.print(self.nl_law(sp.node_voltage(qn), sp.param))}")
+            return
         sp.card(f"C{sp.name} {a} {b} {c:.12g} IC={sp.param('q0') / c:.12g}")
 
     def spice_state(self, state, sp):
-        return sp.param("c") * sp.e("p") if state == "q" else None
+        if state != "q":
+            return None
+        if self.nl_law is not None:
+            return sp.node_voltage(f"q_{sp.name}")
+        return sp.param("c") * sp.e("p")
 
 
 class I(_OnePort):
@@ -183,6 +212,10 @@ class I(_OnePort):
 
     def accepts_derivative(self) -> bool:
         return True
+
+    def reflected(self, modulus, domain):
+        """Seen through ``e1 = A e2``: inertance ``m/A^2``, momentum ``p/A``."""
+        return self._copy_in(domain, m=self.value_of("m") / modulus**2, p0=self.value_of("p0") / modulus)
 
     def law(self, ctx):
         m = ctx.param("m")
@@ -237,6 +270,12 @@ class R(_OnePort):
 
     def arbitrary_causality(self):
         return {"p": FLOW_OUT}
+
+    def reflected(self, modulus, domain):
+        """Seen through ``e1 = A e2``: ``r/A^2`` (a damper ``b`` becomes a flow resistance ``b/A^2``)."""
+        if self.flow_law is not None or self.effort_law is not None:
+            return super().reflected(modulus, domain)
+        return self._copy_in(domain, r=self.value_of("r") / modulus**2)
 
     def law(self, ctx):
         if ctx.causality("p") == FLOW_OUT:
@@ -364,6 +403,10 @@ class _Junction(Element):
         self.domain = domain
         self._ports: list[str] = []
         super().__init__(name)
+
+    def reflected(self, modulus, domain):
+        """A junction keeps its structure in the other domain."""
+        return self._copy_in(domain)
 
     def grow_port(self) -> str:
         n = f"p{len(self._ports) + 1}"

@@ -14,6 +14,14 @@ from pbc_bond.smooth import ramp, ramp_integral, ramp_slope
 
 from .generic import R
 
+
+def _float(x) -> float:
+    """A reflection modulus as a number (netlists need numbers; symbolic areas are refused)."""
+    try:
+        return float(x)
+    except (TypeError, RuntimeError):
+        raise NotImplementedError(f"a netlist needs a numeric piston area, got the expression {x}") from None
+
 G0 = 9.80665  # m/s^2, as the thesis's 9806.65 mm/s^2
 
 
@@ -46,33 +54,67 @@ class Mass(Element):
         Parameter("floor", 0.0, "m", doc="position of the event floor (with event_floor=True)"),
     )
 
+    #: port domain and reflection modulus A: with A != 1 the port carries pressure and volume
+    #: flow A*v (the body seen through its piston area, see :meth:`reflected`)
+    domain = TRANSLATION
+    area: object = 1.0
+
     def __init__(self, name: str, event_floor: bool = False, **params) -> None:
         self.event_floor = event_floor
         super().__init__(name, **params)
 
     def port_list(self):
-        return [Port("p", TRANSLATION)]
+        return [Port("p", self.domain)]
 
     def preferred_causality(self):
         return {"p": FLOW_OUT}
 
+    def reflected(self, modulus, domain):
+        """The body seen through its piston area ``A`` (``e1 = A e2``): an inertance ``m/A^2``
+        in series with the weight's pressure ``m g/A``; states, position and velocity stay
+        physical, so laws that use ``z`` (a position-switched vent) need no change."""
+        new = self._copy_in(domain)
+        new.area = self.area * modulus
+        return new
+
     def law(self, ctx):
-        m, g = ctx.param("m"), ctx.param("g")
+        m, g, A = ctx.param("m"), ctx.param("g"), self.area
         if ctx.causality("p") != FLOW_OUT:
             raise NotImplementedError(
                 f"mass '{self.name}' is in derivative causality; give the body it is tied to a compliance")
         p = ctx.state("p", m * ctx.param("v0"), nominal=m * 1.0)
         z = ctx.state("z", ctx.param("z0"), nominal=0.1)
         v = p / m
-        ctx.der("p", ctx.e("p") - m * g)
+        ctx.der("p", A * ctx.e("p") - m * g)
         ctx.der("z", v)
-        ctx.set_f("p", v)
+        ctx.set_f("p", A * v)
         ctx.energy(p**2 / (2 * m) + m * g * z)
         ctx.output("v", v)
         if self.event_floor:
             # a rigid floor as an event: z crosses the floor downwards -> p := -e p
             ctx.event(z - ctx.param("floor"), {"p": -ctx.param("restitution") * p}, direction=-1,
                       name=f"{self.name}.floor")
+
+    def spice(self, sp):
+        """An inductor ``m/A^2`` in series with the weight ``m g/A``; position on an integrator node."""
+        if self.event_floor:
+            raise NotImplementedError(f"mass '{self.name}': an event floor has no SPICE equivalent")
+        a, b = sp.nodes("p")
+        m, g, A = sp.param("m"), sp.param("g"), _float(self.area)
+        mid = f"m_{sp.name}"
+        sp.card(f"L{sp.name} {a} {mid} {m / A**2:.12g} IC={A * sp.param('v0'):.12g}")
+        sp.card(f"V{sp.name}_w {mid} {b} {m * g / A:.12g}")
+        z = f"z_{sp.name}"
+        sp.card(f"B{sp.name}_z 0 {z} I = I({sp.sense('p')})/{A:.12g}")
+        sp.card(f"C{sp.name}_z {z} 0 1 IC={sp.param('z0'):.12g}")
+
+    def spice_state(self, state, sp):
+        A = _float(self.area)
+        if state == "z":
+            return sp.node_voltage(f"z_{sp.name}")
+        if state == "p":
+            return sp.param("m") * sp.f("p") / A
+        return None
 
 
 def Damper(name: str, b: float | cs.SX) -> R:
@@ -114,25 +156,51 @@ class EndStop(Element):
         Parameter("direction", 1.0, "1", (-1.0, 1.0), "+1 ceiling, -1 floor"),
     )
 
+    domain = TRANSLATION
+    area: object = 1.0  # reflection modulus, see Mass
+
     def port_list(self):
-        return [Port("p", TRANSLATION)]
+        return [Port("p", self.domain)]
 
     def preferred_causality(self):
         return {"p": EFFORT_OUT}
 
+    def reflected(self, modulus, domain):
+        """The stop seen through the body's piston area ``A``: pressure ``force/A`` against volume
+        flow ``A v``; its displacement state stays a length."""
+        new = self._copy_in(domain)
+        new.area = self.area * modulus
+        return new
+
+    def _force(self, q, v, par):
+        k, c, w, s = par("k"), par("c"), par("width"), par("direction")
+        d = s * q - par("gap")
+        dd = s * v
+        return d, dd, k * ramp(d, w) + c * ramp_slope(d, w) * dd
+
     def law(self, ctx):
         k, c, w, s = ctx.param("k"), ctx.param("c"), ctx.param("width"), ctx.param("direction")
+        A = self.area
         q = ctx.state("q", 0.0, nominal=cs.fmax(w, 1e-6))
-        v = ctx.f("p")
+        v = ctx.f("p") / A
         ctx.der("q", v)
-        d = s * q - ctx.param("gap")
-        dd = s * v
-        force = k * ramp(d, w) + c * ramp_slope(d, w) * dd
-        ctx.set_e("p", s * force)
+        d, dd, force = self._force(q, v, ctx.param)
+        ctx.set_e("p", s * force / A)
         ctx.energy(k * ramp_integral(d, w))
         ctx.dissipation(c * ramp_slope(d, w) * dd**2)
         ctx.output("penetration", d)
         ctx.output("force", force)
+
+    def spice(self, sp):
+        """A behavioural voltage source ``s force(q, v)/A``; ``q`` on an integrator node."""
+        a, b = sp.nodes("p")
+        A = _float(self.area)
+        qn = f"q_{sp.name}"
+        sp.card(f"B{sp.name}_q 0 {qn} I = I({sp.sense('p')})/{A:.12g}")
+        sp.card(f"C{sp.name}_q {qn} 0 1 IC=0")
+        q, v = sp.node_voltage(qn), sp.f("p") / A
+        _, _, force = self._force(q, v, sp.param)
+        sp.card(f"B{sp.name} {a} {b} V = {sp.print(sp.param('direction') * force / A)}")
 
 
 def restitution_damping(e, k, m):

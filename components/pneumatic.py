@@ -17,6 +17,8 @@ from pbc_bond.domains import THERMOFLUID, VOLUME_FLOW
 from pbc_bond.element import EFFORT_OUT, FLOW_OUT, Element, Modulus, Parameter, Port
 from pbc_bond.smooth import reg_root, smooth_step
 
+from .generic import R as _R, Se as _Se, One as _One, Zero as _Zero, C as _C
+
 POS = (0.0, math.inf)
 GAS_PARAMS = (
     Parameter("gamma", 1.4, "1", (1.0 + 1e-9, 2.0), "heat capacity ratio"),
@@ -156,6 +158,45 @@ class GasVolume(Element):
         ctx.output("T", T)
         ctx.output("V", V)
 
+    # ---------------------------------------------------------------- analogue
+    def operating_point(self):
+        """(p, T) at t = 0: the operating point of the analogue rules."""
+        return self.value_of("p0"), self.value_of("T0")
+
+    def analogue_part(self, ctx):
+        """Gas volume -> a 0-junction node with a capacitor charged to p; every port (fluid
+        ports and the wall) becomes a port of the node.  The charge ``q`` is the volume of gas
+        pushed in (inflow at the reference density, plus the wall's volume decrease).
+
+        ``ctx.capacitance == "linear"``: ``C = V/(gamma p)`` at the operating point (linearised
+        eq 7, ``dp/dt = gamma p/V (Q_in - dV/dt)``), valid for small swings.
+        ``"isentropic"``: the same law at large swings, ``p = p_op (V/(V - q))^gamma`` (the
+        adiabatic compression of eq 7 in terms of the displaced volume), whose slope at q = 0 is
+        the linear capacitance; it stays positive when the ball sweeps most of the volume.
+        """
+        from pbc_bond.graph import BondGraph
+        p_op, _ = ctx.operating_point(self.name)
+        V_op = ctx.operating_volume(self.name, self.value_of("V0"))
+        gam = self.value_of("gamma")
+        c = V_op / (gam * p_op)
+        p0 = self.value_of("p0")
+        part = BondGraph(self.name)
+        node = _Zero("node", VOLUME_FLOW)
+        if ctx.capacitance == "linear":
+            cap = _C("C", VOLUME_FLOW, c=c, q0=c * p0)
+        elif ctx.capacitance == "isentropic":
+            q0 = V_op * (1 - (p_op / p0) ** (1 / gam))  # charge at which the law gives p0
+            work = lambda q: p_op * V_op**gam / (gam - 1) * (V_op - q) ** (1 - gam)  # integral of p dq
+            cap = _C("C", VOLUME_FLOW, c=c, q0=q0, law=lambda q, par: p_op * (V_op / (V_op - q)) ** gam,
+                     energy=lambda q, par: work(q) - work(q0))  # zero at the initial state
+        else:
+            raise ValueError(f"analogue: capacitance must be 'linear' or 'isentropic', not {ctx.capacitance!r}")
+        part.add(node, cap)
+        part.connect("node", "C")
+        for port in self.port_list():
+            part.expose(("node", node.grow_port()), port.name)
+        return part, {}
+
 
 class Orifice(Element):
     """A compressible-flow orifice between ports ``a`` and ``b`` (an R-field of fixed causality).
@@ -204,6 +245,35 @@ class Orifice(Element):
         ctx.integral("m_passed", mdot)
         ctx.integral("H_passed", hdot)
 
+    def analogue_part(self, ctx):
+        """Orifice -> a behavioural resistor with the same law (eq 9-12) on a series
+        1-junction between ``a`` and ``b``: volume flow ``Q = m_dot(p_a, p_b)/rho_ref`` with
+        ``rho_ref`` the density at the operating point of the element on the ``a`` side (the
+        upstream side of forward flow).  A modulated area (vent, check valve) keeps its law:
+        positions and pressures it reads exist in the analogue too, so a position-switched vent
+        becomes a switch driven by the integral of the inductor current (the ball position)."""
+        from pbc_bond.graph import BondGraph
+        p_a, T_a = ctx.operating_point_at(self.name, "a")
+        gam, Rg, cd, reg = (self.value_of(k) for k in ("gamma", "R", "cd", "reg"))
+        rho = p_a / (Rg * T_a)
+
+        def flow(e, v):
+            area = self.area_law(v) if self.area_law else self.value_of("area")
+            # floored at 1 Pa: a circuit solver starts Newton from all-zero node voltages,
+            # outside the law's domain (p > 0); physical pressures are unaffected
+            pa, pb = cs.fmax(v("a.e"), 1.0), cs.fmax(v("b.e"), 1.0)
+            mdot, _ = orifice_mass_flow(pa, T_a, pb, T_a, area, cd, gam, Rg, reg)
+            return mdot / rho
+
+        part = BondGraph(self.name)
+        j = _One("j", VOLUME_FLOW)
+        pa, pb = j.grow_port(), j.grow_port()
+        part.add(j, _R("R", VOLUME_FLOW, flow_law=flow))
+        part.connect("j", "R")
+        part.expose(("j", pa), "a")
+        part.expose(("j", pb), "b")
+        return part, {"a": "in", "b": "out"}
+
 
 class PressureSource(Element):
     """A reservoir at fixed pressure and temperature (atmosphere, supply line): a fluid Se.
@@ -225,3 +295,14 @@ class PressureSource(Element):
     def law(self, ctx):
         ctx.set_e("p", cs.vertcat(ctx.param("p"), ctx.param("T")))
         ctx.integral("m_delivered", -ctx.f("p")[0])
+
+    def operating_point(self):
+        return self.value_of("p"), self.value_of("T")
+
+    def analogue_part(self, ctx):
+        """Reservoir -> an effort source at its pressure (the supply voltage of the analogue)."""
+        from pbc_bond.graph import BondGraph
+        part = BondGraph(self.name)
+        part.add(_Se("Se", VOLUME_FLOW, e=self.value_of("p")))
+        part.expose("Se.p", "p")
+        return part, {}

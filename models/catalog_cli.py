@@ -62,6 +62,8 @@ def register_cli(sub) -> None:
     an.add_argument("model", choices=sorted(MODELS))
     an.add_argument("--to", default="electrical", help="target domain: electrical, mechanical_translation, volume_flow")
     an.add_argument("--netlist", default=None, help="write the SPICE netlist of the (electrical) analogue here")
+    an.add_argument("--spice", action="store_true", help="pbc_lossless: run the analogue's netlist in ngspice too")
+    an.add_argument("--plot", default=None, help="pbc_lossless: PBC vs analogue (and boost) in natural units")
     an.set_defaults(func=analogue_main)
     dr = sub.add_parser("draw", help="draw a model's bond graph (half-arrows, causal strokes): pbc-bond draw MODEL --out FILE.png")
     dr.add_argument("model", choices=sorted(MODELS))
@@ -115,13 +117,31 @@ def run_main(args) -> int:
 def analogue_main(args) -> int:
     from pbc_bond.analogue import analogue
     from pbc_bond.spice import netlist
-    g = analogue(_graph(args.model), args.to)
+    if args.model == "pbc_lossless" and args.to == "electrical":
+        from . import pbc_lossless as pl
+        g = pl.electrical_analogue()  # with the operating points the model documents
+    else:
+        g = analogue(_graph(args.model), args.to)
     print(f"{g.name}: {len(g.elements)} elements, {len(g.bonds)} bonds in domain '{args.to}'")
     if args.netlist:
         if args.to != "electrical":
             raise SystemExit("pbc-bond analogue: --netlist needs --to electrical")
         netlist(g).write(args.netlist)
         print(f"netlist written to {args.netlist}")
+    if args.spice or args.plot:
+        if args.model != "pbc_lossless" or args.to != "electrical":
+            raise SystemExit("pbc-bond analogue: --spice/--plot compare pbc_lossless with its electrical analogue")
+        from . import analogue_comparison as ac
+        from . import boost_converter as bc
+        cmp = ac.compare(spice=args.spice)
+        rec = ac.reclaimed(cmp)
+        print(f"first exchange cycle ({cmp.t[-1] * 1e3:.0f} ms): gas delivered to the supply "
+              f"{rec['pneumatic_kg'] * 1e6:.3f} mg (PBC), {rec['analogue_kg'] * 1e6:.3f} mg (analogue)")
+        for k, d in cmp.deviation_pct.items():
+            print(f"ngspice vs pbc-bond on the analogue, {k}: {d:.3f} % of range")
+        if args.plot:
+            ac.figure(cmp, bc.run("thesis"), args.plot)
+            print(f"plot written to {args.plot}")
     return 0
 
 

@@ -84,6 +84,33 @@ def build(geometry: str = "eq10") -> BondGraph:
     return g
 
 
+def electrical_analogue(geometry: str = "eq10", capacitance: str = "isentropic") -> BondGraph:
+    """The electrical analogue of the lossless PBC, by :func:`pbc_bond.analogue.analogue`.
+
+    The ball becomes an inductor ``m/A^2`` in series with its weight ``m g/A``, V1 and V2
+    capacitors, the vents switches driven by the ball position (the integral of the inductor
+    current over A), the check valve a diode into the supply (an effort source).  Operating
+    points, chosen where each element does its work:
+
+    * V1 (the exhaust gas): its initial state (p_exhaust, V1 at rest);
+    * V2: on the isentrope from the vent closing (``V = A (L2 + D/2)`` at atmosphere) through
+      the supply pressure, i.e. ``(p_supply, A (L2 + D/2) (p_atm/p_supply)^(1/gamma))``: the
+      state in which it delivers gas through the check valve;
+    * the check valve at the supply's density, the V2 vent at atmosphere's.
+    """
+    from pbc_bond.analogue import analogue
+    g = build(geometry)
+    meta, T0 = g.meta, value("T_room")
+    p_sup, L2 = g.params["p_supply"].symbol, g.params["L2"].symbol
+    D = value("D")
+    V_close = meta["A"] * (L2 + D / 2)
+    V2_op = V_close * (meta["P_atm"] / p_sup) ** (1 / meta["gamma"])
+    return analogue(g, "electrical", name="pbc_lossless_electrical", capacitance=capacitance,
+                    operating_point={"cell.V2": (p_sup, T0), "cv.orifice": (p_sup, T0),
+                                     "cell.vent2": (meta["P_atm"], T0)},
+                    volumes={"cell.V2": V2_op})
+
+
 _MODELS: dict[str, Model] = {}
 
 

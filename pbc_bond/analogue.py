@@ -1,48 +1,264 @@
-"""Analogues: the same bond graph in another energy domain, element by element.
+"""Analogues: the same bond graph in another energy domain.
 
 The effort/flow analogy maps a one-dimensional power domain onto another (voltage <-> force <->
-pressure, current <-> velocity <-> volume flow): every element keeps its law and parameters
-(a capacitance stays a capacitance, ``c`` in the target's units), every bond its direction and
-causality, so linear graphs give identical responses in both domains.
+pressure, current <-> velocity <-> volume flow).  :func:`analogue` works in three passes:
 
-Rules for nonlinear, multi-dimensional elements (the thermofluid gas volume -> a capacitance
-V/(gamma P) at an operating point, the ball on area A -> an inductance m/A^2, the check valve ->
-a diode, the position-switched vent -> a switch driven by the integral of the inductor current)
-are not implemented yet: such an element is refused with its name.
+1. **Reflection through transformers** (only for graphs with elements that carry their own
+   rule, such as gas volumes, or with ``reflect=True``).  A mechanical part that meets the rest of the graph only through
+   transformers of one modulus ``A`` (a ball on its bore area, a valve disk on its face) is
+   moved to the other side: the transformers disappear and each element of the part is
+   replaced by :meth:`~pbc_bond.element.Element.reflected`: mass ``m -> m/A^2`` (the
+   PBC's "inductor"), damper ``b -> b/A^2``, spring ``c -> c A^2``, force ``F -> F/A``.
+2. **Elements with their own rule** (thermofluid elements; any multibond element must have
+   one) are replaced by the one-dimensional
+   sub-graph their ``analogue_part`` hook returns; the rules live with the components:
+   gas volume -> capacitance ``V/(gamma p)`` at its operating point (or the adiabatic law
+   with that slope); orifice -> behavioural
+   resistor with the same flow law (so a vent whose area follows the ball position becomes a
+   switch driven by the integral of the inductor current, and a check valve a diode);
+   reservoir -> effort source.  Operating points default to each element's state at t = 0
+   and can be overridden (``operating_point={"cell.V2": (p, T)}``, ``volumes={...}``).
+3. **Domain substitution**: every element keeps its law and parameters, every bond its
+   direction (except where a replaced two-port needs its ports oriented through it; only
+   bonds whose other end does not care are flipped), so linear graphs give identical
+   responses in both domains.
+
+An element with no rule is refused by name.
 """
 from __future__ import annotations
 
 import copy
+from typing import Mapping
 
-from .domains import ALL_DOMAINS, Domain
+import networkx as nx
+
+from .domains import ALL_DOMAINS, TRANSLATION, VOLUME_FLOW, Domain
 from .errors import BondGraphError
-from .graph import BondGraph
+from .graph import BondGraph, PortRef
 
 _DOMAIN_ATTRS = ("domain", "d1", "d2")
 
 
-def analogue(graph: BondGraph, domain: Domain | str, name: str | None = None) -> BondGraph:
-    """A copy of ``graph`` with every one-dimensional power domain replaced by ``domain``.
+class PartContext:
+    """What an element's ``analogue_part(ctx)`` hook may ask: operating points of the graph."""
+
+    def __init__(self, graph: BondGraph, points: Mapping[str, tuple], volumes: Mapping[str, object],
+                 capacitance: str = "isentropic") -> None:
+        self.g, self._points, self._volumes = graph, dict(points), dict(volumes)
+        #: "linear" (small-signal V/(gamma p)) or "isentropic" (the same slope, adiabatic law)
+        self.capacitance = capacitance
+
+    def operating_point(self, element: str) -> tuple:
+        """(p, T) of ``element`` (override, else its own ``operating_point()``)."""
+        if element in self._points:
+            return self._points[element]
+        hook = getattr(self.g.elements[element], "operating_point", None)
+        if hook is None:
+            raise BondGraphError(f"analogue: element '{element}' has no operating point; give one with "
+                                 f"operating_point={{'{element}': (p, T)}}")
+        return hook()
+
+    def operating_volume(self, element: str, default):
+        return self._volumes.get(element, default)
+
+    def operating_point_at(self, element: str, port: str) -> tuple:
+        """(p, T) at ``element.port``: an override given for ``element`` itself, else the
+        operating point of the element bonded to that port (through 0-junctions)."""
+        if element in self._points:
+            return self._points[element]
+        seen = {element}
+        ref = PortRef(element, port)
+        frontier = [ref]
+        while frontier:
+            r = frontier.pop()
+            b = self.g.bond_at(r)
+            other = b.head if b.tail == r else b.tail
+            el = self.g.elements[other.element]
+            if other.element in self._points or hasattr(el, "operating_point"):
+                return self.operating_point(other.element)
+            if el.kind == "0" and other.element not in seen:
+                seen.add(other.element)
+                frontier += [PortRef(other.element, p) for p in el.ports if p != other.port]
+        raise BondGraphError(f"analogue: no operating point next to '{element}.{port}'; give one with "
+                             "operating_point={...}")
+
+
+def analogue(graph: BondGraph, domain: Domain | str, name: str | None = None, *,
+             reflect: bool | None = None, operating_point: Mapping[str, tuple] | None = None,
+             volumes: Mapping[str, object] | None = None, capacitance: str = "isentropic") -> BondGraph:
+    """The analogue of ``graph`` in the one-dimensional ``domain`` (see the module docstring).
+
+    Parameters
+    ----------
+    graph : BondGraph
+    domain : Domain or str
+        e.g. ``"electrical"``, ``"volume_flow"``, ``"mechanical_translation"``.
+    reflect : bool, optional
+        Reflect mechanical parts through their transformers (default: only if the graph has
+        multibond elements).
+    operating_point : dict, optional
+        ``element -> (p, T)`` overriding the t = 0 operating points of gas volumes/reservoirs.
+    volumes : dict, optional
+        ``gas volume -> V`` overriding the volume at which its capacitance is taken.
+    capacitance : {"isentropic", "linear"}
+        Gas volumes as capacitors with the adiabatic law ``p = p_op (V/(V - q))^gamma``
+        (default; its small-signal capacitance is ``V/(gamma p)``) or as the linear
+        capacitance ``V/(gamma p)`` itself, which loses validity when the ball sweeps a large
+        part of a volume (the pressure of a linear capacitor can go negative).
 
     Raises
     ------
     BondGraphError
-        Naming each element that has no analogue rule (e.g. a thermofluid multibond port).
+        Naming each element that has no analogue rule.
     """
     target = ALL_DOMAINS[domain] if isinstance(domain, str) else domain
     if target.dim != 1:
         raise BondGraphError(f"analogue: target domain '{target.name}' is not a one-dimensional power domain")
-    bad = [f"{el.name} ({el.kind}, port {p.name}: {p.domain.name})"
-           for el in graph.elements.values() for p in el.port_list() if p.domain.dim != 1]
-    if bad:
-        raise BondGraphError("analogue: no rule for elements with multibond ports yet: " + "; ".join(bad))
-    out = BondGraph(name or f"{graph.name}_{target.name}")
+    ruled = [el for el in graph.elements.values() if _needs_rule(el)]
+    g = graph
+    if reflect or (reflect is None and ruled):
+        g = _reflect_mechanics(g)
+    if ruled:
+        g = _replace_multibond(g, PartContext(graph, operating_point or {}, volumes or {}, capacitance))
+    return _substitute_domain(g, target, name or f"{graph.name}_{target.name}")
+
+
+def _needs_rule(el) -> bool:
+    """Elements replaced in pass 2: those with multibond ports or their own analogue rule."""
+    return hasattr(el, "analogue_part") or any(p.domain.dim != 1 for p in el.port_list())
+
+
+# ----------------------------------------------------------------------------- pass 1
+def _is_tf_to_volume_flow(el) -> bool:
+    ports = el.port_list()
+    return (el.kind == "TF" and len(ports) == 2 and ports[0].domain is TRANSLATION
+            and ports[1].domain is VOLUME_FLOW and getattr(el, "modulus", None) is None)
+
+
+def _reflect_mechanics(graph: BondGraph) -> BondGraph:
+    """Move every mechanical part behind equal-modulus transformers into the volume-flow domain."""
+    mech = nx.Graph()
+    for el in graph.elements.values():
+        if not _is_tf_to_volume_flow(el) and all(p.domain is TRANSLATION for p in el.port_list()):
+            mech.add_node(el.name)
+    for b in graph.bonds:
+        if b.tail.element in mech and b.head.element in mech:
+            mech.add_edge(b.tail.element, b.head.element)
+    replace: dict[str, object] = {}
+    drop: set[str] = set()
+    merged: dict[str, tuple] = {}  # TF name -> (island-side bond, other-side bond)
+    for island in nx.connected_components(mech):
+        tfs, other = [], []
+        for name in island:
+            for p in graph.elements[name].ports:
+                b = graph.bond_at(PortRef(name, p))
+                far = b.head if b.tail.element == name else b.tail
+                if far.element in island:
+                    continue
+                (tfs if _is_tf_to_volume_flow(graph.elements[far.element]) and far.port == "p1" else other).append(far)
+        if not tfs:
+            continue
+        if other:
+            raise BondGraphError(
+                f"analogue: mechanical part {sorted(island)} meets {[str(o) for o in other]} other than "
+                "through transformers to the volume-flow domain; it cannot be reflected")
+        moduli = [graph.elements[t.element].value_of("m") for t in tfs]
+        A = moduli[0]
+        if any(str(m) != str(A) for m in moduli[1:]):
+            raise BondGraphError(f"analogue: mechanical part {sorted(island)} sits behind transformers of "
+                                 f"different moduli {[str(m) for m in moduli]}; it cannot be reflected as one")
+        for name in island:
+            el = graph.elements[name]
+            try:
+                replace[name] = el.reflected(A, VOLUME_FLOW)
+            except NotImplementedError as exc:
+                raise BondGraphError(f"analogue: {exc}") from None
+        for t in tfs:
+            drop.add(t.element)
+            merged[t.element] = (graph.bond_at(PortRef(t.element, "p1")), graph.bond_at(PortRef(t.element, "p2")))
+    if not drop:
+        return graph
+    out = BondGraph(graph.name)
     out.params = dict(graph.params)
     for el in graph.elements.values():
-        new = copy.copy(el)
-        new.values = dict(el.values)
-        if hasattr(el, "_ports"):
-            new._ports = list(el._ports)
+        if el.name not in drop:
+            out.add(replace.get(el.name, _plain_copy(el)))
+    skip = {b.name for pair in merged.values() for b in pair}
+    for b in graph.bonds:
+        if b.name not in skip:
+            out.connect(b.tail, b.head, name=b.name)
+    for tf, (b1, b2) in merged.items():
+        near = b1.head if b1.tail.element == tf else b1.tail  # island side
+        far = b2.head if b2.tail.element == tf else b2.tail
+        if b1.tail.element == near.element:  # power from the island into the TF: keep it that way
+            out.connect(near, far, name=b1.name)
+        else:
+            out.connect(far, near, name=b1.name)
+    out.aliases = {k: v for k, v in graph.aliases.items() if v.element not in drop}
+    out.exposed = {k: v for k, v in graph.exposed.items() if v.element not in drop}
+    return out
+
+
+# ----------------------------------------------------------------------------- pass 2
+def _replace_multibond(graph: BondGraph, ctx: PartContext) -> BondGraph:
+    out = BondGraph(graph.name)
+    out.params = dict(graph.params)
+    hints: dict[PortRef, str] = {}
+    replaced: set[str] = set()
+    missing = []
+    for el in graph.elements.values():
+        if not _needs_rule(el):
+            out.add(_plain_copy(el))
+            continue
+        hook = getattr(el, "analogue_part", None)
+        if hook is None:
+            missing.append(f"{el.name} ({el.kind})")
+            continue
+        part, orient = hook(ctx)
+        before = set(out.elements)
+        out.add(part)
+        for new in set(out.elements) - before:  # the part's laws may use the element's own scope
+            out.elements[new]._scope = list(getattr(out.elements[new], "_scope", [])) + list(getattr(el, "_scope", []))
+        for port, way in orient.items():
+            hints[PortRef(el.name, port)] = way
+        replaced.add(el.name)
+    if missing:
+        raise BondGraphError("analogue: no rule for elements with multibond ports: " + "; ".join(missing))
+
+    def resolve(ref: PortRef) -> PortRef:
+        return out.aliases[f"{ref.element}.{ref.port}"] if ref.element in replaced else ref
+
+    for b in graph.bonds:
+        tail, head = b.tail, b.head
+        flip = hints.get(tail) == "in" or hints.get(head) == "out"
+        if flip:
+            keep = hints.get(tail) == "out" or hints.get(head) == "in"
+            fixed = [r for r in (tail, head) if r not in hints]
+            if keep or any(graph.elements[r.element].kind == "1" for r in fixed):
+                raise BondGraphError(f"analogue: bond '{b.name}' would have to be reversed for its analogue "
+                                     "but a 1-junction or another element needs its direction; insert a 0-junction")
+            tail, head = head, tail
+        out.connect(resolve(tail), resolve(head), name=b.name)
+    for k, v in graph.aliases.items():
+        out.aliases.setdefault(k, resolve(v))
+    out.exposed = {k: resolve(v) for k, v in graph.exposed.items()}
+    return out
+
+
+# ----------------------------------------------------------------------------- pass 3
+def _plain_copy(el):
+    new = copy.copy(el)
+    new.values = dict(el.values)
+    if hasattr(el, "_ports"):
+        new._ports = list(el._ports)
+    return new
+
+
+def _substitute_domain(graph: BondGraph, target: Domain, name: str) -> BondGraph:
+    out = BondGraph(name)
+    out.params = dict(graph.params)
+    for el in graph.elements.values():
+        new = _plain_copy(el)
         for attr in _DOMAIN_ATTRS:
             if isinstance(getattr(el, attr, None), Domain):
                 setattr(new, attr, target)

@@ -186,6 +186,28 @@ class Element:
         """Whether a storage can take derivative causality (needs an invertible law)."""
         return False
 
+    # ---------------------------------------------------------------- analogue hooks
+    def reflected(self, modulus: ParamValue, domain: Domain) -> "Element":
+        """This element seen through a transformer ``e1 = modulus * e2`` from the other side.
+
+        Used by :func:`pbc_bond.analogue.analogue` to move a mechanical body behind its
+        piston area ``A`` into the volume-flow domain (``m -> m/A^2``, ``b -> b/A^2``, ...).
+        Elements that can be reflected override this; the default refuses.
+        """
+        raise NotImplementedError(f"element '{self.name}' ({self.kind}) has no rule to be reflected "
+                                  "through a transformer")
+
+    def _copy_in(self, domain: Domain, **values: ParamValue) -> "Element":
+        """A shallow copy with ``domain`` and some parameter values replaced (for the hooks)."""
+        import copy
+        new = copy.copy(self)
+        new.values = dict(self.values)
+        new.values.update(values)
+        if hasattr(self, "_ports"):
+            new._ports = list(self._ports)
+        new.domain = domain
+        return new
+
     # ---------------------------------------------------------------- law
     def law(self, ctx: LawContext) -> None:
         raise NotImplementedError

@@ -220,7 +220,8 @@ class _Builder:
     def knows(self, name: str) -> bool:
         """Whether ``name`` could be a variable: its element prefix names an element."""
         head = name.rpartition(".")[0]
-        return head in self.g.elements or head.rpartition(".")[0] in self.g.elements
+        return (head in self.g.elements or head.rpartition(".")[0] in self.g.elements
+                or head in self.g.aliases)
 
     def ref(self, name: str, who: str) -> cs.SX:
         if name == "t":
@@ -235,6 +236,8 @@ class _Builder:
         # port variables: "elem.port.e" / "elem.port.f" in the element's power-in convention
         head, _, var = name.rpartition(".")
         pel, _, pport = head.rpartition(".")
+        if var in ("e", "f") and head in self.g.aliases:  # an exposed port of a compound
+            pel, pport = self.g.aliases[head].element, self.g.aliases[head].port
         if var in ("e", "f") and (pel, pport) in self.port_bond:
             b = self.port_bond[(pel, pport)]
             s = self.sym[(b.name, var)]

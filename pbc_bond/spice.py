@@ -107,6 +107,10 @@ class SpiceContext:
     def ref(self, name: str) -> cs.SX:
         return self._em.ref(name, self.el)
 
+    def node_voltage(self, node: str) -> cs.SX:
+        """Symbol of ``V(node)`` of an auxiliary node the element prints itself (an integrator)."""
+        return self._em.symbol(f"V({node})")
+
     def print(self, expr) -> str:
         """The expression in B-source syntax."""
         return to_infix(cs.substitute(cs.SX(expr), self._em.param_syms, self._em.param_vals),
@@ -168,12 +172,31 @@ class _Emitter:
                     if out is not None:
                         return out
             pel, _, port = head.rpartition(".")
+            if last in ("e", "f") and head in self.g.aliases:  # an exposed port of a compound
+                pel, port = self.g.aliases[head].element, self.g.aliases[head].port
             if last in ("e", "f") and pel in self.g.elements and port in self.g.elements[pel].ports:
+                if pel in self.junctions:
+                    return self._junction_port(pel, port, last)
                 sp = SpiceContext(self, self.g.elements[pel])
                 return sp.e(port) if last == "e" else sp.f(port)
         raise BondGraphError(
             f"element '{who.name}' refers to '{name}', which has no SPICE equivalent; a netlist can "
             "use time, parameters, port efforts/flows and the states of C and I elements")
+
+    def _junction_port(self, el: str, port: str, var: str) -> cs.SX:
+        """Effort or power-in flow at a junction's port (junction ports have no sense source:
+        the effort is the bond's terminal voltage, the flow minus the other end's)."""
+        ref = PortRef(el, port)
+        b = self.g.bond_at(ref)
+        k = self.bond_index[b.name]
+        if var == "e":
+            a, n = self.node(("P", k)), self.node(("N", k))
+            return self.symbol(f"V({a},{n})" if n != "0" else f"V({a})")
+        other = b.head if b.tail == ref else b.tail
+        if other.element in self.junctions:
+            raise BondGraphError(f"the flow at '{el}.{port}' joins two junctions: no SPICE branch carries it; "
+                                 "refer to a port of an element instead")
+        return -SpiceContext(self, self.g.elements[other.element]).f(other.port)
 
     # ------------------------------------------------------------ topology
     def _wire(self) -> None:
@@ -254,7 +277,10 @@ class _Emitter:
                 vs = self.sense_name(el.name, p)
                 self.cards.append(f"{vs} {self.node(('P', k))} {x} 0")
                 probes[f"{el.name}.{p}"] = (self.node(("P", k)), self.node(("N", k)), vs)
-            hook(SpiceContext(self, el))
+            try:
+                hook(SpiceContext(self, el))
+            except NotImplementedError as exc:
+                raise BondGraphError(f"element '{el.name}' ({el.kind}) cannot be written as SPICE: {exc}") from None
         return Netlist("\n".join([f"* {title}", *self.cards]), probes)
 
 
@@ -295,11 +321,15 @@ def ngspice_available() -> bool:
 
 
 def run_ngspice(net: Netlist, t_end: float, t_step: float, max_step: float | None = None,
-                reltol: float = 1e-6, timeout_s: float = 300.0) -> SpiceResult:
+                reltol: float = 1e-6, timeout_s: float = 300.0, rshunt: float | None = None,
+                abstol: float = 1e-12) -> SpiceResult:
     """Run a transient analysis of ``net`` with ``ngspice -b`` and read every probe back.
 
-    Initial conditions are the graph's (``uic``).  Raises :class:`SolverError` with ngspice's
-    log if it fails, and a clear error if ngspice is not installed.
+    Initial conditions are the graph's (``uic``).  ``rshunt`` adds ngspice's resistor from
+    every node to ground (for circuits whose behavioural sources can conduct exactly nothing,
+    e.g. a closed valve, which leaves a node floating); ``abstol`` is the absolute current
+    tolerance, to be scaled with the circuit's units.  Raises :class:`SolverError` with
+    ngspice's log if it fails, and a clear error if ngspice is not installed.
     """
     exe = shutil.which("ngspice")
     if exe is None:
@@ -313,7 +343,8 @@ def run_ngspice(net: Netlist, t_end: float, t_step: float, max_step: float | Non
         tmax = max_step if max_step is not None else t_step
         text = "\n".join([
             net.text,
-            f".options reltol={reltol} abstol=1e-12 vntol=1e-9 method=gear maxord=2 itl4=100",
+            f".options reltol={reltol} abstol={abstol:g} vntol=1e-9 method=gear maxord=2 itl4=100"
+            + (f" rshunt={rshunt:g}" if rshunt else ""),
             f".tran {t_step:.6g} {t_end:.6g} 0 {tmax:.6g} uic",
             ".control", "set wr_singlescale", "set wr_vecnames", "run",
             f"wrdata {out} " + " ".join(vecs), ".endc", ".end", ""])

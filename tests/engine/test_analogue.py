@@ -6,6 +6,10 @@ import pytest
 from pbc_bond import BondGraphError, simulate
 from pbc_bond.analogue import analogue
 from pbc_bond.components.electrical import Capacitor, Circuit, Inductor, Resistor, VoltageSource
+from pbc_bond import BondGraph
+from pbc_bond.components.generic import GY, TF, C, One, R, Se, Zero
+from pbc_bond.components.mechanical import Damper, Mass
+from pbc_bond.components.pneumatic import GasVolume, PressureSource
 from pbc_bond.domains import ELECTRICAL, TRANSLATION, VOLUME_FLOW
 
 
@@ -38,7 +42,91 @@ def test_round_trip_returns_the_same_graph():
     assert sig(back) == sig(g)
 
 
-def test_multibond_elements_are_refused_by_name():
-    from pbc_bond.models import pbc_lossless as pl
-    with pytest.raises(BondGraphError, match="cell.V1"):
-        analogue(pl.build(), ELECTRICAL)
+def test_elements_without_a_rule_are_refused_by_name():
+    from pbc_bond.domains import THERMOFLUID
+    from pbc_bond.element import Element, Port
+
+    class Plug(Element):  # a thermofluid one-port with no analogue rule
+        kind = "plug"
+
+        def port_list(self):
+            return [Port("p", THERMOFLUID)]
+
+    g = BondGraph("plugged")
+    g.add(PressureSource("src", p=2e5), Plug("plug"))
+    g.connect("src", "plug")
+    with pytest.raises(BondGraphError, match="plug"):
+        analogue(g, ELECTRICAL)
+
+
+def _piston(reflect_target=None):
+    """A mass on a piston of area A against a hydraulic compliance and a pressure source."""
+    A = 2e-4
+    g = BondGraph("piston")
+    g.add(Se("P", VOLUME_FLOW, e=3e5), Zero("n", VOLUME_FLOW), C("Ch", VOLUME_FLOW, c=1e-11),
+          R("Rh", VOLUME_FLOW, r=1e8), One("r", VOLUME_FLOW),
+          TF("area", TRANSLATION, VOLUME_FLOW, m=A), One("j", TRANSLATION), Mass("body", m=0.05, g=9.81),
+          Damper("b", 0.4), C("spring", TRANSLATION, c=1 / 2e4), Se("F", TRANSLATION, e=-1.5))
+    g.connect("P", "r"); g.connect("r", "Rh"); g.connect("r", "n"); g.connect("n", "Ch")
+    g.connect("n", "area.p2"); g.connect("area.p1", "j")
+    for el in ("body", "b", "spring", "F"):
+        g.connect("j", el)
+    return g, A
+
+
+def test_reflection_through_a_piston_is_exact():
+    g, A = _piston()
+    a = analogue(g, ELECTRICAL, reflect=True)
+    assert "area" not in a.elements and a.elements["body"].port_list()[0].domain is ELECTRICAL
+    r1 = simulate(g, 0.2, n_out=401, rtol=1e-11, atol=1e-12)
+    r2 = simulate(a, 0.2, n_out=401, rtol=1e-11, atol=1e-12)
+    for key in ("body.z", "body.v", "Ch.q"):
+        assert np.max(np.abs(r1[key] - r2[key])) < 1e-8 * max(1.0, np.max(np.abs(r1[key])))
+    # the reflected inertance is m/A^2: the current through the body is A v
+    assert np.allclose(r2.flow("body", "p"), A * r1["body.v"], rtol=0, atol=1e-12)
+
+
+def _gas_spring(v0=20.0):
+    """A ball thrown up into a closed gas volume above it (adiabatic), held up by a force that
+    balances the gas and its weight at rest: it compresses the gas and bounces back."""
+    A, m, p0 = 1.27e-4, 0.0085, 1.0135e5
+    g = BondGraph("gas_spring")
+    g.add(One("j", TRANSLATION), Mass("ball", m=m, g=9.81, v0=v0), TF("area", TRANSLATION, VOLUME_FLOW, m=A),
+          GasVolume("V", fluid_ports=(), wall=True, V0=A * 0.03, p0=p0, T0=293.0),
+          Se("lift", TRANSLATION, e=p0 * A + m * 9.81))
+    g.connect("j", "ball"); g.connect("j", "area.p1"); g.connect("area.p2", "V.wall"); g.connect("lift", "j")
+    return g
+
+
+def test_isentropic_capacitance_is_exact_for_a_closed_volume():
+    g = _gas_spring()
+    r1 = simulate(g, 0.004, n_out=401, rtol=1e-11, atol=1e-12)
+    r2 = simulate(analogue(g, ELECTRICAL), 0.004, n_out=401, rtol=1e-11, atol=1e-12)
+    assert np.max(r1["V.p"]) > 10 * 1.0135e5 and r1["ball.v"][-1] < -15  # it compressed and bounced
+    assert np.max(np.abs(r1["ball.z"] - r2["ball.z"])) < 1e-8
+    assert np.max(np.abs(r1["V.p"] - r2.effort("V.C", "p"))) < 1e-5 * np.max(r1["V.p"])
+
+
+def test_linear_capacitance_is_v_over_gamma_p():
+    g = _gas_spring()
+    a = analogue(g, ELECTRICAL, capacitance="linear")
+    c = a.elements["V.C"].value_of("c")
+    assert c == pytest.approx(1.27e-4 * 0.03 / (1.4 * 1.0135e5), rel=1e-12)
+    # a small throw about equilibrium: the linear analogue oscillates like the gas spring,
+    # with the period 2 pi sqrt(m c)/A of the linearised eq 7
+    for graph in (g, a):
+        graph.elements["ball"].set(v0=0.05)
+    T = 2 * np.pi * np.sqrt(0.0085 * c) / 1.27e-4
+    r1 = simulate(g, T, n_out=201, rtol=1e-11, atol=1e-13)
+    r2 = simulate(a, T, n_out=201, rtol=1e-11, atol=1e-13)
+    amp = np.max(np.abs(r1["ball.z"]))
+    assert abs(r2["ball.z"][-1]) < 1e-6 * amp and abs(r2["ball.v"][-1] - 0.05) < 1e-6
+    assert np.max(np.abs(r1["ball.z"] - r2["ball.z"])) < 0.01 * amp
+
+
+def test_mechanics_meeting_other_parts_directly_are_not_reflected():
+    g, _ = _piston()
+    g.add(GY("motor", TRANSLATION, ELECTRICAL, r=0.1), R("coil", ELECTRICAL, r=1.0))
+    g.connect("j", "motor.p1"); g.connect("motor.p2", "coil")
+    with pytest.raises(BondGraphError, match="motor"):
+        analogue(g, VOLUME_FLOW, reflect=True)

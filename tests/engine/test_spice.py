@@ -63,10 +63,10 @@ def test_raw_bond_graph_with_transformer_and_gyrator_matches_ngspice():
 
 
 def test_netlist_names_an_element_without_a_spice_card():
-    g = BondGraph("mech")
-    g.add(Se("F", e=1.0), Mass("m", m=1.0, g=0.0))
-    g.connect("F", "m")
-    with pytest.raises(BondGraphError, match="'m'"):
+    g = BondGraph("nl")
+    g.add(Se("F", e=1.0), Mass("c", m=1.0, g=0.0, event_floor=True))
+    g.connect("F", "c")
+    with pytest.raises(BondGraphError, match="'c'"):
         netlist(g)
 
 
