@@ -37,6 +37,23 @@ def _add_sliding_body(g: BondGraph, body: Mass, b: object, area: object, lower: 
     g.connect("j", f"{upper}.p1")
 
 
+def switched_valve(name: str, *, a_max: object, control, cd: object, gas: Gas, reg: float = 1e-4) -> BondGraph:
+    """An actively switched valve: an orifice of area ``a_max * control(v)``.
+
+    ``control`` is a signal in [0, 1] (e.g. :func:`pbc_bond.components.signals.pwm`, or any
+    expression of the graph's variables); a clock's ``max_step`` is handed to the solver so no
+    pulse is stepped over.  The pneumatic twin of :class:`~pbc_bond.components.electrical.Switch`.
+    Exposed: ``inlet``, ``outlet``.
+    """
+    g = BondGraph(name)
+    valve = Orifice("orifice", area_law=lambda v: a_max * control(v), cd=cd, reg=reg, **gas)
+    valve.max_step_hint = getattr(control, "max_step", None)
+    g.add(valve)
+    g.expose("orifice.a", "inlet")
+    g.expose("orifice.b", "outlet")
+    return g
+
+
 def one_way_orifice(name: str, *, a_max: object, p_crack: object, dp_full: object, cd: object,
                     gas: Gas, reg: float = 1e-4, width: float = 1e-3) -> BondGraph:
     """A quasi-static check valve: an orifice whose area opens with the pressure difference.

@@ -279,7 +279,8 @@ def residual_function(model: Model, names: Sequence[str], experiments: Sequence[
 def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experiments: Sequence[Experiment],
         method: str = "single_shooting", n_intervals: int = 20, rtol: float = 1e-7, atol: float = 1e-7,
         sigma_known: bool = False, parallel: str = "thread", workers: int = 2,
-        ipopt: Mapping[str, object] | None = None, max_iter: int = 100, verbose: bool = False) -> FitResult:
+        ipopt: Mapping[str, object] | None = None, max_iter: int = 100, verbose: bool = False,
+        stop_step_se: float = 0.01) -> FitResult:
     """Estimate parameters by weighted least squares.
 
     Parameters
@@ -292,6 +293,10 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
     experiments : sequence of Experiment
     method : str
         ``"single_shooting"`` or ``"multiple_shooting"`` (``n_intervals`` nodes per experiment).
+    stop_step_se : float
+        Single shooting: stop once the Gauss-Newton step is below this many standard errors
+        (0 to leave stopping to IPOPT alone).  The result must still pass the final check
+        (remaining step < 0.1 standard errors) to count as a success.
     sigma_known : bool
         If True the sigmas are true noise levels (covariance ``(J^T J)^-1``); otherwise they are
         weights and the covariance is scaled by ``RSS / (n - n_par)``.
@@ -370,8 +375,14 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
         # least squares on theta alone: f, its gradient J^T r and the Gauss-Newton Hessian J^T J
         # come from one forward-sensitivity run (an oracle); no adjoint integrations, and no
         # lifted residual constraints for the integrator's noise to spoil
-        oracle = _LeastSquaresOracle(r0, cs.Function("rj", [theta], [r_ss, _fwd_jacobian(r_ss, theta)], FORWARD))
+        oracle = _LeastSquaresOracle(r0, cs.Function("rj", [theta], [r_ss, _fwd_jacobian(r_ss, theta)], FORWARD),
+                                     sigma_known)
         keep = oracle.callbacks(len(names))
+        if stop_step_se:
+            # statistical stopping: once the Gauss-Newton step is below stop_step_se standard
+            # errors, further iterations only chase the integrator's noise in the residuals
+            keep["stop"] = _StopWhenStatisticallyConverged(oracle, len(names), stop_step_se)
+            opts["iteration_callback"] = keep["stop"]
         x = cs.MX.sym("x", len(names))
         lam = cs.MX.sym("lam_f")
         hess = cs.Function("hess_gn", [x, cs.MX(0, 1), lam, cs.MX(0, 1)], [cs.triu(lam * keep["H"](x))],
@@ -409,14 +420,24 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
     wall = time.perf_counter() - t0
     st = solver.stats()
     status = st.get("return_status", "unknown") if failure is None else f"error: {failure}"
+    stopper = keep.get("stop") if method == "single_shooting" else None
+    if stopper is not None and stopper.fired and status == "User_Requested_Stop":
+        status = f"Converged: Gauss-Newton step below {stop_step_se:g} standard errors"
+        st["success"] = True
     iters = int(st.get("iter_count", -1))
     if sol is None:
         return FitResult(names, start, start, False, status, iters, wall, math.nan, np.zeros(0), np.zeros(0), d,
                          log=buf.getvalue(), method=method)
     xs = np.array(sol["x"]).ravel()
     est = xs[: len(names)] * scale
-    fres = cs.Function("fres", [theta], [r_ss, cs.vertcat(*ss_vals), _fwd_jacobian(r_ss, theta)], FORWARD)
-    rv, mv, J = (np.array(a) for a in fres(xs[: len(names)]))
+    th_s = xs[: len(names)]
+    if method == "single_shooting" and oracle._key is not None and np.array_equal(oracle._key, th_s):
+        # (r, J) at the solution are cached from the last iteration: one plain run for the values
+        rv, J = oracle.rj(th_s)
+        mv = np.array(cs.Function("fval", [theta], [cs.vertcat(*ss_vals)])(th_s))
+    else:
+        fres = cs.Function("fres", [theta], [r_ss, cs.vertcat(*ss_vals), _fwd_jacobian(r_ss, theta)], FORWARD)
+        rv, mv, J = (np.array(a) for a in fres(th_s))
     rv, mv = rv.ravel(), mv.ravel()
     success = bool(st.get("success", False))
     res = FitResult(names, est, start, success, status, iters, wall, float(sol["f"]), rv, mv, d,
@@ -435,12 +456,32 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
 
 
 class _LeastSquaresOracle:
-    """``f = r.r/2``, ``grad = J^T r`` and ``H = J^T J`` from cached ``(r, J)`` evaluations."""
+    """``f = r.r/2``, ``grad = J^T r`` and ``H = J^T J`` from cached ``(r, J)`` evaluations.
 
-    def __init__(self, r_fun: cs.Function, rj_fun: cs.Function) -> None:
+    It also measures, at every ``(r, J)``, the Gauss-Newton step in standard errors
+    (:meth:`step_over_se`), which :func:`fit` uses as its statistical stopping rule.
+    """
+
+    def __init__(self, r_fun: cs.Function, rj_fun: cs.Function, sigma_known: bool = False) -> None:
         self.r_fun, self.rj_fun = r_fun, rj_fun
+        self.sigma_known = sigma_known
         self._key = None
         self._r = self._J = None
+
+    def step_over_se(self, th: np.ndarray) -> float:
+        """Largest |Gauss-Newton step| / standard error at ``th`` (inf if singular)."""
+        r, J = self.rj(th)
+        n, k = J.shape
+        try:
+            step = np.linalg.solve(J.T @ J, J.T @ r)
+            cov = np.linalg.inv(J.T @ J)
+        except np.linalg.LinAlgError:
+            return math.inf
+        if not self.sigma_known:
+            cov = cov * (float(r @ r) / (n - k) if n > k else math.inf)
+        se = np.sqrt(np.clip(np.diag(cov), 0, np.inf))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return float(np.max(np.where(se > 0, np.abs(step) / se, np.inf)))
 
     def r(self, th: np.ndarray) -> np.ndarray:
         if self._key is not None and np.array_equal(th, self._key):
@@ -489,6 +530,42 @@ class _LeastSquaresOracle:
         hess = _Base("ls_hess", n, n, lambda th: (lambda rJ: rJ[1].T @ rJ[1])(oracle.rj(th)))
         f = _Base("ls_f", 1, 1, lambda th: 0.5 * float(np.sum(oracle.r(th) ** 2)), jac=grad)
         return {"f": f, "grad": grad, "H": hess}
+
+
+class _StopWhenStatisticallyConverged(cs.Callback):
+    """IPOPT iteration callback: request a stop when the oracle's GN step < ``limit`` SE."""
+
+    def __init__(self, oracle: _LeastSquaresOracle, n: int, limit: float) -> None:
+        cs.Callback.__init__(self)
+        self.oracle, self.n, self.limit, self.fired = oracle, n, limit, False
+        self.construct("fit_stop", {})
+
+    def get_n_in(self):
+        return cs.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return cs.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        name = cs.nlpsol_out(i)
+        if name in ("x", "lam_x"):
+            return cs.Sparsity.dense(self.n, 1)
+        if name in ("f",):
+            return cs.Sparsity.dense(1, 1)
+        return cs.Sparsity(0, 0)
+
+    def eval(self, arg):
+        x = np.array(arg[0]).ravel()
+        if self.oracle.step_over_se(x) < self.limit:
+            self.fired = True
+            return [1]
+        return [0]
 
 
 def _node_guess(model: Model, exp: Experiment, nodes: np.ndarray, start: dict, rtol: float, atol: float):

@@ -1,0 +1,184 @@
+"""Pneumatic converters composed from the PBC's parts: a buck-boost that draws a vacuum.
+
+The electrical buck-boost (supply -> switch -> node; inductor node -> ground; diode from the
+output to the node) inverts its input.  Its pneumatic twin, assembled from the same compounds
+as the prototype (:func:`~pbc_bond.components.compounds.ball_tube_cell`,
+:func:`~pbc_bond.components.compounds.check_valve`,
+:func:`~pbc_bond.components.compounds.switched_valve`):
+
+* **switch**: a valve from the exhaust/supply line into a small manifold (the node), opened by a
+  PWM clock;
+* **inductor**: the ball in its tube, driven by the manifold pressure from below against
+  atmosphere-vented air above;
+* **diode**: a check valve from the load volume into the manifold;
+* the vent at the top of the ball's stroke is the inductor's return path to "ground"
+  (atmosphere): a ball cannot carry a steady flow, so the gas it pulls out of the load is
+  dumped when the ball passes the vent;
+* a **reset valve** (a second switched valve, manifold -> atmosphere, open late in each
+  period) lets the gas trapped below the ball out so that gravity returns it to the floor for
+  the next stroke (without it the ball floats on that air at the vent).
+
+When the valve closes, the ball coasts on, the gas below it expands below atmosphere, and the
+check valve lets the load's gas follow: the load is driven below atmosphere while the energy
+comes from the supply (the exhaust).  Parameters: ``parameters/pneumatic_buck_boost.toml``
+and, for the ball, tube and valves, the prototype's file.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from pbc_bond import BondGraph, Model, simulate
+from pbc_bond.components.compounds import ball_tube_cell, check_valve, switched_valve
+from pbc_bond.components.mechanical import restitution_damping
+from pbc_bond.components.pneumatic import GasVolume, Orifice, PressureSource
+from pbc_bond.components.signals import pwm
+from pbc_bond.params import load_parameters
+
+from . import pbc_prototype as pp
+
+PARAMETER_FILE = Path(__file__).with_name("parameters") / "pneumatic_buck_boost.toml"
+
+
+@lru_cache(maxsize=None)
+def parameters() -> dict[str, float]:
+    """This converter's values and the prototype's, in SI."""
+    out = {k: e.value for k, e in pp.parameters().items()}
+    out.update({k: e.value for k, e in load_parameters(PARAMETER_FILE).items()})
+    return out
+
+
+def buck_boost(**overrides: float) -> BondGraph:
+    """The pneumatic buck-boost (vacuum) converter.  ``overrides``: any parameter, SI."""
+    v = dict(parameters())
+    unknown = set(overrides) - set(v)
+    if unknown:
+        raise KeyError(f"pneumatic buck_boost has no parameter(s) {sorted(unknown)}; known: {sorted(v)}")
+    v.update(overrides)
+    gas = {"gamma": v["gamma"], "R": v["R_air"], "cp": v["cp_air"]}
+    T0, p_atm, D = v["T_room"], v["P_atm"], v["D"]
+    A = math.pi * D**2 / 4
+    m_ball = v["rho_steel"] * math.pi / 6 * D**3
+    h = v["h_vent"]
+    L_total = v["L1"] + v["L2"] + h
+    V_ball = math.pi / 6 * D**3
+    V_bb = V_ball / 4
+    g = BondGraph("pneumatic_buck_boost")
+    k_stop = v["k_ball_stop"]
+    cell = ball_tube_cell(
+        "cell", D=D, m_ball=m_ball, b=v["b"], g_acc=v["g"], L1=v["L1"], h_vent=h, A_vent=v["A_vent"],
+        z_ceiling=L_total - D, V1_0=v["V_dead_bot"] + V_bb, V2_0=A * L_total + v["V_dead_top"] - V_ball - V_bb,
+        p_atm=p_atm, T0=T0, A_leak=v["A_leak"], cd=v["c_d"], gas=gas, k_stop=k_stop,
+        c_floor=restitution_damping(v["e_floor"], k_stop, m_ball),
+        c_ceiling=restitution_damping(v["e_ceiling"], k_stop, m_ball), vent="slot", face=False)
+    r_cv, A_cs = v["r_cv"], math.pi * v["r_cv"] ** 2
+    m_cv = math.pi * v["R_disk"] ** 2 * v["t_disk"] * v["rho_disk"]
+    k_cv = v["k_cv"]
+    x_max = v["A_cv_max"] / (2 * math.pi * r_cv)
+    valve = check_valve("cv", r=r_cv, face_area=A_cs, m_disk=m_cv, k=k_cv, preload=v["P_crack"] * A_cs,
+                        b=2 * v["zeta_cv"] * math.sqrt(k_cv * m_cv), x_max=x_max, k_stop=v["k_cv_stop"],
+                        c_stop=0.0, cd=v["c_d"], gas=gas, closing_force0=0.0, quasi_static=True)
+    clock = pwm(v["period"], v["duty"], v["edge"])
+    sw = switched_valve("sw", a_max=v["A_sol"], control=clock, cd=1.0, gas=gas)
+    reset = switched_valve("reset", a_max=v["A_sol"], cd=1.0, gas=gas,
+                           control=pwm(v["period"], v["reset_duty"], v["edge"], delay=v["reset_delay"] * v["period"]))
+    g.add(cell, valve, sw, reset, PressureSource("atm_reset", p=p_atm, T=T0),
+          PressureSource("supply", p=v["p_supply"], T=T0),
+          GasVolume("node", ("sw", "cv", "cell", "reset"), V0=v["V_node"], p0=p_atm, T0=T0, **gas),
+          Orifice("inlet", area=v["A_inlet"], cd=1.0, **gas),
+          GasVolume("load", ("cv", "use"), V0=v["V_load"], p0=p_atm, T0=T0, **gas),
+          Orifice("use", area=v["A_use"], cd=1.0, **gas),
+          Orifice("cap", area=0.0, **gas),  # the tube's closed top
+          PressureSource("atm_load", p=p_atm, T=T0), PressureSource("atm_top", p=p_atm, T=T0))
+    g.connect("supply", "sw.inlet")
+    g.connect("sw.outlet", "node.sw")
+    g.connect("node.reset", "reset.inlet")
+    g.connect("reset.outlet", "atm_reset")
+    g.connect("node.cell", "inlet.a")
+    g.connect("inlet.b", "cell.inlet")
+    g.connect("load.cv", "cv.inlet")
+    g.connect("cv.outlet", "node.cv")
+    g.connect("load.use", "use.a")
+    g.connect("use.b", "atm_load")
+    g.connect("cell.outlet", "cap.a")
+    g.connect("cap.b", "atm_top")
+    g.meta = dict(v)
+    return g
+
+
+@dataclass
+class VacuumRun:
+    """One run of the pneumatic buck-boost.
+
+    Energies (J): ``E_supply`` enthalpy drawn from the supply (the ledger's entry);
+    ``X_supply`` the exergy of that gas, ``m R T ln(p_s/p_atm)`` (what an ideal isothermal
+    machine could get from it); ``E_vacuum`` the exergy of the load's final vacuum,
+    ``V (p_atm - p) - p V ln(p_atm/p)`` (isothermal).
+    """
+
+    result: object = field(repr=False)
+    p_load_min: float  # Pa abs
+    p_load_end: float  # Pa abs
+    E_supply: float
+    X_supply: float
+    E_vacuum: float
+    ledger_closure: float
+    p_atm: float
+
+    @property
+    def vacuum_kPa(self) -> float:
+        """Final load pressure below atmosphere (kPa, positive = vacuum)."""
+        return (self.p_atm - self.p_load_end) / 1e3
+
+    @property
+    def efficiency_pct(self) -> float:
+        """Vacuum exergy stored in the load over the exergy drawn from the supply."""
+        return 100 * self.E_vacuum / self.X_supply
+
+    def summary(self) -> dict:
+        return {"p_load_end_kPa": self.p_load_end / 1e3, "p_load_min_kPa": self.p_load_min / 1e3,
+                "vacuum_kPa": self.vacuum_kPa, "E_supply_J": self.E_supply, "X_supply_J": self.X_supply,
+                "E_vacuum_J": self.E_vacuum, "efficiency_pct": self.efficiency_pct,
+                "ledger_relative_closure": self.ledger_closure}
+
+
+def vacuum_exergy(p: float, V: float, p_atm: float) -> float:
+    """Isothermal exergy of a vessel ``V`` at ``p < p_atm``: ``V (p_atm - p) - p V ln(p_atm/p)``."""
+    return V * (p_atm - p) - p * V * math.log(p_atm / p)
+
+
+def run(t_end: float | None = None, n_out: int = 3001, rtol: float = 1e-8, **overrides) -> VacuumRun:
+    """Simulate ``t_end`` (default: the file's, 5 periods) from rest, load at atmosphere."""
+    g = buck_boost(**overrides)
+    v = g.meta
+    T = v["t_end"] if t_end is None else t_end
+    res = simulate(g, T, n_out=n_out, rtol=rtol, atol=rtol)
+    p = res["load.p"]
+    led = res.ledger()
+    m_in = float(res["supply.m_delivered"][-1])
+    X = m_in * v["R_air"] * v["T_room"] * math.log(v["p_supply"] / v["P_atm"])
+    return VacuumRun(res, float(np.min(p)), float(p[-1]), float(led.supplied["supply"]), X,
+                     vacuum_exergy(float(p[-1]), v["V_load"], v["P_atm"]), led.relative_closure, v["P_atm"])
+
+
+def hydraulic_analogue(name: str, p_in_gauge: float, **overrides):
+    """An electrical converter (:mod:`.converters`) mapped by :func:`pbc_bond.analogue.analogue`
+    into the volume-flow domain, with its supply at ``p_in_gauge`` (Pa above atmosphere).
+
+    Efforts are gauge pressures (the electrical ground is atmosphere), flows volume flows; every
+    law is kept, so its output is the electrical one scaled by ``p_in_gauge / V_in``: a load
+    *below atmosphere* for the inverting topologies.  Returns ``(graph, steady dict)``.
+    """
+    from pbc_bond.analogue import analogue
+    from . import converters as cv
+    g = analogue(cv.BUILDERS[name](V_in=p_in_gauge, **overrides), "volume_flow", name=f"{name}_volume_flow")
+    v = cv.BUILDERS[name](**overrides).meta
+    res = simulate(g, v["t_end"], n_out=2001, rtol=1e-8, atol=1e-10)
+    out = res.effort("C_out", "p")
+    n = len(out)
+    return g, {"p_out_gauge_Pa": float(np.mean(out[int(0.8 * n):])),
+               "ideal_gauge_Pa": -v["duty"] / (1 - v["duty"]) * p_in_gauge, "result": res}
