@@ -118,7 +118,7 @@ def ball_tube_cell(name: str, *, D: object, m_ball: object, b: object, g_acc: ob
                    p_atm: object, T0: object, A_leak: object, cd: object, gas: Gas, k_stop: object,
                    c_floor: object, c_ceiling: object, vent: str = "slot", face: bool = True,
                    stop_width: float = 1e-5, reg: float = 1e-4, p1_0: object = None,
-                   inlet: bool = True) -> BondGraph:
+                   inlet: bool = True, slug_length: object = None) -> BondGraph:
     """The ball-in-tube "inertance + vent" cell: the PBC's inductor and switch.
 
     A ball (mass ``m_ball``, damping ``b``, gravity; thesis eq 1-2) divides a tube of area
@@ -132,18 +132,31 @@ def ball_tube_cell(name: str, *, D: object, m_ball: object, b: object, g_acc: ob
 
     V1 starts at ``p1_0`` (default ``p_atm``), V2 at ``p_atm``, both at ``T0``.
 
+    With ``slug_length`` the moving body is a cylindrical slug of that length instead of a
+    ball (``z`` its bottom face): the slot vents V2 until the slug's top face passes it, is
+    covered while the slug passes, and vents V1 once the bottom face has passed (the slot
+    laws of eq 20-22 applied to the two faces instead of the ball's equator).
+
     Exposed ports: ``inlet`` (V1, fluid; omitted with ``inlet=False``, when V1 itself holds the
     exhaust gas as in Chapter II), ``outlet`` (V2, fluid) and, if ``face``, ``face`` (V2's wall,
     for a check-valve disk).
     """
     A = cs.pi * D**2 / 4
     g = BondGraph(name)
-    if vent == "slot":
-        frac = lambda v: clamp01((v("ball.z") + D / 2 - L1) / h_vent, 1e-3)
-    elif vent == "step":
-        frac = lambda v: clamp01((v("ball.z") + D / 2 - L1) / 1e-4 + 0.5, 1e-3)
-    else:
+    if vent not in ("slot", "step"):
         raise ValueError(f"ball_tube_cell '{name}': vent must be 'slot' or 'step', not {vent!r}")
+    width = h_vent if vent == "slot" else 1e-4
+    shift = 0.0 if vent == "slot" else 0.5
+
+    def opened(edge):  # fraction of the slot below the body's edge at height z + edge
+        return lambda v: clamp01((v("ball.z") + edge - L1) / width + shift, 1e-3)
+
+    if slug_length is None:
+        to_v1 = opened(D / 2)  # the ball's equator splits the slot between V1 and V2
+        to_v2 = lambda v: 1 - to_v1(v)
+    else:
+        to_v1 = opened(0.0)  # below the slug's bottom face: V1
+        to_v2 = lambda v: 1 - opened(slug_length)(v)  # above its top face: V2
     v2wall = Zero("V2wall", VOLUME_FLOW)
     _add_sliding_body(
         g, Mass("ball", m=m_ball, g=g_acc), b, A, "area1", "area2",
@@ -155,8 +168,8 @@ def ball_tube_cell(name: str, *, D: object, m_ball: object, b: object, g_acc: ob
                   p0=p_atm if p1_0 is None else p1_0, T0=T0, **gas),
         GasVolume("V2", ("vent", "leak", "outlet"), wall=True, V0=V2_0, p0=p_atm, T0=T0, **gas),
         Orifice("leak", area=A_leak, cd=cd, reg=reg, **gas),
-        Orifice("vent1", area_law=lambda v: A_vent * frac(v), cd=cd, reg=reg, **gas),
-        Orifice("vent2", area_law=lambda v: A_vent * (1 - frac(v)), cd=cd, reg=reg, **gas),
+        Orifice("vent1", area_law=lambda v: A_vent * to_v1(v), cd=cd, reg=reg, **gas),
+        Orifice("vent2", area_law=lambda v: A_vent * to_v2(v), cd=cd, reg=reg, **gas),
         PressureSource("atm1", p=p_atm, T=T0),
         PressureSource("atm2", p=p_atm, T=T0),
     )

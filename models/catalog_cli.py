@@ -22,8 +22,25 @@ def _prototype(params):
     from . import pbc_prototype as pp
     from pbc_bond.units import psig_to_pa
     supply = psig_to_pa(params.pop("supply_psig", 80.0))
-    ev = pp.run_event(supply, params.pop("L2", 0.09144), params.pop("b", 0.26), extra=params or None)
+    options = pp.PrototypeOptions(body=str(params.pop("body", "ball")))
+    ev = pp.run_event(supply, params.pop("L2", 0.09144), params.pop("b", 0.26), extra=params or None,
+                      options=options)
     return ev.result, {"dP_kPa": ev.dP_tank / 1e3, "E_reclaimed_J": ev.E_reclaimed, "eta_pct": 100 * ev.efficiency}
+
+
+def _vacuum(params):
+    from . import pneumatic_converters as pc
+    r = pc.run(**params)
+    return r.result, r.summary()
+
+
+def _hydraulic(name):
+    def run(params):
+        from . import pneumatic_converters as pc
+        p_in = float(params.pop("p_in_gauge", 50e3))
+        _, s = pc.hydraulic_analogue(name, p_in, **params)
+        return s.pop("result"), s
+    return run
 
 
 def _converter(name):
@@ -35,11 +52,14 @@ def _converter(name):
 
 
 MODELS = {
-    "pbc_prototype": ("Chapter III prototype: one reclamation event (params supply_psig, L2 [m], b, A_leak ...)", _prototype),
+    "pbc_prototype": ("Chapter III prototype: one reclamation event (params supply_psig, L2 [m], b, A_leak, body=ball|slug ...)", _prototype),
     "pbc_lossless": ("Chapter II lossless PBC (params L1, L2, A_vent, A_check, p_exhaust, p_supply; SI)", _lossless),
     "boost": ("Chapter II electrical boost converter, thesis values (params: any of the set, SI)", _boost),
     "buck_boost": ("electrical buck-boost converter, PWM (params duty, period, L, C, R ...; SI)", _converter("buck_boost")),
     "cuk": ("electrical Cuk converter, PWM (params duty, period, L, C, C1, R ...; SI)", _converter("cuk")),
+    "pneumatic_buck_boost": ("pneumatic buck-boost from the PBC's parts: draws a vacuum (params duty, period, V_load, A_use ...; SI)", _vacuum),
+    "buck_boost_volume_flow": ("buck-boost mapped to the volume-flow domain by analogue() (params p_in_gauge [Pa], duty ...)", _hydraulic("buck_boost")),
+    "cuk_volume_flow": ("Cuk mapped to the volume-flow domain by analogue() (params p_in_gauge [Pa], duty ...)", _hydraulic("cuk")),
 }
 
 
@@ -53,6 +73,13 @@ def _graph(name):
     if name == "pbc_lossless":
         from . import pbc_lossless as pl
         return pl.build()
+    if name == "pneumatic_buck_boost":
+        from . import pneumatic_converters as pc
+        return pc.buck_boost()
+    if name.endswith("_volume_flow"):
+        from pbc_bond.analogue import analogue
+        from . import converters as cv
+        return analogue(cv.BUILDERS[name[: -len("_volume_flow")]](), "volume_flow")
     from . import pbc_prototype as pp
     return pp.build()
 
@@ -83,7 +110,7 @@ def register_cli(sub) -> None:
 
 def list_main(args) -> int:
     for name, (doc, _) in MODELS.items():
-        print(f"{name:14s} {doc}")
+        print(f"{name:24s} {doc}")
     return 0
 
 

@@ -120,3 +120,49 @@ def fit_report(params=("b",), rows: str = "all80", jit: bool = True) -> dict:
     if res.success:
         out["mean_abs_err_vs_exp_pct"] = errors_after_fit(est)
     return out
+
+
+def fit_figure(res: FitResult, rows: str = "all80", scan: tuple[np.ndarray, np.ndarray] | None = None,
+               path: str | None = None):
+    """Data vs fitted model per Table 3-3 row, the residuals, and (optionally) the objective scan.
+
+    ``res.model_values`` are the model's tank pressure rises at the estimate (Pa), ``res.data``
+    the measured means; the 80 psig rows also show the min-max of the six trials.
+    """
+    from pbc_bond.plotting import panels, save
+    from .thesis_data import exp_trials_80psig
+    sel = select_rows(rows)
+    L2 = np.array([r.L2_mm for r in sel])
+    psig = np.array([r.supply_psig for r in sel])
+    n = 3 if scan is not None else 2
+    est = ", ".join(f"{k} = {v:.4g}" for k, v in zip(res.names, res.estimate))
+    fig, ax = panels(n, f"Fit to Table 3-3 ({rows}): {est}", sharex=False, height=2.8)
+    trials = exp_trials_80psig()
+    for p, marker in ((80, "o"), (70, "s")):
+        w = psig == p
+        if not np.any(w):
+            continue
+        ax[0].plot(L2[w], res.data[w] / 1e3, marker, color="k", mfc="none", label=f"measured mean, {p} psig")
+        ax[0].plot(L2[w], res.model_values[w] / 1e3, marker, color="tab:blue", label=f"fitted model, {p} psig")
+        ax[1].plot(L2[w], res.residuals[w], marker, color="tab:blue", label=f"{p} psig")
+    for L, vals in trials.items():
+        ax[0].vlines(L, min(vals), max(vals), color="0.6", lw=3, alpha=0.5)
+    ax[0].set_ylabel("tank pressure rise (kPa)")
+    ax[1].axhline(0, color="k", lw=0.8)
+    ax[1].set_ylabel("residual (weighted)")
+    for a in ax[:2]:
+        a.set_xlabel("L2 (mm)")
+        a.grid(True, alpha=0.4)
+        a.legend(fontsize=7)
+    if scan is not None:
+        b, obj = scan
+        ax[2].plot(b, obj, ".-", label="objective, brute-force scan")
+        if "b" in res.names:
+            i = res.names.index("b")
+            ax[2].axvline(res.estimate[i], color="tab:red", label="IPOPT optimum")
+            ax[2].axvspan(*res.ci95[i], color="tab:red", alpha=0.15, label="95 % interval")
+        ax[2].set_xlabel("b (N s/m)")
+        ax[2].set_ylabel("sum of squares / 2")
+        ax[2].grid(True, alpha=0.4)
+        ax[2].legend(fontsize=7)
+    return fig if path is None else save(fig, path)

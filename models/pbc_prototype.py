@@ -57,6 +57,10 @@ class PrototypeOptions:
     cp_law : str
         ``"cp"``: eq 7 with (gamma-1) c_p, c_p = 1012 J/(kg K) (thesis); ``"gamma_R"``:
         c_p = gamma R/(gamma-1), thermodynamically consistent with the ideal gas.
+    body : str
+        ``"ball"`` (the prototype) or ``"slug"``: the thesis's alternative inertia, a cylinder
+        of ``L_slug`` and ``rho_slug`` (parameter file) in the same tube, with the ball's leak
+        and damping unless given (graph parameters ``A_leak``, ``b``).
     """
 
     cd_on: str = "geometric"
@@ -64,6 +68,7 @@ class PrototypeOptions:
     vent: str = "slot"
     check_valve: str = "dynamic"
     cp_law: str = "cp"
+    body: str = "ball"
 
 
 # graph-level (symbolic) parameters: can be swept and fitted without recompiling
@@ -110,22 +115,29 @@ def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path =
     A = math.pi * D**2 / 4
     h = v("h_vent")
     L_total = v("L1") + L2 + h
-    V_ball = 4 / 3 * math.pi * (D / 2) ** 3
-    V_bb = 1 / 3 * math.pi * (D / 2) ** 3
-    V_pbc = A * L_total + v("V_dead_top") - V_ball - V_bb
+    if options.body == "ball":
+        V_body = 4 / 3 * math.pi * (D / 2) ** 3
+        V_bb = 1 / 3 * math.pi * (D / 2) ** 3  # App. B: the ball's lower cap below z = 0
+        L_body, m_ball, slug = D, v("rho_steel") * math.pi / 6 * D**3, None
+    elif options.body == "slug":
+        L_body = slug = v("L_slug")
+        V_body, V_bb = A * L_body, 0.0
+        m_ball = v("rho_slug") * A * L_body
+    else:
+        raise ParameterError(f"option body must be ball|slug, not {options.body!r}")
+    V_pbc = A * L_total + v("V_dead_top") - V_body - V_bb
     A_tub = math.pi * v("R_tubing") ** 2
     V_exhaust = math.pi / 4 * v("D_piston") ** 2 * v("L_piston") + A_tub * v("L_tubing1")
     V_tank = v("V_tank_vessel") + math.pi / 4 * v("D_adjuster") ** 2 * v("L_adjuster") + A_tub * v("L_tank_tubing")
-    m_ball = v("rho_steel") * math.pi / 6 * D**3
 
     k_stop = v("k_ball_stop")
     cell = ball_tube_cell(
         "cell", D=D, m_ball=m_ball, b=b, g_acc=v("g"), L1=v("L1"), h_vent=h, A_vent=v("A_vent"),
-        z_ceiling=L_total - D, V1_0=v("V_dead_bot") + V_bb, V2_0=V_pbc, p_atm=p_atm, T0=T0,
+        z_ceiling=L_total - L_body, V1_0=v("V_dead_bot") + V_bb, V2_0=V_pbc, p_atm=p_atm, T0=T0,
         A_leak=A_leak, cd=cd_geo, gas=gas, k_stop=k_stop,
         c_floor=restitution_damping(v("e_floor"), k_stop, m_ball),
         c_ceiling=restitution_damping(e_ceiling, k_stop, m_ball),
-        vent=options.vent, face=options.check_valve == "dynamic",
+        vent=options.vent, face=options.check_valve == "dynamic", slug_length=slug,
     )
     # check valve (App. B, eq 25-26)
     r_cv = v("r_cv")

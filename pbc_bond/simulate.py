@@ -133,7 +133,10 @@ class Model:
         # augmented system with >= 3 joint directions gives wrong Jacobians (casadi issue
         # #4383) and on the PBC fails outright (CV_ERR_FAILURE) where each direction alone
         # integrates; tests/engine/test_fit.py checks 3-parameter Jacobians against differences.
-        opts = {"abstol": o.atol, "reltol": o.rtol, "max_num_steps": o.max_num_steps, "max_num_dir": 1}
+        # quad_err_con: the ledger's and the orifices' quadratures (energies, masses passed) are
+        # error-controlled like the states, so the ledger closes and mass balances to rtol
+        opts = {"abstol": o.atol, "reltol": o.rtol, "max_num_steps": o.max_num_steps, "max_num_dir": 1,
+                "quad_err_con": True}
         if o.max_step:
             opts["max_step_size"] = o.max_step
         if o.jit or self.jit:
