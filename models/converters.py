@@ -73,3 +73,20 @@ def steady_output(name: str, **overrides) -> dict:
     return {"model": name, "duty": v["duty"], "v_out_mean_V": float(np.mean(vo[int(0.8 * n):])),
             "ideal_V": -v["duty"] / (1 - v["duty"]) * v["V_in"],
             "ledger_relative_closure": res.ledger().relative_closure, "result": res, "graph": g}
+
+
+def loss_model_output(name: str, **overrides) -> float:
+    """Averaged steady-state output with conduction losses (switch ``r_on``, diode ``1/g_on``).
+
+    Both topologies pass ``I_out/(1 - D)`` through the switch for ``D`` of the period and
+    through the diode for the rest (for the Cuk: ``I_L1 + I_L2``), so
+    ``V_out = -V_in D/(1-D) / (1 + (D r_on + (1-D) r_D) / ((1-D)^2 R))`` (ideal inductors and
+    capacitors; knee voltage 0).
+    """
+    if name not in BUILDERS:
+        raise KeyError(f"unknown converter {name!r}; known: {sorted(BUILDERS)}")
+    v = {**DEFAULTS, **overrides}
+    D, R = v["duty"], v["R"]
+    r_d = 1.0 / v["g_on"]
+    ideal = -v["V_in"] * D / (1 - D)
+    return ideal / (1 + (D * v["r_on"] + (1 - D) * r_d) / ((1 - D) ** 2 * R))

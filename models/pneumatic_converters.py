@@ -151,7 +151,7 @@ def vacuum_exergy(p: float, V: float, p_atm: float) -> float:
     return V * (p_atm - p) - p * V * math.log(p_atm / p)
 
 
-def run(t_end: float | None = None, n_out: int = 3001, rtol: float = 1e-8, **overrides) -> VacuumRun:
+def run(t_end: float | None = None, n_out: int = 3001, rtol: float = 1e-9, **overrides) -> VacuumRun:
     """Simulate ``t_end`` (default: the file's, 5 periods) from rest, load at atmosphere."""
     g = buck_boost(**overrides)
     v = g.meta
