@@ -437,7 +437,13 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
         mv = np.array(cs.Function("fval", [theta], [cs.vertcat(*ss_vals)])(th_s))
     else:
         fres = cs.Function("fres", [theta], [r_ss, cs.vertcat(*ss_vals), _fwd_jacobian(r_ss, theta)], FORWARD)
-        rv, mv, J = (np.array(a) for a in fres(th_s))
+        try:
+            rv, mv, J = (np.array(a) for a in fres(th_s))
+        except RuntimeError as exc:  # the sensitivities fail at the returned point: say so, no crash
+            return FitResult(names, xs[: len(names)] * scale, start, False,
+                             f"{status}; then the sensitivities failed at the returned point: "
+                             f"{str(exc).splitlines()[-1][:200]}", iters, wall, float(sol["f"]), np.zeros(0),
+                             np.zeros(0), d, log=buf.getvalue(), method=method)
     rv, mv = rv.ravel(), mv.ravel()
     success = bool(st.get("success", False))
     res = FitResult(names, est, start, success, status, iters, wall, float(sol["f"]), rv, mv, d,
