@@ -24,7 +24,13 @@ def main(args) -> int:
         return 2
     if not (args.quiet or args.json):
         print(f"fitting {', '.join(params)} to Table 3-3 rows '{args.rows}' with IPOPT ...", file=sys.stderr)
-    out = pf.fit_report(params, args.rows, jit=not args.no_jit)
+    progress = None
+    if not (args.quiet or args.json):
+        def progress(k, values, obj, ratio):
+            vals = ", ".join(f"{n} = {v:.5g}" for n, v in values.items())
+            print(f"  iteration {k:2d}: {vals}, objective {obj:.6g}, Gauss-Newton step {ratio:.3g} SE",
+                  file=sys.stderr, flush=True)
+    out = pf.fit_report(params, args.rows, jit=not args.no_jit, progress=progress)
     if args.json:
         print(json.dumps(out, indent=2))
         return 0 if out["success"] else 1

@@ -34,8 +34,11 @@ _JIT_MODEL: list[Model] = []
 
 
 def fit_model(jit: bool = True) -> Model:
-    """The prototype compiled once for fitting (JIT: forward sensitivities ~2.5x faster)."""
-    if not jit:
+    """The prototype compiled once for fitting (JIT: forward sensitivities ~2.5x faster).
+
+    Without a C compiler on the PATH the JIT is skipped (slower, same results)."""
+    import shutil
+    if not jit or shutil.which("gcc") is None:
         return pp.model()
     if not _JIT_MODEL:
         _JIT_MODEL.append(Model(pp.build(), jit=True))
@@ -74,10 +77,15 @@ def estimate_spec(model: Model, params=("b",)) -> dict:
     return spec
 
 
-def fit_prototype(params=("b",), rows: str = "all80", jit: bool = True, verbose: bool = False) -> FitResult:
-    """Fit ``params`` to the Table 3-3 experimental means of ``rows``."""
+def fit_prototype(params=("b",), rows: str = "all80", jit: bool = True, verbose: bool = False,
+                  progress=None) -> FitResult:
+    """Fit ``params`` to the Table 3-3 experimental means of ``rows``.
+
+    ``progress(iteration, values, objective, step_over_se)`` is called after each iteration.
+    """
     m = fit_model(jit)
-    return fit(m, estimate_spec(m, params), experiments(rows), rtol=1e-7, atol=1e-7, verbose=verbose)
+    return fit(m, estimate_spec(m, params), experiments(rows), rtol=1e-7, atol=1e-7, verbose=verbose,
+               progress=progress)
 
 
 def brute_force_scan(b_values: np.ndarray, rows: str = "all80", fixed: dict | None = None,
@@ -103,10 +111,10 @@ def errors_after_fit(estimate: dict) -> dict:
     return summary(results, b)["mean_abs_err_vs_exp_pct"]
 
 
-def fit_report(params=("b",), rows: str = "all80", jit: bool = True) -> dict:
+def fit_report(params=("b",), rows: str = "all80", jit: bool = True, progress=None) -> dict:
     """What ``pbc-bond fit --json`` prints."""
     t0 = time.perf_counter()
-    res = fit_prototype(params, rows, jit)
+    res = fit_prototype(params, rows, jit, progress=progress)
     wall = time.perf_counter() - t0
     est = dict(zip(res.names, res.estimate.tolist()))
     out = {"params": res.names, "estimate": est, "status": res.status, "success": res.success,

@@ -280,7 +280,7 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
         method: str = "single_shooting", n_intervals: int = 20, rtol: float = 1e-7, atol: float = 1e-7,
         sigma_known: bool = False, parallel: str = "thread", workers: int = 2,
         ipopt: Mapping[str, object] | None = None, max_iter: int = 100, verbose: bool = False,
-        stop_step_se: float = 0.01) -> FitResult:
+        stop_step_se: float = 0.01, progress=None) -> FitResult:
     """Estimate parameters by weighted least squares.
 
     Parameters
@@ -297,6 +297,9 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
         Single shooting: stop once the Gauss-Newton step is below this many standard errors
         (0 to leave stopping to IPOPT alone).  The result must still pass the final check
         (remaining step < 0.1 standard errors) to count as a success.
+    progress : callable, optional
+        Single shooting: called after every IPOPT iteration as
+        ``progress(iteration, {name: value}, objective, step_over_se)``.
     sigma_known : bool
         If True the sigmas are true noise levels (covariance ``(J^T J)^-1``); otherwise they are
         weights and the covariance is scaled by ``RSS / (n - n_par)``.
@@ -378,10 +381,11 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
         oracle = _LeastSquaresOracle(r0, cs.Function("rj", [theta], [r_ss, _fwd_jacobian(r_ss, theta)], FORWARD),
                                      sigma_known)
         keep = oracle.callbacks(len(names))
-        if stop_step_se:
+        if stop_step_se or progress is not None:
             # statistical stopping: once the Gauss-Newton step is below stop_step_se standard
             # errors, further iterations only chase the integrator's noise in the residuals
-            keep["stop"] = _StopWhenStatisticallyConverged(oracle, len(names), stop_step_se)
+            keep["stop"] = _StopWhenStatisticallyConverged(oracle, len(names), stop_step_se,
+                                                           progress, names, scale)
             opts["iteration_callback"] = keep["stop"]
         x = cs.MX.sym("x", len(names))
         lam = cs.MX.sym("lam_f")
@@ -541,9 +545,11 @@ class _LeastSquaresOracle:
 class _StopWhenStatisticallyConverged(cs.Callback):
     """IPOPT iteration callback: request a stop when the oracle's GN step < ``limit`` SE."""
 
-    def __init__(self, oracle: _LeastSquaresOracle, n: int, limit: float) -> None:
+    def __init__(self, oracle: _LeastSquaresOracle, n: int, limit: float, progress=None,
+                 names: Sequence[str] = (), scale: np.ndarray | None = None) -> None:
         cs.Callback.__init__(self)
         self.oracle, self.n, self.limit, self.fired = oracle, n, limit, False
+        self.progress, self.names, self.scale, self.k = progress, list(names), scale, 0
         self.construct("fit_stop", {})
 
     def get_n_in(self):
@@ -567,8 +573,21 @@ class _StopWhenStatisticallyConverged(cs.Callback):
         return cs.Sparsity(0, 0)
 
     def eval(self, arg):
+        try:
+            return self._eval(arg)
+        except Exception:  # an exception here would silently stop IPOPT: show it
+            import traceback
+            traceback.print_exc()
+            raise
+
+    def _eval(self, arg):
         x = np.array(arg[0]).ravel()
-        if self.oracle.step_over_se(x) < self.limit:
+        ratio = self.oracle.step_over_se(x) if self.limit else math.inf
+        if self.progress is not None:
+            self.progress(self.k, dict(zip(self.names, (x * self.scale).tolist())), float(np.array(arg[1]).ravel()[0]),
+                          ratio)
+        self.k += 1
+        if ratio < self.limit:
             self.fired = True
             return [1]
         return [0]

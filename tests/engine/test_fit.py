@@ -90,3 +90,19 @@ def test_fit_rejects_unknown_parameter_and_bad_bounds():
         fit(m, {"R.r": (5.0, 0.0, 2.0)}, exps)
     with pytest.raises(ParameterError, match="outside its allowed range"):
         fit(m, {"R.r": (1.0, -1.0, 2.0)}, exps)
+
+
+def test_progress_is_reported_and_the_statistical_stop_agrees_with_a_full_ipopt_run():
+    m = _rlc()
+    truth = {"R.r": 1.3, "C.c": 0.4}
+    y = _data(m, truth, 1e-3, 3)
+    exps = [Experiment("step", {}, 10.0, [Measurement("C.q", y, 1e-3, "series", TS)])]
+    spec = {"R.r": (2.0, 0.1, 10.0), "C.c": (0.5, 0.05, 5.0)}
+    seen = []
+    quick = fit(m, spec, exps, sigma_known=True, rtol=1e-9, atol=1e-11,
+                progress=lambda k, values, obj, ratio: seen.append((k, values, obj, ratio))).require_success()
+    full = fit(m, spec, exps, sigma_known=True, rtol=1e-9, atol=1e-11, stop_step_se=0).require_success()
+    assert seen and [s[0] for s in seen] == list(range(len(seen)))
+    assert set(seen[-1][1]) == {"R.r", "C.c"} and seen[-1][3] < 0.01
+    # stopping at 0.01 standard errors moves the estimate by at most about that much
+    assert np.all(np.abs(quick.estimate - full.estimate) < 0.02 * full.std_error)
