@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import casadi as cs
 
-from pbc_bond.element import Modulus
+from pbc_bond.element import Element, Modulus, Parameter
+from pbc_bond.errors import ParameterError
 from pbc_bond.smooth import smooth_step
 
 
@@ -45,3 +46,45 @@ def pwm(period: float, duty: float, edge: float, delay: float = 0.0) -> Modulus:
     # a step longer than the on- or off-time could jump over a whole pulse unnoticed
     s.max_step = min(duty, 1 - duty) * period / 4
     return s
+
+
+class Relay(Element):
+    """A relay with hysteresis: a discrete state ``s`` in {0, 1} driven by ``input(v)``.
+
+    ``s`` drops to 0 when the input rises through ``high`` while on, and returns to 1 when it
+    falls through ``low`` while off (two events, located by the engine's zero-crossing search;
+    the indicators are gated by ``s`` so that only the active one can fire).  Use ``v("<name>.s")``
+    in a modulated source or switch.  It has no ports and stores no energy.
+
+    Parameters
+    ----------
+    low, high : float
+        Switching thresholds of the input (``low < high``).
+    s0 : float
+        Initial state (1 on, 0 off).
+    """
+
+    kind = "relay"
+    role = "conserving"
+    PARAMS = (Parameter("low", 0.0, "1", doc="on below this"), Parameter("high", 1.0, "1", doc="off above this"),
+              Parameter("s0", 1.0, "1", (0.0, 1.0), "initial state"))
+
+    def __init__(self, name: str, input: Modulus, **params) -> None:
+        self.input = input
+        super().__init__(name, **params)
+        lo, hi = self.value_of("low"), self.value_of("high")
+        if isinstance(lo, (int, float)) and isinstance(hi, (int, float)) and not lo < hi:
+            raise ParameterError(f"relay '{name}': low ({lo}) must be below high ({hi})")
+
+    def port_list(self):
+        return []
+
+    def law(self, ctx):
+        s = ctx.state("s", ctx.param("s0"), nominal=1.0)
+        ctx.der("s", 0 * s)
+        u = self.input(ctx.ref)
+        # on (s = 1): fires when high - u crosses zero downwards (u rises through high)
+        ctx.event(s * (ctx.param("high") - u) + (1 - s), {"s": 0 * s}, direction=-1, name=f"{self.name}.off")
+        # off (s = 0): fires when u - low crosses zero downwards (u falls through low)
+        ctx.event((1 - s) * (u - ctx.param("low")) + s, {"s": 1 + 0 * s}, direction=-1, name=f"{self.name}.on")
+        ctx.output("state", s)
