@@ -44,8 +44,15 @@ def diode_current(v, g_on, g_off, v_f, width):
 
 
 def switch_conductance(s, g_on, g_off):
-    """Conductance of a switch at control level ``s`` in [0, 1] (linear blend)."""
-    return g_off + (g_on - g_off) * s
+    """Conductance of a switch at control level ``s`` in [0, 1]: ``g_off (g_on/g_off)^s``.
+
+    The blend is geometric (linear in log g): the switch changes state when ``s`` passes 1/2,
+    symmetric about the clock's edge.  A linear blend ``g_off + (g_on - g_off) s`` keeps the
+    switch effectively closed down to ``s ~ I/(g_on V)`` (1e-3 in the converters here), i.e.
+    several edge widths early at turn-on and late at turn-off: it lengthened the on-time by
+    ~140 ns in 20 us and put the buck-boost's output 2.5 % above the ideal ratio.
+    """
+    return g_off * cs.exp(s * cs.log(g_on / g_off))
 
 
 # ---------------------------------------------------------------------------- elements

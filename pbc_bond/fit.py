@@ -379,7 +379,7 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
         # come from one forward-sensitivity run (an oracle); no adjoint integrations, and no
         # lifted residual constraints for the integrator's noise to spoil
         oracle = _LeastSquaresOracle(r0, cs.Function("rj", [theta], [r_ss, _fwd_jacobian(r_ss, theta)], FORWARD),
-                                     sigma_known)
+                                     sigma_known, lo / scale, hi / scale)
         keep = oracle.callbacks(len(names))
         if stop_step_se or progress is not None:
             # statistical stopping: once the Gauss-Newton step is below stop_step_se standard
@@ -454,15 +454,48 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
                     log=buf.getvalue(), method=method)
     Jp = J / scale[None, :]
     _covariance(res, Jp, sigma_known)
-    try:
-        step = np.linalg.solve(Jp.T @ Jp, Jp.T @ rv)
-        res.newton_step_over_se = np.abs(step) / np.where(res.std_error > 0, res.std_error, np.inf)
-    except np.linalg.LinAlgError:
-        res.newton_step_over_se = np.full(len(names), np.inf)
+    res.newton_step_over_se = gauss_newton_step_over_se(Jp, rv, est, lo, hi, sigma_known)
+    at_bound = [n for n, e, a, b in zip(names, est, lo, hi) if min(e - a, b - e) <= 1e-6 * (b - a)]
+    if at_bound:
+        res.status += f" (at a bound: {', '.join(at_bound)}; its interval is not meaningful)"
     if res.success and np.any(res.newton_step_over_se > 0.1):
         res.success = False
         res.status += " (but the remaining Gauss-Newton step exceeds 0.1 standard errors)"
     return res
+
+
+def gauss_newton_step_over_se(J: np.ndarray, r: np.ndarray, th: np.ndarray, lo: np.ndarray | None,
+                              hi: np.ndarray | None, sigma_known: bool) -> np.ndarray:
+    """|Gauss-Newton step| / standard error per parameter; 0 for a parameter held at a bound.
+
+    A parameter sits at a bound when it is within 1e-6 (relative to the bound's span) of it
+    and its steepest-descent direction points out of the box; it is then fixed and the step is
+    taken over the others, as a projected Gauss-Newton method would.
+    """
+    n, k = J.shape
+    free = np.ones(k, bool)
+    if lo is not None and hi is not None:
+        g = J.T @ r  # gradient of r.r/2; descent is -g
+        span = np.where(np.isfinite(hi - lo), hi - lo, 1.0)
+        at_lo = (th - lo <= 1e-6 * span) & (g > 0)
+        at_hi = (hi - th <= 1e-6 * span) & (g < 0)
+        free = ~(at_lo | at_hi)
+    out = np.zeros(k)
+    if not np.any(free):
+        return out
+    Jf = J[:, free]
+    try:
+        step = np.linalg.solve(Jf.T @ Jf, Jf.T @ r)
+        cov = np.linalg.inv(Jf.T @ Jf)
+    except np.linalg.LinAlgError:
+        out[free] = math.inf
+        return out
+    if not sigma_known:
+        cov = cov * (float(r @ r) / (n - k) if n > k else math.inf)
+    se = np.sqrt(np.clip(np.diag(cov), 0, np.inf))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out[free] = np.where(se > 0, np.abs(step) / se, np.inf)
+    return out
 
 
 class _LeastSquaresOracle:
@@ -472,26 +505,20 @@ class _LeastSquaresOracle:
     (:meth:`step_over_se`), which :func:`fit` uses as its statistical stopping rule.
     """
 
-    def __init__(self, r_fun: cs.Function, rj_fun: cs.Function, sigma_known: bool = False) -> None:
+    def __init__(self, r_fun: cs.Function, rj_fun: cs.Function, sigma_known: bool = False,
+                 lo: np.ndarray | None = None, hi: np.ndarray | None = None) -> None:
         self.r_fun, self.rj_fun = r_fun, rj_fun
         self.sigma_known = sigma_known
+        self.lo, self.hi = lo, hi  # bounds in the same (scaled) coordinates as theta
         self._key = None
         self._r = self._J = None
 
     def step_over_se(self, th: np.ndarray) -> float:
-        """Largest |Gauss-Newton step| / standard error at ``th`` (inf if singular)."""
+        """Largest |Gauss-Newton step| / standard error at ``th`` (inf if singular), over the
+        parameters not held at a bound (see :func:`gauss_newton_step_over_se`)."""
         r, J = self.rj(th)
-        n, k = J.shape
-        try:
-            step = np.linalg.solve(J.T @ J, J.T @ r)
-            cov = np.linalg.inv(J.T @ J)
-        except np.linalg.LinAlgError:
-            return math.inf
-        if not self.sigma_known:
-            cov = cov * (float(r @ r) / (n - k) if n > k else math.inf)
-        se = np.sqrt(np.clip(np.diag(cov), 0, np.inf))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return float(np.max(np.where(se > 0, np.abs(step) / se, np.inf)))
+        return float(np.max(gauss_newton_step_over_se(J, r, th, self.lo, self.hi, self.sigma_known),
+                            initial=0.0))
 
     def r(self, th: np.ndarray) -> np.ndarray:
         if self._key is not None and np.array_equal(th, self._key):

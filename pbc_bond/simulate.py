@@ -61,8 +61,9 @@ class Model:
                                                               if d.events else cs.SX(0, 1)])
         self._resets = [cs.Function(f"reset{i}", [d.x, d.z, d.p, d.t], [self._reset_expr(e)])
                         for i, e in enumerate(d.events)]
+        y_at = {n: i for i, n in enumerate(d.y_names)}
         self._energy = cs.Function("E", [d.x, d.z, d.p, d.t],
-                                   [cs.vertcat(*[d.y[d.y_names.index(k)] for k in d.energy_names.values()])
+                                   [cs.vertcat(*[d.y[y_at[k]] for k in d.energy_names.values()])
                                     if d.energy_names else cs.SX(0, 1)])
         self._alg = cs.Function("alg", [d.z, d.x, d.p, d.t], [d.alg]) if self.nz else None
         self._integrators: dict = {}
@@ -98,8 +99,9 @@ class Model:
     def _reset_expr(self, e) -> cs.SX:
         d = self.dae
         xs = [d.x[i] for i in range(self.nx)]
+        at = {n: i for i, n in enumerate(d.x_names)}
         for k, expr in e.reset.items():
-            xs[d.x_names.index(k)] = expr
+            xs[at[k]] = expr
         return cs.vertcat(*xs)
 
     # ---------------------------------------------------------------- integrators

@@ -49,10 +49,14 @@ def test_switch_in_series_with_inductor_takes_impedance_causality():
 
 def test_pwm_pulses_are_not_stepped_over():
     """A 1 % duty clock on a resistor: the average current is duty * V / R, which a solver
-    taking steps longer than a pulse would miss; the switch's max-step hint prevents it."""
+    taking steps longer than a pulse would miss; the switch's max-step hint prevents it.
+
+    The edge (1 ns) is 1e-4 of the pulse: a resistive load sees the geometric conductance blend
+    switch near the top of each edge, which shortens every pulse by ~1.5 edges (measured 0.4 %
+    with 10 ns edges), an effect of the edge, not of the stepping this test is about."""
     c = Circuit("short_pulses")
     c.add(VoltageSource("V", 1.0), "a", "0")
-    c.add(Switch("S", pwm(1e-3, 0.01, 1e-8), r_on=1.0, r_off=1e9), "a", "b")
+    c.add(Switch("S", pwm(1e-3, 0.01, 1e-9), r_on=1.0, r_off=1e9), "a", "b")
     c.add(Capacitor("Cint", 1.0), "b", "0")  # integrates the charge passed (V stays ~0)
     res = simulate(c, 0.1, n_out=11, rtol=1e-8, atol=1e-12)
     assert res["Cint.q"][-1] == pytest.approx(0.01 * 0.1, rel=2e-3)

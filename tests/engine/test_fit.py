@@ -106,3 +106,14 @@ def test_progress_is_reported_and_the_statistical_stop_agrees_with_a_full_ipopt_
     assert set(seen[-1][1]) == {"R.r", "C.c"} and seen[-1][3] < 0.01
     # stopping at 0.01 standard errors moves the estimate by at most about that much
     assert np.all(np.abs(quick.estimate - full.estimate) < 0.02 * full.std_error)
+
+
+def test_optimum_on_a_bound_is_reported_as_such():
+    m = _rlc()
+    y = _data(m, {"R.r": 1.3, "C.c": 0.4}, 1e-3, 4)
+    exps = [Experiment("step", {}, 10.0, [Measurement("C.q", y, 1e-3, "series", TS)])]
+    r = fit(m, {"R.r": (2.0, 1.5, 10.0), "C.c": (0.5, 0.05, 5.0)}, exps, sigma_known=True, rtol=1e-9,
+            atol=1e-11).require_success()
+    assert r.estimate[0] == pytest.approx(1.5, abs=1e-5)
+    assert "at a bound: R.r" in r.status
+    assert r.newton_step_over_se[0] == 0.0  # held at its bound, not counted as an unfinished step

@@ -7,18 +7,24 @@ from pbc_bond.cli import main
 from pbc_bond.models import converters as cv
 
 
-LOW_DUTY = pytest.mark.xfail(strict=True, reason="measured |V_out| 4.8 % (buck-boost) and 5.1 % (Cuk) above "
-                              "D/(1-D) V_in at D = 0.3, unexplained; suspect the smooth diode's conduction "
-                              "near 0 V (g_on * width/2 = 5 A at 0 V)")
-
-
 @pytest.mark.parametrize("name", ["buck_boost", "cuk"])
-@pytest.mark.parametrize("duty", [pytest.param(0.3, marks=LOW_DUTY), 0.5])
+@pytest.mark.parametrize("duty", [0.3, 0.5, 0.8])
 def test_inverting_converters_reach_the_ideal_ratio(name, duty):
     s = cv.steady_output(name, duty=duty)
     assert s["v_out_mean_V"] < 0
-    # within 3 % of the ideal conversion ratio (measured +2.5 % at D = 0.5)
+    # within 3 % of the ideal conversion ratio (measured +1.8/+2.1 % at D = 0.3, +0.1 % at 0.5,
+    # -2.3/-2.6 % at 0.8, where the conduction losses pull it down)
     assert s["v_out_mean_V"] == pytest.approx(s["ideal_V"], rel=0.03)
+
+
+@pytest.mark.parametrize("name", ["buck_boost", "cuk"])
+@pytest.mark.parametrize("duty", [0.5, 0.8])
+def test_conduction_loss_model_predicts_the_output(name, duty):
+    # the averaged model with switch and diode resistance (ideal inductors, no switch-node
+    # capacitance): within 1 % where the 10 nF switch node's transition time is a small part of
+    # the period (measured 0.3 %)
+    s = cv.steady_output(name, duty=duty)
+    assert s["v_out_mean_V"] == pytest.approx(cv.loss_model_output(name, duty=duty), rel=0.01)
 
 
 def test_list_models_names_every_model(capsys):
