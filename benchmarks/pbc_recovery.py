@@ -51,6 +51,7 @@ def main() -> None:
         walls.append(time.perf_counter() - t0)
         if not res.success:
             fails += 1
+            print(f"trial {seed + 1}/{a.trials}: FAILED ({res.status})", flush=True)
             continue
         for i, n in enumerate(res.names):
             lo, hi = res.ci95[i]
