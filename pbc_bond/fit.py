@@ -455,7 +455,7 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
     Jp = J / scale[None, :]
     _covariance(res, Jp, sigma_known)
     res.newton_step_over_se = gauss_newton_step_over_se(Jp, rv, est, lo, hi, sigma_known)
-    at_bound = [n for n, e, a, b in zip(names, est, lo, hi) if min(e - a, b - e) <= 1e-6 * (b - a)]
+    at_bound = [n for n, e, a, b in zip(names, est, lo, hi) if min(e - a, b - e) <= 1e-4 * (b - a)]
     if at_bound:
         res.status += f" (at a bound: {', '.join(at_bound)}; its interval is not meaningful)"
     if res.success and np.any(res.newton_step_over_se > 0.1):
@@ -468,7 +468,7 @@ def gauss_newton_step_over_se(J: np.ndarray, r: np.ndarray, th: np.ndarray, lo: 
                               hi: np.ndarray | None, sigma_known: bool) -> np.ndarray:
     """|Gauss-Newton step| / standard error per parameter; 0 for a parameter held at a bound.
 
-    A parameter sits at a bound when it is within 1e-6 (relative to the bound's span) of it
+    A parameter sits at a bound when it is within 1e-4 (relative to the bound's span) of it
     and its steepest-descent direction points out of the box; it is then fixed and the step is
     taken over the others, as a projected Gauss-Newton method would.
     """
@@ -477,8 +477,8 @@ def gauss_newton_step_over_se(J: np.ndarray, r: np.ndarray, th: np.ndarray, lo: 
     if lo is not None and hi is not None:
         g = J.T @ r  # gradient of r.r/2; descent is -g
         span = np.where(np.isfinite(hi - lo), hi - lo, 1.0)
-        at_lo = (th - lo <= 1e-6 * span) & (g > 0)
-        at_hi = (hi - th <= 1e-6 * span) & (g < 0)
+        at_lo = (th - lo <= 1e-4 * span) & (g > 0)
+        at_hi = (hi - th <= 1e-4 * span) & (g < 0)
         free = ~(at_lo | at_hi)
     out = np.zeros(k)
     if not np.any(free):

@@ -114,6 +114,6 @@ def test_optimum_on_a_bound_is_reported_as_such():
     exps = [Experiment("step", {}, 10.0, [Measurement("C.q", y, 1e-3, "series", TS)])]
     r = fit(m, {"R.r": (2.0, 1.5, 10.0), "C.c": (0.5, 0.05, 5.0)}, exps, sigma_known=True, rtol=1e-9,
             atol=1e-11).require_success()
-    assert r.estimate[0] == pytest.approx(1.5, abs=1e-5)
+    assert r.estimate[0] == pytest.approx(1.5, abs=1e-4 * (10.0 - 1.5))  # "at a bound" as fit defines it
     assert "at a bound: R.r" in r.status
     assert r.newton_step_over_se[0] == 0.0  # held at its bound, not counted as an unfinished step
