@@ -453,13 +453,14 @@ class One(_Junction):
     def law(self, ctx):
         strong = next(p for p in self._ports if ctx.causality(p) == EFFORT_OUT)
         # common flow in bond orientation: f_bond = sign * f_in
-        f_common = ctx.sign(strong) * ctx.f(strong)
+        signed = lambda sgn, x: x if sgn > 0 else -x  # cheaper than int * SX in casadi's wrapper
+        f_common = signed(ctx.sign(strong), ctx.f(strong))
         total = 0
         for p in self._ports:
             if p != strong:
-                ctx.set_f(p, ctx.sign(p) * f_common)
-                total = total + ctx.sign(p) * ctx.e(p)
-        ctx.set_e(strong, -ctx.sign(strong) * total)
+                ctx.set_f(p, signed(ctx.sign(p), f_common))
+                total = total + signed(ctx.sign(p), ctx.e(p))
+        ctx.set_e(strong, signed(-ctx.sign(strong), total))
 
 
 # ---------------------------------------------------------------------------- fields

@@ -84,7 +84,8 @@ class _Context:
         return self.b.sym[(self._bond(port).name, "e")]
 
     def f(self, port: str) -> cs.SX:
-        return self.sign(port) * self.b.sym[(self._bond(port).name, "f")]
+        f = self.b.sym[(self._bond(port).name, "f")]
+        return f if self.sign(port) > 0 else -f  # (a Python int times SX costs ~25 us in casadi's wrapper)
 
     def _assign(self, port: str, var: str, expr, derivative: bool = False) -> None:
         bond = self._bond(port)
@@ -98,8 +99,8 @@ class _Context:
         if key in self.b.defs or key in self.b.deriv_defs:
             raise BondGraphError(f"bond variable {key} defined twice (by '{self.el.name}')")
         expr = cs.SX(expr)
-        if var == "f":
-            expr = self.sign(port) * expr
+        if var == "f" and self.sign(port) < 0:
+            expr = -expr
         if derivative:
             self.b.deriv_defs[key] = (expr, self.el.name)
         else:
@@ -247,6 +248,37 @@ class _Builder:
         if name not in self.refs:
             self.refs[name] = (cs.SX.sym(f"ref[{name}]"), who)
         return self.refs[name][0]
+
+
+def _check_free_symbols(b: "_Builder", allowed: list, exprs: list) -> None:
+    """Refuse symbols that are neither states, algebraic unknowns, parameters nor time.
+
+    A compound built with its own ``cs.SX.sym`` (instead of a parameter the graph declares)
+    would otherwise surface as a casadi "free variables" error naming no element.
+    """
+    known = {v.name() for a in allowed for v in (cs.symvar(a) if a.numel() else [])}
+    exprs = [cs.vec(cs.SX(e)) for e in exprs if e.numel()]
+    if not exprs:
+        return
+    stray = sorted({v.name() for v in cs.symvar(cs.vertcat(*exprs))} - known)
+    if not stray:
+        return
+    users: dict[str, set] = {n: set() for n in stray}
+    candidates = [(expr, who) for expr, who in b.defs.values()]
+    candidates += [(e, n.rpartition(".")[0]) for n, e in b.extra_outputs.items()]
+    candidates += [(e, n) for n, e in b.energy.items()]
+    candidates += [(st.derivative, st.element) for st in b.states.values() if st.derivative is not None]
+    candidates += [(st.initial, st.element) for st in b.states.values()]
+    for expr, who in candidates:
+        names = {v.name() for v in cs.symvar(cs.SX(expr))}
+        for n in stray:
+            if n in names:
+                users[n].add(who.element if hasattr(who, "element") else str(who))
+    detail = "; ".join(f"'{n}' (used by {', '.join(sorted(users[n])) or 'an unknown element'})" for n in stray)
+    raise ParameterError(
+        f"symbol(s) {detail} are no parameter, state or variable of graph '{b.g.name}': declare each "
+        "with graph.param(name, value, unit) and pass that symbol in (a compound must take its parent's "
+        "symbols rather than create its own)")
 
 
 def _tear(graph: nx.DiGraph) -> list:
@@ -426,7 +458,7 @@ def build_dae(graph: BondGraph, caus: Causality | None = None) -> DAE:
     if x.numel() and cs.depends_on(x0, x):
         raise ParameterError("an initial value depends on a state; initial values may use parameters only")
     junctions = [n for n in roles["conserving"]]
-    return DAE(
+    dae = DAE(
         x=x, z=z, p=p, t=b.t, ode=ode_v,
         alg=cs.vertcat(*alg) if alg else cs.SX(0, 1),
         quad=cs.vertcat(*quads) if quads else cs.SX(0, 1),
@@ -437,3 +469,6 @@ def build_dae(graph: BondGraph, caus: Causality | None = None) -> DAE:
         y_names=[o[0] for o in outputs], param_checks=b.param_checks, events=events,
         ledger=roles, energy_names=energy_names, power_names=power_names, junctions=junctions,
     )
+    _check_free_symbols(b, [x, z, p, b.t], [dae.ode, dae.alg, dae.quad, dae.y, dae.x0, dae.x_nominal,
+                                            *inds, *resets])
+    return dae

@@ -143,3 +143,13 @@ def test_solver_failure_says_when_and_in_which_state():
     g.connect("I", "n"); g.connect("n", "C"); g.connect("n", "R")
     with pytest.raises(SolverError, match=r"failed between t=.*state at t=.*C\.q="):
         simulate(g, 2.0, n_out=21)
+
+
+def test_a_symbol_the_graph_does_not_declare_is_named_with_its_element():
+    import casadi as cs
+    stray = cs.SX.sym("k_spring")  # created by hand instead of g.param(...)
+    g = BondGraph("stray")
+    g.add(Se("V", e=1.0), R("R", r=2.0 * stray), C("C", c=1.0), One("j"))
+    g.connect("V", "j"); g.connect("j", "R"); g.connect("j", "C")
+    with pytest.raises(ParameterError, match=r"'k_spring' \(used by R\).*graph.param"):
+        simulate(g, 1.0)
