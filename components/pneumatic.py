@@ -17,7 +17,7 @@ from pbc_bond.domains import THERMOFLUID, VOLUME_FLOW
 from pbc_bond.element import EFFORT_OUT, FLOW_OUT, Element, Modulus, Parameter, Port
 from pbc_bond.smooth import reg_root, smooth_step
 
-from .generic import R as _R, Se as _Se, One as _One, Zero as _Zero, C as _C
+from .generic import R as _R, Se as _Se, One as _One, Zero as _Zero, C as _C, I as _I
 
 POS = (0.0, math.inf)
 GAS_PARAMS = (
@@ -270,6 +270,81 @@ class Orifice(Element):
         pa, pb = j.grow_port(), j.grow_port()
         part.add(j, _R("R", VOLUME_FLOW, flow_law=flow))
         part.connect("j", "R")
+        part.expose(("j", pa), "a")
+        part.expose(("j", pb), "b")
+        return part, {"a": "in", "b": "out"}
+
+
+class GasColumn(Element):
+    """The inertance of the gas in a long pipe between ports ``a`` and ``b``: a "gas slug".
+
+    A column of length ``length`` and bore ``area`` at the reference density ``rho`` (taken
+    constant: the column is short in time compared with its compression) is accelerated by the
+    pressure difference and slowed by a linear wall friction ``friction`` (Pa per kg/s):
+    ``length * dm_dot/dt = area * (p_a - p_b) - area * friction * m_dot``.  Its volume-flow
+    inertance is ``rho * length / area``, the pneumatic twin of an inductor; unlike the ball in
+    a tube it carries a steady flow.
+
+    Enthalpy is carried upwind (``m_dot c_p T_up``) and the kinetic energy of the column,
+    ``length m_dot^2 / (2 rho area)``, is taken from (given back to) the enthalpy delivered at
+    ``b``, so the energy ledger closes; friction heats the gas, which stays in the stream
+    (adiabatic pipe).  Outputs ``<name>.mdot``, quadratures ``<name>.m_passed``.
+
+    Parameters
+    ----------
+    length, area : float
+        Pipe length (m) and bore area (m^2).
+    rho : float
+        Reference density of the column (kg/m^3).
+    friction : float
+        Linear friction coefficient (Pa s/kg), >= 0.
+    mdot0 : float
+        Initial mass flow a -> b (kg/s).
+    """
+
+    kind = "gas column"
+    role = "storage"
+    PARAMS = (Parameter("length", None, "m", (1e-6, math.inf), "pipe length"),
+              Parameter("area", None, "m^2", (1e-12, math.inf), "bore area"),
+              Parameter("rho", 1.2, "kg/m^3", (1e-6, math.inf), "reference density of the column"),
+              Parameter("friction", 0.0, "Pa s/kg", POS, "linear wall friction"),
+              Parameter("mdot0", 0.0, "kg/s", doc="initial mass flow a -> b"),
+              Parameter("reg", 1e-6, "kg/s", (1e-15, 1.0), "flow width of the upwind blend")) + GAS_PARAMS
+
+    def port_list(self):
+        return [Port("a", THERMOFLUID), Port("b", THERMOFLUID)]
+
+    def fixed_causality(self):
+        return {"a": FLOW_OUT, "b": FLOW_OUT}
+
+    def law(self, ctx):
+        L, A, rho, fr = (ctx.param(k) for k in ("length", "area", "rho", "friction"))
+        mdot = ctx.state("mdot", ctx.param("mdot0"), nominal=1e-3)
+        ea, eb = ctx.e("a"), ctx.e("b")
+        dmdot = A * (ea[0] - eb[0] - fr * mdot) / L
+        ctx.der("mdot", dmdot)
+        T_up = eb[1] + (ea[1] - eb[1]) * smooth_step(mdot, ctx.param("reg"))
+        h_in = mdot * ctx.param("cp") * T_up
+        E = L * mdot**2 / (2 * rho * A)
+        dE = L * mdot * dmdot / (rho * A)
+        ctx.set_f("a", cs.vertcat(mdot, h_in))
+        ctx.set_f("b", -cs.vertcat(mdot, h_in - dE))
+        ctx.energy(E)
+        ctx.output("mdot", mdot)
+        ctx.integral("m_passed", mdot)
+
+    def analogue_part(self, ctx):
+        """Gas column -> an inertance ``rho length / area`` in series (a 1-junction) between
+        ``a`` and ``b``, with the friction as a series resistance ``friction / rho``."""
+        from pbc_bond.graph import BondGraph
+        rho, L, A = self.value_of("rho"), self.value_of("length"), self.value_of("area")
+        part = BondGraph(self.name)
+        j = _One("j", VOLUME_FLOW)
+        pa, pb = j.grow_port(), j.grow_port()
+        part.add(j, _I("L", VOLUME_FLOW, m=rho * L / A, p0=self.value_of("mdot0") * L / A),
+                 _R("friction", VOLUME_FLOW, r=self.value_of("friction") / rho))
+        part.connect("j", "L")
+        part.connect("j", "friction")
         part.expose(("j", pa), "a")
         part.expose(("j", pb), "b")
         return part, {"a": "in", "b": "out"}

@@ -111,3 +111,44 @@ def test_missing_parameter_is_named():
     g.connect("j", "m1")
     with pytest.raises(ParameterError, match=r"'m1.m'.*no value"):
         simulate(g, 1.0)
+
+
+def _u_tube(cp):
+    from pbc_bond.components.pneumatic import GasColumn
+    gas = {"gamma": 1.4, "R": 287.0, "cp": cp}
+    V, p0, dp, T0 = 1e-3, 2e5, 200.0, 293.0
+    rho = p0 / (287.0 * T0)
+    g = BondGraph("u_tube")
+    g.add(GasVolume("V1", ("out",), V0=V, p0=p0 + dp, T0=T0, **gas),
+          GasVolume("V2", ("in",), V0=V, p0=p0 - dp, T0=T0, **gas),
+          GasColumn("pipe", length=5.0, area=1e-4, rho=rho, **gas))
+    g.connect("V1.out", "pipe.a"); g.connect("pipe.b", "V2.in")
+    C, Lv = V / (1.4 * p0), rho * 5.0 / 1e-4
+    return g, 2 * np.pi * np.sqrt(Lv * C / 2)
+
+
+def test_gas_column_oscillates_between_two_volumes_at_the_lc_period():
+    """Inertance rho l/A against two capacitances V/(gamma p) in series (linearised eq 7);
+    with c_p = gamma R/(gamma-1) the small-amplitude period is 2 pi sqrt(L C/2)."""
+    g, T = _u_tube(1.4 * 287.0 / 0.4)
+    r = simulate(g, 3 * T, n_out=3001, rtol=1e-10, atol=1e-12)
+    x = r["V1.p"] - r["V2.p"]
+    i = np.where((x[:-1] > 0) & (x[1:] <= 0))[0]
+    tz = r.t[i] + (r.t[i + 1] - r.t[i]) * x[i] / (x[i] - x[i + 1])
+    assert len(tz) >= 2 and np.all(np.abs(np.diff(tz) / T - 1) < 5e-4)
+    assert r.ledger().relative_closure < 1e-6
+    m = r["V1.m"] + r["V2.m"]
+    assert np.max(np.abs(m - m[0])) < 1e-12 * m[0]
+
+
+def test_gas_column_analogue_is_an_inductor():
+    from pbc_bond.analogue import analogue
+    g, T = _u_tube(1.4 * 287.0 / 0.4)
+    a = analogue(g, "electrical", capacitance="linear")
+    L = a.elements["pipe.L"]
+    assert L.kind == "I" and L.value_of("m") == pytest.approx(2e5 / (287.0 * 293.0) * 5.0 / 1e-4)
+    r = simulate(a, 3 * T, n_out=3001, rtol=1e-10, atol=1e-12)
+    x = r.effort("V1.C", "p") - r.effort("V2.C", "p")
+    i = np.where((x[:-1] > 0) & (x[1:] <= 0))[0]
+    tz = r.t[i] + (r.t[i + 1] - r.t[i]) * x[i] / (x[i] - x[i + 1])
+    assert np.all(np.abs(np.diff(tz) / T - 1) < 1e-4)  # the linear LC circuit itself
