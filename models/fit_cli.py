@@ -12,6 +12,7 @@ def register_cli(sub) -> None:
     f.add_argument("--params", default="b", help="comma list from: " + ",".join(sorted(pf.BOUNDS)))
     f.add_argument("--rows", default="all80", choices=pf.ROWS, help="Table 3-3 rows to fit (default all80)")
     f.add_argument("--no-jit", action="store_true", help="do not compile the model with gcc")
+    f.add_argument("--plot", default=None, help="data vs fitted model and residuals, written to this file")
     f.add_argument("--json", action="store_true")
     f.add_argument("--quiet", action="store_true")
     f.set_defaults(func=main)
@@ -30,7 +31,7 @@ def main(args) -> int:
             vals = ", ".join(f"{n} = {v:.5g}" for n, v in values.items())
             print(f"  iteration {k:2d}: {vals}, objective {obj:.6g}, Gauss-Newton step {ratio:.3g} SE",
                   file=sys.stderr, flush=True)
-    out = pf.fit_report(params, args.rows, jit=not args.no_jit, progress=progress)
+    out = pf.fit_report(params, args.rows, jit=not args.no_jit, progress=progress, plot=args.plot)
     if args.json:
         print(json.dumps(out, indent=2))
         return 0 if out["success"] else 1
@@ -38,6 +39,8 @@ def main(args) -> int:
     for n in out["params"]:
         lo, hi = out["ci95_all"][n]
         print(f"  {n} = {out['estimate'][n]:.6g}  (95 % CI {lo:.6g} .. {hi:.6g}, se {out['std_error'][n]:.3g})")
+    if args.plot:
+        print(f"plot written to {args.plot}")
     if "mean_abs_err_vs_exp_pct" in out:
         e = out["mean_abs_err_vs_exp_pct"]
         print(f"mean |(Exp-Sim)/Sim| after the fit: recommended {e['recommended']:.2f} % (thesis 4.04 %), "

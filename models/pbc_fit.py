@@ -111,11 +111,14 @@ def errors_after_fit(estimate: dict) -> dict:
     return summary(results, b)["mean_abs_err_vs_exp_pct"]
 
 
-def fit_report(params=("b",), rows: str = "all80", jit: bool = True, progress=None) -> dict:
-    """What ``pbc-bond fit --json`` prints."""
+def fit_report(params=("b",), rows: str = "all80", jit: bool = True, progress=None,
+               plot: str | None = None) -> dict:
+    """What ``pbc-bond fit --json`` prints (and, with ``plot``, :func:`fit_figure` to that file)."""
     t0 = time.perf_counter()
     res = fit_prototype(params, rows, jit, progress=progress)
     wall = time.perf_counter() - t0
+    if plot and len(res.model_values):
+        fit_figure(res, rows, path=plot)
     est = dict(zip(res.names, res.estimate.tolist()))
     out = {"params": res.names, "estimate": est, "status": res.status, "success": res.success,
            "iterations": res.iterations, "wall_s": wall, "rows": rows,

@@ -1,0 +1,45 @@
+"""``pbc-bond fit --json``: the keys the issue names, a converged fit with a sensible interval,
+and the data-vs-model plot."""
+import json
+
+import pytest
+
+from pbc_bond.cli import main
+
+
+@pytest.fixture(scope="module")
+def fit_json(tmp_path_factory):
+    import os
+    d = tmp_path_factory.mktemp("fit")
+    cwd = os.getcwd()
+    os.chdir(d)  # casadi's JIT writes its sources into the working directory
+    try:
+        import io
+        from contextlib import redirect_stdout
+        buf = io.StringIO()
+        with redirect_stdout(buf):
+            rc = main(["fit", "--json", "--plot", str(d / "fit.png")])
+        return rc, json.loads(buf.getvalue()), d / "fit.png"
+    finally:
+        os.chdir(cwd)
+
+
+def test_fit_json_has_the_named_keys(fit_json):
+    rc, out, _ = fit_json
+    assert rc == 0 and out["success"]
+    for key in ("b", "ci95", "status", "iterations", "wall_s", "mean_abs_err_vs_exp_pct"):
+        assert key in out
+    assert len(out["ci95"]) == 2 and out["ci95"][0] < out["b"] < out["ci95"][1]
+    assert set(out["mean_abs_err_vs_exp_pct"]) == {"recommended", "all"}
+
+
+def test_fitted_b_is_physical_and_near_the_hand_tuned_value(fit_json):
+    _, out, _ = fit_json
+    # the thesis tuned b = 0.26 by hand; ours must land in its bounds and hold 0.26 in its interval
+    assert 0.0 < out["b"] < 2.0
+    assert out["ci95"][0] < 0.26 < out["ci95"][1]
+
+
+def test_fit_writes_the_data_vs_model_plot(fit_json):
+    _, _, png = fit_json
+    assert png.exists() and png.stat().st_size > 20_000
