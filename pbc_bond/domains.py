@@ -47,11 +47,16 @@ def _dot(e: cs.SX, f: cs.SX) -> cs.SX:
     return cs.dot(e, f)
 
 
-GENERIC = Domain("generic", ("e",), ("f",), ("1",), ("1",), _dot)
-ELECTRICAL = Domain("electrical", ("voltage",), ("current",), ("V",), ("A",), _dot)
-TRANSLATION = Domain("mechanical_translation", ("force",), ("velocity",), ("N",), ("m/s",), _dot)
-ROTATION = Domain("mechanical_rotation", ("torque",), ("angular_velocity",), ("N m",), ("rad/s",), _dot)
-VOLUME_FLOW = Domain("volume_flow", ("pressure",), ("volume_flow",), ("Pa",), ("m^3/s",), _dot)
+def _product(e: cs.SX, f: cs.SX) -> cs.SX:
+    """Power of a one-dimensional bond (``e * f``: one casadi call, where ``dot`` takes several)."""
+    return e * f
+
+
+GENERIC = Domain("generic", ("e",), ("f",), ("1",), ("1",), _product)
+ELECTRICAL = Domain("electrical", ("voltage",), ("current",), ("V",), ("A",), _product)
+TRANSLATION = Domain("mechanical_translation", ("force",), ("velocity",), ("N",), ("m/s",), _product)
+ROTATION = Domain("mechanical_rotation", ("torque",), ("angular_velocity",), ("N m",), ("rad/s",), _product)
+VOLUME_FLOW = Domain("volume_flow", ("pressure",), ("volume_flow",), ("Pa",), ("m^3/s",), _product)
 THERMOFLUID = Domain(
     "thermofluid",
     ("pressure", "temperature"),

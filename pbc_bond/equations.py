@@ -98,7 +98,8 @@ class _Context:
         key = (bond.name, var)
         if key in self.b.defs or key in self.b.deriv_defs:
             raise BondGraphError(f"bond variable {key} defined twice (by '{self.el.name}')")
-        expr = cs.SX(expr)
+        if not isinstance(expr, cs.SX):
+            expr = cs.SX(expr)
         if var == "f" and self.sign(port) < 0:
             expr = -expr
         if derivative:
@@ -365,8 +366,8 @@ def build_dae(graph: BondGraph, caus: Causality | None = None) -> DAE:
         p_in = cs.SX(0)
         for pname, port in el.ports.items():
             bond = b.port_bond[(el.name, pname)]
-            sgn = 1 if bond.head == PortRef(el.name, pname) else -1
-            p_in += port.domain.power(b.sym[(bond.name, "e")], sgn * b.sym[(bond.name, "f")])
+            f = b.sym[(bond.name, "f")]
+            p_in += port.domain.power(b.sym[(bond.name, "e")], f if bond.head == PortRef(el.name, pname) else -f)
         powers[el.name] = p_in
         roles.setdefault(el.role, []).append(el.name)
     for n in b.dissipation:  # storages with internal losses also appear among dissipators
