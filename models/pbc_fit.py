@@ -177,3 +177,46 @@ def fit_figure(res: FitResult, rows: str = "all80", scan: tuple[np.ndarray, np.n
         ax[2].grid(True, alpha=0.4)
         ax[2].legend(fontsize=7)
     return fig if path is None else save(fig, path)
+
+
+def recovery_trials(trials: int = 50, true: dict | None = None, noise: float = 0.02,
+                    options: pp.PrototypeOptions = pp.PrototypeOptions(), min_rise_pa: float = 200.0,
+                    progress=None, rtol: float = 1e-7) -> dict:
+    """Fit synthetic data back: tank pressure rises from the model at ``true`` (b and A_leak),
+    ``noise`` relative Gaussian noise, the 80 psig rows with a rise above ``min_rise_pa``.
+
+    Returns the fraction of trials whose 95 % interval holds the truth, per parameter (a fit
+    that does not converge counts as a miss), the failed fits and the fit times.  ``rtol``: the
+    fits' integrator tolerance (1e-7; at 1e-6 the fits took no less time).
+    """
+    import shutil
+    true = dict(true or {"b": 0.30, "A_leak": 2.0e-6})
+    rows = select_rows("all80")
+    clean = [pp.run_event(psig_to_pa(r.supply_psig), r.L2_mm * 1e-3, true["b"], options=options,
+                          extra={k: v for k, v in true.items() if k != "b"}).dP_tank for r in rows]
+    keep = [(r, c) for r, c in zip(rows, clean) if c > min_rise_pa]
+    m = Model(pp.build(options), jit=shutil.which("gcc") is not None)
+    start = {"b": 0.26, "A_leak": 1.584e-6}
+    spec = {n: (start[n], *BOUNDS[n]) for n in true}
+    hits = {n: 0 for n in true}
+    walls, failed = [], []
+    for seed in range(trials):
+        rng = np.random.default_rng(seed)
+        exps = []
+        for r, dp in keep:
+            p = psig_to_pa(r.supply_psig)
+            y = dp * (1 + noise * rng.standard_normal())
+            exps.append(Experiment(f"L2_{r.L2_mm:.2f}", {"p_supply": p, "p_tank0": p, "L2": r.L2_mm * 1e-3},
+                                   T_EVENT, [Measurement("tank.p", y, noise * dp, "delta")]))
+        t0 = time.perf_counter()
+        res = fit(m, spec, exps, rtol=rtol, atol=rtol, sigma_known=True)
+        walls.append(time.perf_counter() - t0)
+        if not res.success:
+            failed.append((seed, res.status))
+        else:
+            for i, n in enumerate(res.names):
+                hits[n] += int(res.ci95[i, 0] <= true[n] <= res.ci95[i, 1])
+        if progress is not None:
+            progress(seed, res)
+    return {"trials": trials, "coverage": {n: h / trials for n, h in hits.items()}, "failed": failed,
+            "median_fit_s": float(np.median(walls)), "rows": len(keep), "true": true, "noise_rel": noise}
