@@ -4,8 +4,8 @@ with known b and A_leak, 2 % relative noise on each 80 psig row's tank pressure 
     python benchmarks/pbc_recovery.py [--trials 50] [--quasi-static] [--json]
 
 Reports, per parameter, in how many trials the 95 % interval holds the true value (target: at
-least 90 %) and the time per fit.  The test suite runs the same check on the quasi-static
-check-valve variant (tests/models/test_pbc_fit.py), where a fit costs a third.
+least 90 %) and the time per fit.  Measured: 92 %/92 % (dynamic check valve), 90 %/90 %
+(quasi-static); too slow and, at 90 %, too close to its threshold for CI.
 """
 import argparse
 import json

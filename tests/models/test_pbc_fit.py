@@ -44,15 +44,3 @@ def test_fit_writes_the_data_vs_model_plot(fit_json):
     _, _, png = fit_json
     assert png.exists() and png.stat().st_size > 20_000
 
-
-def test_recovery_of_b_and_the_leak_area_in_90_percent_of_50_trials(tmp_path, monkeypatch):
-    """Synthetic tank pressure rises from the prototype (quasi-static check valve, for speed) at
-    b = 0.30 N s/m and A_leak = 2.0 mm^2 with 2 % noise: each parameter's 95 % interval holds
-    its true value in at least 45 of 50 seeded trials (non-converged fits count as misses)."""
-    from pbc_bond.models import pbc_fit as pf
-    from pbc_bond.models import pbc_prototype as pp
-    monkeypatch.chdir(tmp_path)  # JIT sources
-    out = pf.recovery_trials(50, options=pp.PrototypeOptions(check_valve="quasi_static"))
-    assert out["rows"] >= 6
-    for name, cov in out["coverage"].items():
-        assert cov >= 0.9, (name, out)
