@@ -54,7 +54,7 @@ def compare(t_end: float = 0.025, n_out: int = 5001, spice: bool = True, rtol: f
     pn = simulate(pl.model(), t_end, n_out=n_out, rtol=rtol, atol=rtol)
     graph = pl.electrical_analogue()
     el = simulate(graph, t_end, n_out=n_out, rtol=rtol, atol=rtol)
-    meta = pl.build().meta
+    meta = pl.model().graph.meta
     A = meta["A"]
     frac = pn["cell.ball.z"] + pl.value("D") / 2 - pl.value("L1")
     t_vent = float(pn.t[np.argmax(frac >= 0)])
@@ -83,7 +83,7 @@ def reclaimed(cmp: AnalogueComparison) -> dict:
 def figure(cmp: AnalogueComparison, boost: bc.BoostRun | None = None, path: str | None = None):
     """Three panels in natural units: effort, flow, energy; boost converter beside the PBC."""
     from pbc_bond.plotting import panels, save
-    meta = pl.build().meta
+    meta = pl.model().graph.meta
     p_atm, gam = meta["P_atm"], meta["gamma"]
     p_ex = pl.value("p_exhaust")
     s = cmp.series()

@@ -175,8 +175,9 @@ def hydraulic_analogue(name: str, p_in_gauge: float, **overrides):
     """
     from pbc_bond.analogue import analogue
     from . import converters as cv
-    g = analogue(cv.BUILDERS[name](V_in=p_in_gauge, **overrides), "volume_flow", name=f"{name}_volume_flow")
-    v = cv.BUILDERS[name](**overrides).meta
+    circuit = cv.BUILDERS[name](V_in=p_in_gauge, **overrides)
+    g = analogue(circuit, "volume_flow", name=f"{name}_volume_flow")
+    v = circuit.meta
     res = simulate(g, v["t_end"], n_out=2001, rtol=1e-8, atol=1e-10)
     out = res.effort("C_out", "p")
     n = len(out)
