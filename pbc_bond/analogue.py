@@ -4,20 +4,21 @@ The effort/flow analogy maps a one-dimensional power domain onto another (voltag
 pressure, current <-> velocity <-> volume flow).  :func:`analogue` works in three passes:
 
 1. **Reflection through transformers** (only for graphs with elements that carry their own
-   rule, such as gas volumes, or with ``reflect=True``).  A mechanical part that meets the rest of the graph only through
-   transformers of one modulus ``A`` (a ball on its bore area, a valve disk on its face) is
-   moved to the other side: the transformers disappear and each element of the part is
-   replaced by :meth:`~pbc_bond.element.Element.reflected`: mass ``m -> m/A^2`` (the
-   PBC's "inductor"), damper ``b -> b/A^2``, spring ``c -> c A^2``, force ``F -> F/A``.
+   rule, such as gas volumes, or with ``reflect=True``).  A mechanical part that meets the
+   rest of the graph only through transformers of one modulus ``A`` (a ball on its bore area,
+   a valve disk on its face) is moved to the other side: the transformers disappear and each
+   element of the part is replaced by :meth:`~pbc_bond.element.Element.reflected`: mass
+   ``m -> m/A^2`` (the PBC's "inductor"), damper ``b -> b/A^2``, spring ``c -> c A^2``,
+   force ``F -> F/A``.
 2. **Elements with their own rule** (thermofluid elements; any multibond element must have
-   one) are replaced by the one-dimensional
-   sub-graph their ``analogue_part`` hook returns; the rules live with the components:
-   gas volume -> capacitance ``V/(gamma p)`` at its operating point (or the adiabatic law
-   with that slope); orifice -> behavioural
-   resistor with the same flow law (so a vent whose area follows the ball position becomes a
-   switch driven by the integral of the inductor current, and a check valve a diode);
-   reservoir -> effort source.  Operating points default to each element's state at t = 0
-   and can be overridden (``operating_point={"cell.V2": (p, T)}``, ``volumes={...}``).
+   one) are replaced by the one-dimensional sub-graph their ``analogue_part`` hook returns;
+   the rules live with the components: gas volume -> capacitance ``V/(gamma p)`` at its
+   operating point (or the adiabatic law with that slope); orifice -> behavioural resistor
+   with the same flow law (so a vent whose area follows the ball position becomes a switch
+   driven by the integral of the inductor current, and a check valve a diode); gas column ->
+   inductance ``rho l / A``; reservoir -> effort source.  Operating points default to each
+   element's state at t = 0 and can be overridden (``operating_point={"cell.V2": (p, T)}``,
+   ``volumes={...}``).
 3. **Domain substitution**: every element keeps its law and parameters, every bond its
    direction (except where a replaced two-port needs its ports oriented through it; only
    bonds whose other end does not care are flipped), so linear graphs give identical
