@@ -81,6 +81,21 @@ def adiabatic_expansion_energy(p, V, p_atm, gamma):
     return p * V * (1 - (p_atm / p) ** ((gamma - 1) / gamma)) / (gamma - 1)
 
 
+def _series_part(name: str, *elements: Element):
+    """An analogue part for a two-port flow element: ``elements`` on a 1-junction in series
+    between ports ``a`` (flow in) and ``b`` (flow out); returns ``(part, orientation)``."""
+    from pbc_bond.graph import BondGraph
+    part = BondGraph(name)
+    j = _One("j", VOLUME_FLOW)
+    pa, pb = j.grow_port(), j.grow_port()
+    part.add(j, *elements)
+    for el in elements:
+        part.connect("j", el.name)
+    part.expose(("j", pa), "a")
+    part.expose(("j", pb), "b")
+    return part, {"a": "in", "b": "out"}
+
+
 class GasVolume(Element):
     """An ideal-gas control volume, adiabatic: a C-field (thesis eq 7-8, 15-16, 27).
 
@@ -198,7 +213,17 @@ class GasVolume(Element):
         return part, {}
 
 
-class Orifice(Element):
+class _FluidTwoPort(Element):
+    """A flow element between fluid ports ``a`` and ``b`` that imposes the flow on both."""
+
+    def port_list(self):
+        return [Port("a", THERMOFLUID), Port("b", THERMOFLUID)]
+
+    def fixed_causality(self):
+        return {"a": FLOW_OUT, "b": FLOW_OUT}
+
+
+class Orifice(_FluidTwoPort):
     """A compressible-flow orifice between ports ``a`` and ``b`` (an R-field of fixed causality).
 
     Mass flow :func:`orifice_mass_flow` (thesis eq 9-12), enthalpy flow ``m_dot c_p T_up``.
@@ -226,12 +251,6 @@ class Orifice(Element):
         self.area_law = area_law
         super().__init__(name, **params)
 
-    def port_list(self):
-        return [Port("a", THERMOFLUID), Port("b", THERMOFLUID)]
-
-    def fixed_causality(self):
-        return {"a": FLOW_OUT, "b": FLOW_OUT}
-
     def law(self, ctx):
         ea, eb = ctx.e("a"), ctx.e("b")
         area = self.area_law(ctx.ref) if self.area_law else ctx.param("area")
@@ -252,7 +271,6 @@ class Orifice(Element):
         upstream side of forward flow).  A modulated area (vent, check valve) keeps its law:
         positions and pressures it reads exist in the analogue too, so a position-switched vent
         becomes a switch driven by the integral of the inductor current (the ball position)."""
-        from pbc_bond.graph import BondGraph
         p_a, T_a = ctx.operating_point_at(self.name, "a")
         gam, Rg, cd, reg = (self.value_of(k) for k in ("gamma", "R", "cd", "reg"))
         rho = p_a / (Rg * T_a)
@@ -265,17 +283,10 @@ class Orifice(Element):
             mdot, _ = orifice_mass_flow(pa, T_a, pb, T_a, area, cd, gam, Rg, reg)
             return mdot / rho
 
-        part = BondGraph(self.name)
-        j = _One("j", VOLUME_FLOW)
-        pa, pb = j.grow_port(), j.grow_port()
-        part.add(j, _R("R", VOLUME_FLOW, flow_law=flow))
-        part.connect("j", "R")
-        part.expose(("j", pa), "a")
-        part.expose(("j", pb), "b")
-        return part, {"a": "in", "b": "out"}
+        return _series_part(self.name, _R("R", VOLUME_FLOW, flow_law=flow))
 
 
-class GasColumn(Element):
+class GasColumn(_FluidTwoPort):
     """The inertance of the gas in a long pipe between ports ``a`` and ``b``: a "gas slug".
 
     A column of length ``length`` and bore ``area`` at the reference density ``rho`` (taken
@@ -311,12 +322,6 @@ class GasColumn(Element):
               Parameter("mdot0", 0.0, "kg/s", doc="initial mass flow a -> b"),
               Parameter("reg", 1e-6, "kg/s", (1e-15, 1.0), "flow width of the upwind blend")) + GAS_PARAMS
 
-    def port_list(self):
-        return [Port("a", THERMOFLUID), Port("b", THERMOFLUID)]
-
-    def fixed_causality(self):
-        return {"a": FLOW_OUT, "b": FLOW_OUT}
-
     def law(self, ctx):
         L, A, rho, fr = (ctx.param(k) for k in ("length", "area", "rho", "friction"))
         mdot = ctx.state("mdot", ctx.param("mdot0"), nominal=1e-3)
@@ -336,18 +341,9 @@ class GasColumn(Element):
     def analogue_part(self, ctx):
         """Gas column -> an inertance ``rho length / area`` in series (a 1-junction) between
         ``a`` and ``b``, with the friction as a series resistance ``friction / rho``."""
-        from pbc_bond.graph import BondGraph
         rho, L, A = self.value_of("rho"), self.value_of("length"), self.value_of("area")
-        part = BondGraph(self.name)
-        j = _One("j", VOLUME_FLOW)
-        pa, pb = j.grow_port(), j.grow_port()
-        part.add(j, _I("L", VOLUME_FLOW, m=rho * L / A, p0=self.value_of("mdot0") * L / A),
-                 _R("friction", VOLUME_FLOW, r=self.value_of("friction") / rho))
-        part.connect("j", "L")
-        part.connect("j", "friction")
-        part.expose(("j", pa), "a")
-        part.expose(("j", pb), "b")
-        return part, {"a": "in", "b": "out"}
+        return _series_part(self.name, _I("L", VOLUME_FLOW, m=rho * L / A, p0=self.value_of("mdot0") * L / A),
+                            _R("friction", VOLUME_FLOW, r=self.value_of("friction") / rho))
 
 
 class PressureSource(Element):

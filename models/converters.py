@@ -63,14 +63,21 @@ def cuk(**overrides) -> Circuit:
 BUILDERS = {"buck_boost": buck_boost, "cuk": cuk}
 
 
+def settle(graph, t_end: float):
+    """Simulate ``graph`` to ``t_end``: ``(result, mean effort on C_out over the last 20 %)``.
+
+    Shared by the circuits and their analogues in other domains (same element names)."""
+    res = simulate(graph, t_end, n_out=2001, rtol=1e-8, atol=1e-10)
+    out = res.effort("C_out", "p")
+    return res, float(np.mean(out[int(0.8 * len(out)):]))
+
+
 def steady_output(name: str, **overrides) -> dict:
     """Simulate to ``t_end``; mean output voltage over the last 20 % and the ideal ratio."""
     g = BUILDERS[name](**overrides)
     v = g.meta
-    res = simulate(g, v["t_end"], n_out=2001, rtol=1e-8, atol=1e-10)
-    vo = res.effort("C_out", "p")
-    n = len(vo)
-    return {"model": name, "duty": v["duty"], "v_out_mean_V": float(np.mean(vo[int(0.8 * n):])),
+    res, v_mean = settle(g, v["t_end"])
+    return {"model": name, "duty": v["duty"], "v_out_mean_V": v_mean,
             "ideal_V": -v["duty"] / (1 - v["duty"]) * v["V_in"],
             "ledger_relative_closure": res.ledger().relative_closure, "result": res, "graph": g}
 

@@ -178,8 +178,6 @@ def hydraulic_analogue(name: str, p_in_gauge: float, **overrides):
     circuit = cv.BUILDERS[name](V_in=p_in_gauge, **overrides)
     g = analogue(circuit, "volume_flow", name=f"{name}_volume_flow")
     v = circuit.meta
-    res = simulate(g, v["t_end"], n_out=2001, rtol=1e-8, atol=1e-10)
-    out = res.effort("C_out", "p")
-    n = len(out)
-    return g, {"p_out_gauge_Pa": float(np.mean(out[int(0.8 * n):])),
+    res, p_mean = cv.settle(g, v["t_end"])
+    return g, {"p_out_gauge_Pa": p_mean,
                "ideal_gauge_Pa": -v["duty"] / (1 - v["duty"]) * p_in_gauge, "result": res}
