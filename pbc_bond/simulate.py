@@ -56,7 +56,7 @@ class Model:
         self._x0 = cs.Function("x0", [d.p], [d.x0, d.x_nominal])
         checks = [c[1] for c in d.param_checks]
         self._pcheck = cs.Function("pcheck", [d.p], [cs.vertcat(*checks)] if checks else [cs.DM(0, 1)])
-        self._y = cs.Function("y", [d.x, d.z, d.p, d.t], [d.y])
+        self._y = cs.Function("y", [d.x, d.z, d.p, d.t], [d.y], _JIT_OPTS if jit else {})
         self._ind = cs.Function("ind", [d.x, d.z, d.p, d.t], [cs.vertcat(*[e.indicator for e in d.events])
                                                               if d.events else cs.SX(0, 1)])
         self._resets = [cs.Function(f"reset{i}", [d.x, d.z, d.p, d.t], [self._reset_expr(e)])
@@ -67,9 +67,16 @@ class Model:
                                     if d.energy_names else cs.SX(0, 1)])
         self._alg = cs.Function("alg", [d.z, d.x, d.p, d.t], [d.alg]) if self.nz else None
         self._integrators: dict = {}
+        self._y_maps: dict[int, cs.Function] = {}
         self.p_index = {n: i for i, n in enumerate(d.p_names)}
         self.x_index = {n: i for i, n in enumerate(d.x_names)}
         self.solver = "idas" if self.nz else "cvodes"
+
+    def outputs_map(self, n: int) -> cs.Function:
+        """The output function mapped over ``n`` grid points (cached: building a map costs ms)."""
+        if n not in self._y_maps:
+            self._y_maps[n] = self._y.map(n)
+        return self._y_maps[n]
 
     # ---------------------------------------------------------------- parameters
     def parameters(self, params: Mapping[str, float] | None = None) -> np.ndarray:
@@ -142,9 +149,7 @@ class Model:
         if o.max_step:
             opts["max_step_size"] = o.max_step
         if o.jit or self.jit:
-            opts["jit"] = True
-            opts["compiler"] = "shell"
-            opts["jit_options"] = {"flags": ["-O2"], "verbose": False}
+            opts.update(_JIT_OPTS)
         return opts
 
     def integrator(self, grid: Sequence[float] | None, o: SolverOptions, quad: bool = True):
@@ -265,6 +270,9 @@ def simulate(
     return _result(model, grid, p, X, Z, Q, stats, log, losses)
 
 
+_JIT_OPTS = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"], "verbose": False}}
+
+
 def _model_of(g: BondGraph | Model, jit: bool) -> Model:
     if isinstance(g, Model):
         return g
@@ -287,9 +295,9 @@ def _run_grid(model: Model, grid, p, x_init, nom, o):
     except RuntimeError as exc:
         _locate_failure(model, grid, p, x_init, nom, o, exc)
         raise  # pragma: no cover
-    X = np.array(out["xf"]) * nom[:, None]
-    Z = np.array(out["zf"]) if model.nz else np.zeros((0, len(grid)))
-    Q = np.array(out["qf"]) if model.dae.quad.numel() else np.zeros((0, len(grid)))
+    X = out["xf"].full() * nom[:, None]
+    Z = out["zf"].full() if model.nz else np.zeros((0, len(grid)))
+    Q = out["qf"].full() if model.dae.quad.numel() else np.zeros((0, len(grid)))
     st = F.stats()
     stats = {k: st.get(k) for k in ("nsteps", "nfevals", "nlinsetups", "netfails", "nniters", "njevals") if k in st}
     return X, Z, Q, stats
@@ -415,7 +423,7 @@ def _illinois(fun, ta, tb, fa, fb, tol=1e-13, maxit=100) -> float:
 def _result(model: Model, grid, p, X, Z, Q, stats, log, losses) -> Result:
     d = model.dae
     N = len(grid)
-    Y = np.array(model._y.map(N)(X, Z if model.nz else np.zeros((0, N)), np.tile(p[:, None], (1, N)), grid))
+    Y = model.outputs_map(N)(X, Z if model.nz else np.zeros((0, N)), np.tile(p[:, None], (1, N)), grid).full()
     series: dict[str, np.ndarray] = {}
     for i, n in enumerate(d.x_names):
         series[n] = X[i]
