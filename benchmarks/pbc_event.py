@@ -36,11 +36,14 @@ def main() -> None:
         m = Model(pp.build(), jit=jit)
         params = {"p_supply": psig_to_pa(80), "p_tank0": psig_to_pa(80), "L2": 0.09144, "b": 0.26}
         simulate(m, 0.4, n_out=801, params=params, rtol=tol, atol=tol)  # warm-up (builds the integrator)
-        t0 = time.perf_counter()
-        reps = 5
-        for _ in range(reps):
+        walls = []
+        for _ in range(15):  # median and best of 15: single runs vary by +-40 % on this shared machine
+            t0 = time.perf_counter()
             res = simulate(m, 0.4, n_out=801, params=params, rtol=tol, atol=tol)
-        out[name] = {"event_wall_s": (time.perf_counter() - t0) / reps, **{k: res.stats.get(k) for k in
+            res["tank.p"]  # outputs are computed when first read: read one inside the timing
+            walls.append(time.perf_counter() - t0)
+        out[name] = {"event_wall_s": float(np.median(walls)), "event_best_s": min(walls),
+                     **{k: res.stats.get(k) for k in
                      ("nsteps", "nfevals", "njevals", "nlinsetups", "netfails")}}
         out[name]["dP_tank_kPa"] = float(res["tank.p"][-1] - res["tank.p"][0]) / 1e3
     if not a.no_scipy:

@@ -1,9 +1,60 @@
 """Simulation results: named time series and the energy ledger."""
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
+
+
+class Series(Mapping):
+    """Named time series, some computed on first access.
+
+    The outputs of a simulation (every bond's effort and flow, every element's power and
+    energy) are many more rows than most callers read; converting them all to numpy costs
+    more than the integration of a small model.  ``lazy`` rows are computed when read: one
+    by one with ``compute_row(i)`` for the first few reads, then all at once with
+    ``compute_all()`` (one matrix, a row per name).
+    """
+
+    ROW_BY_ROW = 8  # reads served row by row before computing every row at once
+
+    def __init__(self, eager: dict[str, np.ndarray], lazy: list[str] | None = None,
+                 compute_all: Callable[[], np.ndarray] | None = None,
+                 compute_row: Callable[[int], np.ndarray] | None = None) -> None:
+        self._eager = dict(eager)
+        self._lazy = {n: i for i, n in enumerate(lazy or []) if n not in self._eager}
+        self._compute_all = compute_all
+        self._compute_row = compute_row
+        self._rows: np.ndarray | None = None
+        self._some: dict[int, np.ndarray] = {}
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name in self._eager:
+            return self._eager[name]
+        i = self._lazy[name]  # KeyError for unknown names, as a dict
+        if self._rows is not None:
+            return self._rows[i]
+        if i not in self._some:
+            if self._compute_row is not None and len(self._some) < self.ROW_BY_ROW:
+                self._some[i] = self._compute_row(i)
+            else:
+                self._rows = self._compute_all()
+                return self._rows[i]
+        return self._some[i]
+
+    def __iter__(self) -> Iterator[str]:
+        yield from self._eager
+        yield from self._lazy
+
+    def __len__(self) -> int:
+        return len(self._eager) + len(self._lazy)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._eager or name in self._lazy
+
+    def __reduce__(self):  # pickled (to another process) with every row computed
+        return (Series, (dict(self.items()),))
 
 
 @dataclass
@@ -61,7 +112,7 @@ class Result:
     """
 
     t: np.ndarray
-    series: dict[str, np.ndarray]
+    series: Mapping[str, np.ndarray]
     stats: dict = field(default_factory=dict)
     ledger_spec: dict = field(default_factory=dict)
     event_log: list = field(default_factory=list)

@@ -23,7 +23,7 @@ import numpy as np
 from .equations import DAE, build_dae
 from .errors import ParameterError, SolverError
 from .graph import BondGraph
-from .result import Result
+from .result import Result, Series
 
 
 @dataclass
@@ -67,7 +67,7 @@ class Model:
                                     if d.energy_names else cs.SX(0, 1)])
         self._alg = cs.Function("alg", [d.z, d.x, d.p, d.t], [d.alg]) if self.nz else None
         self._integrators: dict = {}
-        self._y_maps: dict[int, cs.Function] = {}
+        self._y_maps: dict = {}
         self.p_index = {n: i for i, n in enumerate(d.p_names)}
         self.x_index = {n: i for i, n in enumerate(d.x_names)}
         self.solver = "idas" if self.nz else "cvodes"
@@ -77,6 +77,14 @@ class Model:
         if n not in self._y_maps:
             self._y_maps[n] = self._y.map(n)
         return self._y_maps[n]
+
+    def output_row_map(self, i: int, n: int) -> cs.Function:
+        """Output ``i`` alone, mapped over ``n`` grid points (cached)."""
+        key = (i, n)
+        if key not in self._y_maps:
+            d = self.dae
+            self._y_maps[key] = cs.Function(f"y{i}", [d.x, d.z, d.p, d.t], [d.y[i]]).map(n)
+        return self._y_maps[key]
 
     # ---------------------------------------------------------------- parameters
     def parameters(self, params: Mapping[str, float] | None = None) -> np.ndarray:
@@ -423,16 +431,21 @@ def _illinois(fun, ta, tb, fa, fb, tol=1e-13, maxit=100) -> float:
 def _result(model: Model, grid, p, X, Z, Q, stats, log, losses) -> Result:
     d = model.dae
     N = len(grid)
-    Y = model.outputs_map(N)(X, Z if model.nz else np.zeros((0, N)), np.tile(p[:, None], (1, N)), grid).full()
-    series: dict[str, np.ndarray] = {}
+    Zin = Z if model.nz else np.zeros((0, N))
+    P = np.tile(p[:, None], (1, N))
+    outputs = lambda: model.outputs_map(N)(X, Zin, P, grid).full()
+    output_row = lambda i: model.output_row_map(i, N)(X, Zin, P, grid).full().ravel()
+    y_names = set(d.y_names)
+    eager: dict[str, np.ndarray] = {}
     for i, n in enumerate(d.x_names):
-        series[n] = X[i]
+        if n not in y_names:  # an output of the same name wins, as it always did
+            eager[n] = X[i]
     for i, n in enumerate(d.z_names):
-        series.setdefault(n, Z[i])
-    for i, n in enumerate(d.y_names):
-        series[n] = Y[i]
+        if n not in y_names:
+            eager.setdefault(n, Z[i])
     for i, n in enumerate(d.q_names):
-        series[n] = Q[i]
+        eager[n] = Q[i]
+    series = Series(eager, d.y_names, outputs, output_row)
     spec = {"source": d.ledger.get("source", []), "dissipator": d.ledger.get("dissipator", []),
             "energy": d.energy_names, "conserving": d.junctions, "event_losses": losses}
     stats = dict(stats)
