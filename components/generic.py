@@ -59,6 +59,9 @@ class Se(_OnePort):
             new.modulus = lambda v: self.modulus(v) / modulus
         return new
 
+    def batch_signature(self):
+        return None if self.modulus is not None else ()
+
     def law(self, ctx):
         if self.modulus is not None:
             ctx.set_e("p", self.modulus(ctx.ref))
@@ -93,6 +96,9 @@ class Sf(_OnePort):
         if self.modulus is not None:
             new.modulus = lambda v: self.modulus(v) * modulus
         return new
+
+    def batch_signature(self):
+        return None if self.modulus is not None else ()
 
     def law(self, ctx):
         value = self.modulus(ctx.ref) if self.modulus is not None else ctx.param("f")
@@ -154,6 +160,9 @@ class C(_OnePort):
         if self.nl_law is not None:
             return super().reflected(modulus, domain)
         return self._copy_in(domain, c=self.value_of("c") * modulus**2, q0=self.value_of("q0") * modulus)
+
+    def batch_signature(self):
+        return None if self.nl_law is not None else ()
 
     def law(self, ctx):
         c = ctx.param("c")
@@ -217,6 +226,9 @@ class I(_OnePort):
         """Seen through ``e1 = A e2``: inertance ``m/A^2``, momentum ``p/A``."""
         return self._copy_in(domain, m=self.value_of("m") / modulus**2, p0=self.value_of("p0") / modulus)
 
+    def batch_signature(self):
+        return ()
+
     def law(self, ctx):
         m = ctx.param("m")
         if ctx.causality("p") == FLOW_OUT:
@@ -277,6 +289,9 @@ class R(_OnePort):
             return super().reflected(modulus, domain)
         return self._copy_in(domain, r=self.value_of("r") / modulus**2)
 
+    def batch_signature(self):
+        return None if self.flow_law or self.effort_law else ()
+
     def law(self, ctx):
         if ctx.causality("p") == FLOW_OUT:
             law = self.flow_law or (lambda e, v: e / ctx.param("r"))
@@ -332,6 +347,9 @@ class TF(_TwoPort):
     def propagate(self, assigned):
         return paired("p1", "p2", assigned, False, self.name)
 
+    def batch_signature(self):
+        return None if self.modulus else ()
+
     def law(self, ctx):
         m = self.modulus(ctx.ref) if self.modulus else ctx.param("m")
         if ctx.causality("p1") == EFFORT_OUT:
@@ -371,6 +389,9 @@ class GY(_TwoPort):
 
     def propagate(self, assigned):
         return paired("p1", "p2", assigned, True, self.name)
+
+    def batch_signature(self):
+        return None if self.modulus else ()
 
     def law(self, ctx):
         r = self.modulus(ctx.ref) if self.modulus else ctx.param("r")
@@ -428,6 +449,9 @@ class Zero(_Junction):
     def propagate(self, assigned):
         return exactly_one(self._ports, assigned, FLOW_OUT, self.name, "effort")
 
+    def batch_signature(self):
+        return ()
+
     def law(self, ctx):
         strong = next(p for p in self._ports if ctx.causality(p) == FLOW_OUT)
         e = ctx.e(strong)
@@ -449,6 +473,9 @@ class One(_Junction):
 
     def propagate(self, assigned):
         return exactly_one(self._ports, assigned, EFFORT_OUT, self.name, "flow")
+
+    def batch_signature(self):
+        return ()
 
     def law(self, ctx):
         strong = next(p for p in self._ports if ctx.causality(p) == EFFORT_OUT)

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping, Protocol
+from typing import Any, Callable, Hashable, Mapping, Protocol
 
 import casadi as cs
 
@@ -211,6 +211,17 @@ class Element:
     # ---------------------------------------------------------------- law
     def law(self, ctx: LawContext) -> None:
         raise NotImplementedError
+
+    def batch_signature(self) -> Hashable | None:
+        """What must be equal for elements of this class to share one vectorised law call.
+
+        ``None`` (the default): the law is always called element by element.  A class whose
+        law is elementwise (casadi operations only, no Python branching on values) returns
+        a hashable of whatever changes the law's structure (which optional laws are set...);
+        the engine adds the causality, bond orientations and parameter kinds.  A subclass
+        that overrides :meth:`law` is never batched through its parent's signature.
+        """
+        return None
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.name!r})"

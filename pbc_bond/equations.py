@@ -2,29 +2,47 @@
 
 Each element's law, called for the causality SCAP gave it, defines the output variable of
 each of its ports as a casadi expression of its inputs.  Those definitions form a directed
-graph over bond variables (networkx).  Its strongly connected components are algebraic loops:
-they are torn (greedy feedback-vertex choice) and the tear variables become algebraic
-unknowns ``z`` with residuals ``z - def(z) = 0``.  Storages in derivative causality get their
-output as an algebraic unknown too, with the residual ``z - dQ/dt``, ``dQ/dt`` obtained by
-automatic differentiation (``jtimes``) along the ODE; this is index 1 as long as ``Q`` depends
-on states only, and an error naming the storage otherwise.  Everything else is resolved by
-sequential substitution (``casadi.substitute_inplace``), so no expression is duplicated.
+graph over bond variables.  Its cycles are algebraic loops: they are torn (greedy
+feedback-vertex choice) and the tear variables become algebraic unknowns ``z`` with residuals
+``z - def(z) = 0``.  Storages in derivative causality get their output as an algebraic unknown
+too, with the residual ``z - dQ/dt``, ``dQ/dt`` obtained by automatic differentiation
+(``jtimes``) along the ODE; this is index 1 as long as ``Q`` depends on states only, and an
+error naming the storage otherwise.  Everything else is resolved by sequential substitution
+(``casadi.substitute_inplace``), so no expression is duplicated.
+
+Generation is vectorised where it can be, because a casadi call from Python costs 5-25 us
+and a graph of 10 000 sections has 10^5 bond variables:
+
+* all bond variables are one symbol vector ``W``, and every element's power in, every bond
+  variable as an output, and the dependency graph (the Jacobian sparsity of the definitions)
+  are computed with a handful of casadi calls, not one per bond;
+* elements that declare an :meth:`~pbc_bond.element.Element.batch_signature` (the linear
+  generic elements) and share it, their causality, bond orientations and parameter kinds
+  are *batched*: their law is called once, with vectors for ports, parameters and states.
+  A law that asks a batch for something it cannot vectorise (a reference, an event, ...)
+  is simply called element by element instead.
 """
 from __future__ import annotations
 
 import difflib
+from collections.abc import Hashable
 from dataclasses import dataclass, field
 from typing import Mapping
 
 import casadi as cs
 import networkx as nx
+import numpy as np
 
 from .causality import Causality, assign_causality
-from .element import EFFORT_OUT, Element, EventSpec, StateSpec
+from .domains import _product
+from .element import EFFORT_OUT, FLOW_OUT, Element, EventSpec
 from .errors import BondGraphError, CausalityError, ParameterError
 from .graph import Bond, BondGraph, PortRef
 
 VarKey = tuple[str, str]  # (bond name, "e" | "f")
+
+#: groups of identical elements at least this large have their law called once, on vectors
+BATCH_MIN = 2
 
 
 @dataclass
@@ -32,6 +50,8 @@ class DAE:
     """A symbolic semi-explicit DAE ``x' = f(x,z,p,t)``, ``0 = g(x,z,p,t)``, ``q' = l(x,z,p,t)``.
 
     All arrays are casadi SX column vectors; names are in the matching lists.
+    ``param_checks`` holds ``(names, expression, bounds, unit)``: the expression has one row
+    per name (a batch of elements shares one entry).
     """
 
     x: cs.SX
@@ -50,12 +70,71 @@ class DAE:
     p_default: list[float]
     q_names: list[str]
     y_names: list[str]
-    param_checks: list[tuple[str, cs.SX, tuple[float, float], str]]
+    param_checks: list[tuple[list[str], cs.SX, tuple[float, float], str]]
     events: list[EventSpec]
     ledger: dict[str, list[str]]  # role -> element names
     energy_names: dict[str, str]  # element -> output name of its stored energy
     power_names: dict[str, str]  # element -> output name of its power in
     junctions: list[str] = field(default_factory=list)
+
+
+@dataclass
+class _StateBlock:
+    """States declared by one law call: one state, or one per element of a batch."""
+
+    names: list[str]
+    symbol: cs.SX
+    initial: cs.SX
+    nominal: cs.SX
+    elements: list[str]
+    derivative: cs.SX | None = None
+
+
+class _NotBatchable(Exception):
+    """A batched law asked for something only the element-by-element context offers."""
+
+
+def _broadcast(expr, k: int) -> cs.SX:
+    """``expr`` as a column of ``k`` rows (a scalar is repeated)."""
+    x = cs.SX(expr)
+    if x.numel() == 1 and k != 1:
+        return cs.repmat(x, k, 1)
+    return cs.vec(x)
+
+
+class _Vars:
+    """All bond variables of a graph as one symbol vector, bond by bond, effort then flow."""
+
+    def __init__(self, graph: BondGraph) -> None:
+        self.slots: dict[VarKey, tuple[int, int]] = {}
+        self.names: list[str] = []
+        n = 0
+        for b in graph.bonds:
+            t, h = b.tail, b.head
+            dim = max(graph.elements[t.element].ports[t.port].domain.dim,
+                      graph.elements[h.element].ports[h.port].domain.dim)
+            for var in ("e", "f"):
+                self.slots[(b.name, var)] = (n, dim)
+                self.names += [f"{b.name}.{var}"] if dim == 1 else [f"{b.name}.{var}{i}" for i in range(dim)]
+                n += dim
+        self.n = n
+        self.W = cs.SX.sym("bondvar", n)
+        self._cache: dict[VarKey, cs.SX] = {}
+
+    def sym(self, key: VarKey) -> cs.SX:
+        if key not in self._cache:
+            a, d = self.slots[key]
+            self._cache[key] = self.W[a] if d == 1 else self.W[a:a + d]
+        return self._cache[key]
+
+    def index(self, key: VarKey) -> list[int]:
+        a, d = self.slots[key]
+        return list(range(a, a + d))
+
+    def key_of(self, i: int) -> VarKey:
+        name = self.names[i]
+        bond, _, var = name.rpartition(".")
+        return bond, var[0]
 
 
 class _Context:
@@ -74,38 +153,39 @@ class _Context:
             raise BondGraphError(f"element '{self.el.name}' has no connected port '{port}'") from None
 
     def causality(self, port: str) -> str:
-        return self.b.caus.of(self.b.g, PortRef(self.el.name, port))
+        return self.b.causality_of(self.el.name, port, self._bond(port))
 
     def sign(self, port: str) -> int:
         bond = self._bond(port)
         return 1 if bond.head == PortRef(self.el.name, port) else -1
 
     def e(self, port: str) -> cs.SX:
-        return self.b.sym[(self._bond(port).name, "e")]
+        return self.b.vars.sym((self._bond(port).name, "e"))
 
     def f(self, port: str) -> cs.SX:
-        f = self.b.sym[(self._bond(port).name, "f")]
+        f = self.b.vars.sym((self._bond(port).name, "f"))
         return f if self.sign(port) > 0 else -f  # (a Python int times SX costs ~25 us in casadi's wrapper)
 
     def _assign(self, port: str, var: str, expr, derivative: bool = False) -> None:
         bond = self._bond(port)
-        want = EFFORT_OUT if var == "e" else "flow_out"
+        want = EFFORT_OUT if var == "e" else FLOW_OUT
         if self.causality(port) != want:
             raise BondGraphError(
                 f"element '{self.el.name}' tried to set the {var} of port '{port}', which its causality "
                 f"({self.causality(port)}) makes an input"
             )
         key = (bond.name, var)
-        if key in self.b.defs or key in self.b.deriv_defs:
+        idx = self.b.vars.index(key)
+        if any(self.b.status[i] for i in idx):
             raise BondGraphError(f"bond variable {key} defined twice (by '{self.el.name}')")
-        if not isinstance(expr, cs.SX):
-            expr = cs.SX(expr)
+        x = cs.SX(expr)
+        if x.numel() not in (1, len(idx)):
+            raise BondGraphError(f"element '{self.el.name}' set the {var} of port '{port}' to an expression "
+                                 f"of {x.numel()} entries; the bond carries {len(idx)}")
+        x = _broadcast(x, len(idx))
         if var == "f" and self.sign(port) < 0:
-            expr = -expr
-        if derivative:
-            self.b.deriv_defs[key] = (expr, self.el.name)
-        else:
-            self.b.defs[key] = (expr, self.el.name)
+            x = -x
+        self.b.add_definition(idx, x, [self.el.name] * len(idx), derivative)
 
     def set_e(self, port: str, expr) -> None:
         self._assign(port, "e", expr)
@@ -125,15 +205,17 @@ class _Context:
 
     def state(self, name: str, initial, nominal=None) -> cs.SX:
         full = f"{self.el.name}.{name}"
-        if full in self.b.states:
+        if full in self.b.state_at:
             raise BondGraphError(f"state '{full}' declared twice")
         sym = cs.SX.sym(full)
-        nom = nominal if nominal is not None else cs.fmax(cs.fabs(cs.SX(initial)), 1e-300)
-        self.b.states[full] = StateSpec(full, sym, cs.SX(initial), nom, None, self.el.name)
+        init = cs.SX(initial)
+        nom = cs.SX(nominal) if nominal is not None else cs.fmax(cs.fabs(init), 1e-300)
+        self.b.add_states(_StateBlock([full], sym, init, nom, [self.el.name]))
         return sym
 
     def der(self, name: str, expr) -> None:
-        self.b.states[f"{self.el.name}.{name}"].derivative = cs.SX(expr)
+        block, _ = self.b.state_at[f"{self.el.name}.{name}"]
+        self.b.state_blocks[block].derivative = cs.SX(expr)
 
     def ref(self, name: str) -> cs.SX:
         """A graph variable by name; inside a flattened compound, names resolve in its scope first."""
@@ -143,7 +225,7 @@ class _Context:
         return self.b.ref(name, self.el.name)
 
     def energy(self, expr) -> None:
-        self.b.energy[self.el.name] = cs.SX(expr)
+        self.b.energy.append(([self.el.name], cs.SX(expr)))
 
     def dissipation(self, expr) -> None:
         """Declare this element's internal dissipated power (a storage with losses)."""
@@ -162,17 +244,147 @@ class _Context:
                                        cs.SX(indicator), full, direction, self.el.name))
 
 
+class _BatchContext:
+    """The law context of ``k`` elements of one batch: ports, parameters and states are
+    ``k``-vectors.  Everything is staged and handed to the builder only if the law finishes;
+    a request that cannot be vectorised raises :class:`_NotBatchable`."""
+
+    def __init__(self, builder: "_Builder", els: list[Element], tag: str) -> None:
+        self.b = builder
+        self.els = els
+        self.first = els[0]
+        self.k = len(els)
+        self.t = builder.t
+        self.tag = tag
+        self._params: dict[str, cs.SX] = {}
+        self.staged_defs: list[tuple[list[int], cs.SX, bool]] = []
+        self.staged_states: list[_StateBlock] = []
+        self.staged_energy: list[cs.SX] = []
+        self.staged_params: list[tuple[cs.SX | None, list[str], list[float], tuple, str, cs.SX]] = []
+
+    def _idx(self, port: str, var: str) -> list[int]:
+        pb = self.b.port_bond
+        return [self.b.vars.slots[(pb[(el.name, port)].name, var)][0] for el in self.els]
+
+    def causality(self, port: str) -> str:
+        return self.b.causality_of(self.first.name, port, self.b.port_bond[(self.first.name, port)])
+
+    def sign(self, port: str) -> int:
+        bond = self.b.port_bond[(self.first.name, port)]
+        return 1 if bond.head == PortRef(self.first.name, port) else -1
+
+    def e(self, port: str) -> cs.SX:
+        return self.b.vars.W[self._idx(port, "e")]
+
+    def f(self, port: str) -> cs.SX:
+        f = self.b.vars.W[self._idx(port, "f")]
+        return f if self.sign(port) > 0 else -f
+
+    def _assign(self, port: str, var: str, expr, derivative: bool = False) -> None:
+        want = EFFORT_OUT if var == "e" else FLOW_OUT
+        if self.causality(port) != want:
+            raise _NotBatchable  # the element-by-element call raises the proper error
+        x = cs.SX(expr)
+        if x.numel() not in (1, self.k):
+            raise _NotBatchable
+        x = _broadcast(x, self.k)
+        if var == "f" and self.sign(port) < 0:
+            x = -x
+        self.staged_defs.append((self._idx(port, var), x, derivative))
+
+    def set_e(self, port: str, expr) -> None:
+        self._assign(port, "e", expr)
+
+    def set_f(self, port: str, expr) -> None:
+        self._assign(port, "f", expr)
+
+    def set_e_derivative(self, port: str, quantity) -> None:
+        self._assign(port, "e", quantity, derivative=True)
+
+    def set_f_derivative(self, port: str, quantity) -> None:
+        self._assign(port, "f", quantity, derivative=True)
+
+    def param(self, name: str) -> cs.SX:
+        if name in self._params:
+            return self._params[name]
+        if name not in self.first.parameters:
+            raise _NotBatchable
+        spec = self.first.parameters[name]
+        values = [el.value_of(name) for el in self.els]
+        names = [f"{el.name}.{name}" for el in self.els]
+        if all(isinstance(v, (int, float)) for v in values):
+            expr = cs.SX.sym(f"{self.tag}.{name}", self.k)
+            self.staged_params.append((expr, names, [float(v) for v in values], spec.bounds, spec.unit, expr))
+        elif all(isinstance(v, (cs.SX, cs.MX)) for v in values):
+            expr = cs.vertcat(*[cs.SX(v) for v in values])
+            self.staged_params.append((None, names, [], spec.bounds, spec.unit, expr))
+        else:
+            raise _NotBatchable
+        self._params[name] = expr
+        return expr
+
+    def state(self, name: str, initial, nominal=None) -> cs.SX:
+        names = [f"{el.name}.{name}" for el in self.els]
+        if any(n in self.b.state_at for n in names):
+            raise _NotBatchable
+        sym = cs.SX.sym(f"{self.tag}.{name}", self.k)
+        init = _broadcast(initial, self.k)
+        nom = _broadcast(nominal, self.k) if nominal is not None else cs.fmax(cs.fabs(init), 1e-300)
+        self.staged_states.append(_StateBlock(names, sym, init, nom, [el.name for el in self.els]))
+        return sym
+
+    def der(self, name: str, expr) -> None:
+        for blk in self.staged_states:
+            if blk.names[0] == f"{self.first.name}.{name}":
+                blk.derivative = _broadcast(expr, self.k)
+                return
+        raise _NotBatchable
+
+    def energy(self, expr) -> None:
+        self.staged_energy.append(_broadcast(expr, self.k))
+
+    def _refuse(self, *args, **kwargs):
+        raise _NotBatchable
+
+    ref = dissipation = integral = output = event = _refuse
+
+    def commit(self) -> None:
+        b = self.b
+        for idx, x, derivative in self.staged_defs:
+            if any(b.status[i] for i in idx):
+                raise _NotBatchable
+        for sym, names, defaults, bounds, unit, expr in self.staged_params:
+            if sym is not None:
+                b.p_syms.append(sym)
+                b.p_names += names
+                b.p_default += defaults
+            b.param_checks.append((names, expr, bounds, unit))
+        who = [el.name for el in self.els]
+        for idx, x, derivative in self.staged_defs:
+            b.add_definition(idx, x, who, derivative)
+        for blk in self.staged_states:
+            b.add_states(blk)
+        for x in self.staged_energy:
+            b.energy.append((who, x))
+
+
 class _Builder:
     def __init__(self, graph: BondGraph, caus: Causality) -> None:
         self.g = graph
         self.caus = caus
         self.t = cs.SX.sym("t")
-        self.sym: dict[VarKey, cs.SX] = {}
+        self.vars = _Vars(graph)
+        self.status = bytearray(self.vars.n)  # 0 undefined, 1 defined, 2 derivative-defined
         self.port_bond: dict[tuple[str, str], Bond] = {}
-        self.defs: dict[VarKey, tuple[cs.SX, str]] = {}
-        self.deriv_defs: dict[VarKey, tuple[cs.SX, str]] = {}
-        self.states: dict[str, StateSpec] = {}
-        self.energy: dict[str, cs.SX] = {}
+        self.def_idx: list[list[int]] = []
+        self.def_expr: list[cs.SX] = []
+        self.def_who: list[list[str]] = []
+        self.deriv_idx: list[list[int]] = []
+        self.deriv_expr: list[cs.SX] = []
+        self.deriv_who: list[list[str]] = []
+        self.state_blocks: list[_StateBlock] = []
+        self.state_at: dict[str, tuple[int, int]] = {}
+        self.energy: list[tuple[list[str], cs.SX]] = []
         self.extra_outputs: dict[str, cs.SX] = {}
         self.dissipation: dict[str, cs.SX] = {}
         self.integrals: dict[str, cs.SX] = {}
@@ -181,21 +393,38 @@ class _Builder:
         self.p_syms: list[cs.SX] = []
         self.p_names: list[str] = []
         self.p_default: list[float] = []
-        self.param_checks: list[tuple[str, cs.SX, tuple[float, float], str]] = []
+        self.param_checks: list[tuple[list[str], cs.SX, tuple[float, float], str]] = []
         self._param_cache: dict[tuple[str, str], cs.SX] = {}
         for b in graph.bonds:
-            t, h = b.tail, b.head
-            dim = graph.elements[t.element].ports[t.port].domain.dim
-            dim = max(dim, graph.elements[h.element].ports[h.port].domain.dim)
-            self.sym[(b.name, "e")] = cs.SX.sym(f"{b.name}.e", dim)
-            self.sym[(b.name, "f")] = cs.SX.sym(f"{b.name}.f", dim)
-            self.port_bond[(t.element, t.port)] = b
-            self.port_bond[(h.element, h.port)] = b
+            self.port_bond[(b.tail.element, b.tail.port)] = b
+            self.port_bond[(b.head.element, b.head.port)] = b
         for name, gp in graph.params.items():
             self.p_syms.append(gp.symbol)
             self.p_names.append(name)
             self.p_default.append(gp.value)
-            self.param_checks.append((name, gp.symbol, gp.spec.bounds, gp.spec.unit))
+            self.param_checks.append(([name], gp.symbol, gp.spec.bounds, gp.spec.unit))
+
+    def causality_of(self, element: str, port: str, bond: Bond) -> str:
+        setter = self.caus.effort_setter[bond.name]
+        return EFFORT_OUT if setter == PortRef(element, port) else FLOW_OUT
+
+    def add_definition(self, idx: list[int], expr: cs.SX, who: list[str], derivative: bool) -> None:
+        for i in idx:
+            self.status[i] = 2 if derivative else 1
+        if derivative:
+            self.deriv_idx.append(idx)
+            self.deriv_expr.append(expr)
+            self.deriv_who.append(who if len(who) == len(idx) else who * len(idx))
+        else:
+            self.def_idx.append(idx)
+            self.def_expr.append(expr)
+            self.def_who.append(who if len(who) == len(idx) else who * len(idx))
+
+    def add_states(self, block: _StateBlock) -> None:
+        nb = len(self.state_blocks)
+        for i, n in enumerate(block.names):
+            self.state_at[n] = (nb, i)
+        self.state_blocks.append(block)
 
     def param_expr(self, el: Element, name: str) -> cs.SX:
         key = (el.name, name)
@@ -215,7 +444,7 @@ class _Builder:
             self.p_default.append(float(v))
         else:
             raise ParameterError(f"parameter '{full}' has value {v!r}: give a number (SI) or a casadi expression")
-        self.param_checks.append((full, expr, spec.bounds, spec.unit))
+        self.param_checks.append(([full], expr, spec.bounds, spec.unit))
         self._param_cache[key] = expr
         return expr
 
@@ -242,7 +471,7 @@ class _Builder:
             pel, pport = self.g.aliases[head].element, self.g.aliases[head].port
         if var in ("e", "f") and (pel, pport) in self.port_bond:
             b = self.port_bond[(pel, pport)]
-            s = self.sym[(b.name, var)]
+            s = self.vars.sym((b.name, var))
             if var == "f" and b.tail == PortRef(pel, pport):
                 return -s
             return s
@@ -250,31 +479,83 @@ class _Builder:
             self.refs[name] = (cs.SX.sym(f"ref[{name}]"), who)
         return self.refs[name][0]
 
+    # ------------------------------------------------------------ batching
+    def batch_key(self, el: Element) -> Hashable | None:
+        """Elements with equal keys can share one vectorised law call (None: never batch)."""
+        sig = el.batch_signature()
+        if sig is None:
+            return None
+        owner = next(c for c in type(el).__mro__ if "batch_signature" in c.__dict__)
+        if type(el).law is not owner.law:  # a subclass with its own law: element by element
+            return None
+        ports = []
+        for pname, port in el.ports.items():
+            bond = self.port_bond.get((el.name, pname))
+            if bond is None or port.domain.dim != 1 or port.domain.power is not _product:
+                return None
+            if self.vars.slots[(bond.name, "e")][1] != 1:
+                return None
+            sign = 1 if bond.head == PortRef(el.name, pname) else -1
+            ports.append((pname, port.domain.name, self.causality_of(el.name, pname, bond), sign))
+        kinds = []
+        for pname in el.parameters:
+            v = el.values.get(pname, el.parameters[pname].default)
+            kinds.append((pname, "none" if v is None else "num" if isinstance(v, (int, float)) else "expr"))
+        return (type(el), sig, tuple(ports), tuple(kinds))
 
-def _check_free_symbols(b: "_Builder", allowed: list, exprs: list) -> None:
+    def run_laws(self, batch: bool) -> None:
+        elements = list(self.g.elements.values())
+        groups: dict[Hashable, list[Element]] = {}
+        keys: dict[str, Hashable] = {}
+        if batch:
+            for el in elements:
+                key = self.batch_key(el)
+                if key is not None:
+                    groups.setdefault(key, []).append(el)
+                    keys[el.name] = key
+        done: set[str] = set()
+        for el in elements:
+            if el.name in done:
+                continue
+            group = groups.get(keys.get(el.name), [])
+            if len(group) >= BATCH_MIN:
+                ctx = _BatchContext(self, group, f"batch{len(self.state_blocks)}_{el.name}")
+                try:
+                    el.law(ctx)
+                    ctx.commit()
+                    done.update(g.name for g in group)
+                    continue
+                except _NotBatchable:
+                    for g in group:  # element by element, never again as a batch
+                        keys.pop(g.name, None)
+            el.law(_Context(self, el))
+            done.add(el.name)
+
+
+def _check_free_symbols(b: _Builder, allowed: list, exprs: list) -> None:
     """Refuse symbols that are neither states, algebraic unknowns, parameters nor time.
 
     A compound built with its own ``cs.SX.sym`` (instead of a parameter the graph declares)
     would otherwise surface as a casadi "free variables" error naming no element.
     """
-    known = {v.name() for a in allowed for v in (cs.symvar(a) if a.numel() else [])}
-    exprs = [cs.vec(cs.SX(e)) for e in exprs if e.numel()]
+    exprs = [cs.vec(cs.SX(e)) for e in exprs if cs.SX(e).numel()]
     if not exprs:
         return
-    stray = sorted({v.name() for v in cs.symvar(cs.vertcat(*exprs))} - known)
-    if not stray:
+    check = cs.Function("free_check", allowed, exprs, {"allow_free": True})
+    if not check.has_free():
         return
+    stray = sorted({v.name() for v in check.free_sx()})
     users: dict[str, set] = {n: set() for n in stray}
-    candidates = [(expr, who) for expr, who in b.defs.values()]
+    candidates = [(expr, who[0]) for expr, who in zip(b.def_expr, b.def_who)]
     candidates += [(e, n.rpartition(".")[0]) for n, e in b.extra_outputs.items()]
-    candidates += [(e, n) for n, e in b.energy.items()]
-    candidates += [(st.derivative, st.element) for st in b.states.values() if st.derivative is not None]
-    candidates += [(st.initial, st.element) for st in b.states.values()]
+    candidates += [(e, who[0]) for who, e in b.energy]
+    candidates += [(blk.derivative, blk.elements[0]) for blk in b.state_blocks if blk.derivative is not None]
+    candidates += [(blk.initial, blk.elements[0]) for blk in b.state_blocks]
     for expr, who in candidates:
         names = {v.name() for v in cs.symvar(cs.SX(expr))}
         for n in stray:
             if n in names:
-                users[n].add(who.element if hasattr(who, "element") else str(who))
+                users[n].add(str(who))
     detail = "; ".join(f"'{n}' (used by {', '.join(sorted(users[n])) or 'an unknown element'})" for n in stray)
     raise ParameterError(
         f"symbol(s) {detail} are no parameter, state or variable of graph '{b.g.name}': declare each "
@@ -298,8 +579,104 @@ def _tear(graph: nx.DiGraph) -> list:
             work.remove_edges_from(list(work.in_edges(best)))
 
 
-def build_dae(graph: BondGraph, caus: Causality | None = None) -> DAE:
+def _substitution_order(vars_: _Vars, def_rows_var: np.ndarray, vdef: cs.SX) -> tuple[list[int], list[int]]:
+    """Rows of the definitions in an order where each depends only on earlier ones, and the
+    rows torn out of algebraic loops.
+
+    Kahn's algorithm on the Jacobian sparsity of the definitions settles every row that is not
+    on or behind a cycle (all of them, in a graph without algebraic loops); the rest, usually
+    few, are torn and sorted with networkx.
+    """
+    n_def = len(def_rows_var)
+    if n_def == 0:
+        return [], []
+    row_of = np.full(vars_.n, -1, dtype=np.int64)
+    row_of[def_rows_var] = np.arange(n_def)
+    rows, cols = cs.jacobian_sparsity(vdef, vars_.W).get_triplet()
+    rows, cols = np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64)
+    src = row_of[cols] if len(cols) else np.zeros(0, dtype=np.int64)
+    keep = src >= 0
+    src, dst = src[keep], rows[keep]
+    order_e = np.argsort(src, kind="stable")
+    succ = dst[order_e].tolist()
+    ptr = np.concatenate([[0], np.cumsum(np.bincount(src, minlength=n_def))]).tolist()
+    indeg = np.bincount(dst, minlength=n_def).tolist()
+    stack = [i for i in range(n_def) if indeg[i] == 0]
+    order: list[int] = []
+    while stack:
+        u = stack.pop()
+        order.append(u)
+        for j in range(ptr[u], ptr[u + 1]):
+            v = succ[j]
+            indeg[v] -= 1
+            if indeg[v] == 0:
+                stack.append(v)
+    if len(order) == n_def:
+        return order, []
+    settled = np.zeros(n_def, dtype=bool)
+    settled[order] = True
+    rest = np.flatnonzero(~settled)
+    dep = nx.DiGraph()
+    label = {int(r): (*vars_.key_of(int(def_rows_var[r])), int(r)) for r in rest}
+    dep.add_nodes_from(label.values())
+    inner = ~settled[src] & ~settled[dst]
+    dep.add_edges_from((label[int(s)], label[int(d)]) for s, d in zip(src[inner], dst[inner]))
+    tears = _tear(dep)
+    acyclic = dep.copy()
+    for n in tears:
+        acyclic.remove_edges_from(list(acyclic.in_edges(n)))
+    tearset = set(tears)
+    order += [n[2] for n in nx.topological_sort(acyclic) if n not in tearset]
+    return order, [n[2] for n in tears]
+
+
+def _powers(b: _Builder, elements: list[Element]) -> cs.SX:
+    """Every element's power in (the sum over its ports of e*f, power-in convention), as one
+    vector: one sparse product for the one-dimensional ports, the domain's own law for others."""
+    W, slots = b.vars.W, b.vars.slots
+    rows, e_idx, f_idx, signs = [], [], [], []
+    other_rows, other = [], []
+    for r, el in enumerate(elements):
+        for pname, port in el.ports.items():
+            bond = b.port_bond[(el.name, pname)]
+            sign = 1.0 if bond.head == PortRef(el.name, pname) else -1.0
+            ea, dim = slots[(bond.name, "e")]
+            if dim == 1 and port.domain.power is _product:
+                rows.append(r)
+                e_idx.append(ea)
+                f_idx.append(slots[(bond.name, "f")][0])
+                signs.append(sign)
+            else:
+                f = b.vars.sym((bond.name, "f"))
+                other_rows.append(r)
+                other.append(port.domain.power(b.vars.sym((bond.name, "e")), f if sign > 0 else -f))
+    n = len(elements)
+    P = cs.SX(n, 1)
+    if rows:
+        S = cs.DM(cs.Sparsity.triplet(n, len(rows), rows, list(range(len(rows)))), 1.0)
+        P = cs.mtimes(S, W[e_idx] * (cs.DM(signs) * W[f_idx]))
+    if other:
+        S = cs.DM(cs.Sparsity.triplet(n, len(other), other_rows, list(range(len(other)))), 1.0)
+        P = P + cs.mtimes(S, cs.vertcat(*other))
+    return P
+
+
+def _cat(parts: list[cs.SX]) -> cs.SX:
+    parts = [cs.vec(p) for p in parts]
+    return cs.vertcat(*parts) if parts else cs.SX(0, 1)
+
+
+def build_dae(graph: BondGraph, caus: Causality | None = None, batch: bool = True) -> DAE:
     """Assign causality (if not given) and generate the DAE of ``graph``.
+
+    Parameters
+    ----------
+    graph : BondGraph
+    caus : Causality, optional
+        A causal assignment; SCAP's if not given.
+    batch : bool
+        Call the laws of identical elements once, on vectors (see the module docstring).
+        ``False`` calls every law element by element (same DAE, slower; for tests).
 
     Raises
     ------
@@ -310,136 +687,109 @@ def build_dae(graph: BondGraph, caus: Causality | None = None) -> DAE:
     """
     caus = caus or assign_causality(graph)
     b = _Builder(graph, caus)
-    for el in graph.elements.values():
-        el.law(_Context(b, el))
+    b.run_laws(batch)
+    V = b.vars
 
     # every bond variable must be defined exactly once
-    for bond in graph.bonds:
-        for var in ("e", "f"):
-            key = (bond.name, var)
-            if key not in b.defs and key not in b.deriv_defs:
-                setter = caus.effort_setter[bond.name]
-                other = bond.head if setter == bond.tail else bond.tail
-                who = setter if var == "e" else other
-                raise BondGraphError(f"element '{who.element}' did not define the {var} of bond '{bond.name}'")
+    if 0 in b.status:
+        for bond in graph.bonds:
+            for var in ("e", "f"):
+                if not any(b.status[i] for i in V.index((bond.name, var))):
+                    setter = caus.effort_setter[bond.name]
+                    other = bond.head if setter == bond.tail else bond.tail
+                    who = setter if var == "e" else other
+                    raise BondGraphError(f"element '{who.element}' did not define the {var} of bond '{bond.name}'")
 
     # resolve references to states
     ref_from, ref_to = [], []
     for name, (sym, who) in b.refs.items():
-        if name not in b.states:
-            close = difflib.get_close_matches(name, list(b.states) + list(b.extra_outputs), n=3)
+        if name not in b.state_at:
+            close = difflib.get_close_matches(name, list(b.state_at) + list(b.extra_outputs), n=3)
             raise ParameterError(
                 f"element '{who}' refers to '{name}', which is no state, parameter or port variable "
-                f"of the graph; did you mean {close or list(b.states)[:5]}?"
+                f"of the graph; did you mean {close or list(b.state_at)[:5]}?"
             )
+        blk, i = b.state_at[name]
         ref_from.append(sym)
-        ref_to.append(b.states[name].symbol)
+        ref_to.append(b.state_blocks[blk].symbol[i])
 
-    # dependency graph of bond-variable definitions
-    name_to_key: dict[str, VarKey] = {}
-    for key, s in b.sym.items():
-        for i in range(s.numel()):
-            name_to_key[s[i].name()] = key
-    dep = nx.DiGraph()
-    dep.add_nodes_from(b.defs)
-    for key, (expr, _) in b.defs.items():
-        for v in cs.symvar(expr):
-            k = name_to_key.get(v.name())
-            if k is not None and k in b.defs:
-                dep.add_edge(k, key)
-    tears = _tear(dep)
-    tearset = set(tears)
-    acyclic = dep.copy()
-    for n in tears:
-        acyclic.remove_edges_from(list(acyclic.in_edges(n)))
-    order = [k for k in nx.topological_sort(acyclic) if k not in tearset]
+    # substitution order of the definitions; algebraic loops torn
+    def_var = np.array([i for idx in b.def_idx for i in idx], dtype=np.int64)
+    VDEF = _cat(b.def_expr)
+    order, tear_rows = _substitution_order(V, def_var, VDEF)
 
     # targets of the substitution
-    state_list = list(b.states.values())
-    for s in state_list:
-        if s.derivative is None:
-            raise BondGraphError(f"state '{s.name}' of element '{s.element}' has no derivative")
-    deriv_keys = list(b.deriv_defs)
+    for blk in b.state_blocks:
+        if blk.derivative is None:
+            raise BondGraphError(f"state '{blk.names[0]}' of element '{blk.elements[0]}' has no derivative")
+    deriv_var = [i for idx in b.deriv_idx for i in idx]
+    deriv_who = [w for who in b.deriv_who for w in who]
+    DQ = _cat(b.deriv_expr)
+    elements = list(graph.elements.values())
+    el_row = {el.name: r for r, el in enumerate(elements)}
+    P = _powers(b, elements)
     roles: dict[str, list[str]] = {"source": [], "storage": [], "dissipator": [], "conserving": []}
-    powers: dict[str, cs.SX] = {}
-    for el in graph.elements.values():
-        p_in = cs.SX(0)
-        for pname, port in el.ports.items():
-            bond = b.port_bond[(el.name, pname)]
-            f = b.sym[(bond.name, "f")]
-            p_in += port.domain.power(b.sym[(bond.name, "e")], f if bond.head == PortRef(el.name, pname) else -f)
-        powers[el.name] = p_in
+    for el in elements:
         roles.setdefault(el.role, []).append(el.name)
     for n in b.dissipation:  # storages with internal losses also appear among dissipators
         if n not in roles["dissipator"]:
             roles["dissipator"].append(n)
-    quad_names = [f"{n}.supplied" for n in roles["source"]] + [f"{n}.dissipated" for n in roles["dissipator"]]
-    quad_exprs = ([-powers[n] for n in roles["source"]]
-                  + [b.dissipation.get(n, powers[n]) for n in roles["dissipator"]])
-    quad_names += list(b.integrals)
-    quad_exprs += list(b.integrals.values())
+    plain = [n for n in roles["dissipator"] if n not in b.dissipation]
+    lossy = [n for n in roles["dissipator"] if n in b.dissipation]
+    quad_names = ([f"{n}.supplied" for n in roles["source"]] + [f"{n}.dissipated" for n in plain + lossy]
+                  + list(b.integrals))
+    quad = _cat([-P[[el_row[n] for n in roles["source"]]] if roles["source"] else cs.SX(0, 1),
+                 P[[el_row[n] for n in plain]] if plain else cs.SX(0, 1),
+                 *[b.dissipation[n] for n in lossy], *b.integrals.values()])
 
-    outputs: list[tuple[str, cs.SX]] = []
-    for bond in graph.bonds:
-        for var in ("e", "f"):
-            s = b.sym[(bond.name, var)]
-            for i in range(s.numel()):
-                suffix = f".{var}" if s.numel() == 1 else f".{var}{i}"
-                outputs.append((bond.name + suffix, s[i]))
-    energy_names, power_names = {}, {}
-    for n, p in powers.items():
-        power_names[n] = f"{n}.P_in"
-        outputs.append((power_names[n], p))
-    for n, e in b.energy.items():
-        energy_names[n] = f"{n}.E"
-        outputs.append((energy_names[n], e))
-    outputs += list(b.extra_outputs.items())
+    power_names = {el.name: f"{el.name}.P_in" for el in elements}
+    energy_names: dict[str, str] = {}
+    for who, _ in b.energy:
+        for n in who:
+            energy_names[n] = f"{n}.E"
+    y_names = V.names + list(power_names.values()) + [f"{n}.E" for who, _ in b.energy for n in who]
+    y_names += list(b.extra_outputs)
+    Y = _cat([V.W, P, *[e for _, e in b.energy], *b.extra_outputs.values()])
 
-    tear_res = [b.defs[k][0] for k in tears]
-    ex = ([s.derivative for s in state_list] + tear_res + [b.deriv_defs[k][0] for k in deriv_keys]
-          + quad_exprs + [o[1] for o in outputs] + [e.indicator for e in b.events]
-          + [v for e in b.events for v in e.reset.values()])
-    v = [cs.vec(b.sym[k]) for k in order]
-    vdef = [cs.vec(b.defs[k][0]) for k in order]
+    ODE = _cat([blk.derivative for blk in b.state_blocks])
+    tear_res = VDEF[tear_rows] if tear_rows else cs.SX(0, 1)
+    indicators = [e.indicator for e in b.events]
+    resets = [v for e in b.events for v in e.reset.values()]
+    ex = [ODE, tear_res, DQ, quad, Y, *indicators, *resets]
+    v = V.W[def_var[order].tolist()] if order else cs.SX(0, 1)
+    vdef = VDEF[order] if order else cs.SX(0, 1)
     if ref_from:
         rf, rt = cs.vertcat(*ref_from), cs.vertcat(*ref_to)
-        vdef = cs.substitute(vdef, [rf], [rt]) if vdef else vdef
+        vdef = cs.substitute(vdef, rf, rt)
         ex = cs.substitute(ex, [rf], [rt])
-    if v:
-        vdef, ex = cs.substitute_inplace([cs.vertcat(*v)], [cs.vertcat(*vdef)], ex, False)
-    ex = list(ex)
-    it = iter(ex)
-    ode = [next(it) for _ in state_list]
-    tear_res = [next(it) for _ in tears]
-    dquant = [next(it) for _ in deriv_keys]
-    quads = [next(it) for _ in quad_exprs]
-    ys = [next(it) for _ in outputs]
-    inds = [next(it) for _ in b.events]
-    resets = [next(it) for e in b.events for _ in e.reset]
+    if order:
+        _, ex = cs.substitute_inplace([v], [vdef], ex, False)
+    ode_v, tear_res, dquant, quads, ys = ex[:5]
+    inds = list(ex[5:5 + len(indicators)])
+    resets = list(ex[5 + len(indicators):])
 
-    x = cs.vertcat(*[s.symbol for s in state_list]) if state_list else cs.SX(0, 1)
-    z_syms = [cs.vec(b.sym[k]) for k in tears] + [cs.vec(b.sym[k]) for k in deriv_keys]
-    z = cs.vertcat(*z_syms) if z_syms else cs.SX(0, 1)
-    alg = [cs.vec(b.sym[k]) - r for k, r in zip(tears, tear_res)]
-    ode_v = cs.vertcat(*ode) if ode else cs.SX(0, 1)
-    for k, q in zip(deriv_keys, dquant):
-        el_name = b.deriv_defs[k][1]
-        if z.numel() and cs.depends_on(q, z):
-            raise CausalityError(
-                f"storage '{el_name}' is in derivative causality on bond '{k[0]}' and its input depends on "
-                "other algebraic unknowns (the DAE would be of index > 1); add a compliance (C) or a "
-                "resistor (R) next to it"
-            )
-        dq = cs.jtimes(q, x, ode_v) + cs.jacobian(q, b.t) if x.numel() else cs.jacobian(q, b.t)
-        alg.append(cs.vec(b.sym[k]) - dq)
+    x = _cat([blk.symbol for blk in b.state_blocks])
+    x_names = [n for blk in b.state_blocks for n in blk.names]
+    tear_var = def_var[tear_rows].tolist() if tear_rows else []
+    z_idx = tear_var + deriv_var
+    z = V.W[z_idx] if z_idx else cs.SX(0, 1)
+    z_names = [V.names[i] for i in z_idx]
+    alg = [V.W[tear_var] - tear_res] if tear_var else []
+    if deriv_var:
+        if z.numel() and cs.depends_on(dquant, z):
+            for r, who in enumerate(deriv_who):
+                if cs.depends_on(dquant[r], z):
+                    raise CausalityError(
+                        f"storage '{who}' is in derivative causality on bond '{V.key_of(deriv_var[r])[0]}' and "
+                        "its input depends on other algebraic unknowns (the DAE would be of index > 1); add a "
+                        "compliance (C) or a resistor (R) next to it"
+                    )
+        dq = cs.jtimes(dquant, x, ode_v) + cs.jacobian(dquant, b.t) if x.numel() else cs.jacobian(dquant, b.t)
+        alg.append(V.W[deriv_var] - dq)
     # residuals of derivative causality reference ode, which may contain z: fine (index 1)
-    z_names = []
-    for k in tears + deriv_keys:
-        s = b.sym[k]
-        z_names += [s[i].name() for i in range(s.numel())]
 
     # events: resets refer to states by full name
-    state_index = {s.name: i for i, s in enumerate(state_list)}
+    state_index = {n: i for i, n in enumerate(x_names)}
     ri = iter(resets)
     events = []
     for e, ind in zip(b.events, inds):
@@ -450,25 +800,21 @@ def build_dae(graph: BondGraph, caus: Causality | None = None) -> DAE:
             new_reset[k] = next(ri)
         events.append(EventSpec(e.name, ind, new_reset, e.direction, e.element))
 
-    # nominal values for scaling; x0 may use refs? (no: parameters only)
-    x0 = cs.vertcat(*[s.initial for s in state_list]) if state_list else cs.SX(0, 1)
-    nom = cs.vertcat(*[cs.SX(s.nominal) for s in state_list]) if state_list else cs.SX(0, 1)
+    x0 = _cat([blk.initial for blk in b.state_blocks])
+    nom = _cat([blk.nominal for blk in b.state_blocks])
     if ref_from:
         x0 = cs.substitute(x0, cs.vertcat(*ref_from), cs.vertcat(*ref_to))
-    p = cs.vertcat(*b.p_syms) if b.p_syms else cs.SX(0, 1)
+    p = _cat(b.p_syms)
     if x.numel() and cs.depends_on(x0, x):
         raise ParameterError("an initial value depends on a state; initial values may use parameters only")
-    junctions = [n for n in roles["conserving"]]
     dae = DAE(
         x=x, z=z, p=p, t=b.t, ode=ode_v,
-        alg=cs.vertcat(*alg) if alg else cs.SX(0, 1),
-        quad=cs.vertcat(*quads) if quads else cs.SX(0, 1),
-        x0=x0, x_nominal=nom,
-        y=cs.vertcat(*ys) if ys else cs.SX(0, 1),
-        x_names=[s.name for s in state_list], z_names=z_names,
+        alg=_cat(alg), quad=quads, x0=x0, x_nominal=nom, y=ys,
+        x_names=x_names, z_names=z_names,
         p_names=b.p_names, p_default=b.p_default, q_names=quad_names,
-        y_names=[o[0] for o in outputs], param_checks=b.param_checks, events=events,
-        ledger=roles, energy_names=energy_names, power_names=power_names, junctions=junctions,
+        y_names=y_names, param_checks=b.param_checks, events=events,
+        ledger=roles, energy_names=energy_names, power_names=power_names,
+        junctions=list(roles["conserving"]),
     )
     _check_free_symbols(b, [x, z, p, b.t], [dae.ode, dae.alg, dae.quad, dae.y, dae.x0, dae.x_nominal,
                                             *inds, *resets])

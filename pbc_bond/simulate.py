@@ -54,8 +54,11 @@ class Model:
         self.nx, self.nz, self.np_ = d.x.numel(), d.z.numel(), d.p.numel()
         self.jit = jit
         self._x0 = cs.Function("x0", [d.p], [d.x0, d.x_nominal])
-        checks = [c[1] for c in d.param_checks]
+        checks = [cs.vec(c[1]) for c in d.param_checks]
         self._pcheck = cs.Function("pcheck", [d.p], [cs.vertcat(*checks)] if checks else [cs.DM(0, 1)])
+        self._pcheck_names = [n for c in d.param_checks for n in c[0]]
+        self._pcheck_spec = [(c[2], c[3]) for c in d.param_checks for _ in c[0]]
+        self._pbounds = np.array([b for b, _ in self._pcheck_spec], dtype=float).reshape(-1, 2).T
         self._y = cs.Function("y", [d.x, d.z, d.p, d.t], [d.y], _JIT_OPTS if jit else {})
         self._ind = cs.Function("ind", [d.x, d.z, d.p, d.t], [cs.vertcat(*[e.indicator for e in d.events])
                                                               if d.events else cs.SX(0, 1)])
@@ -103,13 +106,16 @@ class Model:
 
     def check(self, p: np.ndarray) -> None:
         """Raise a :class:`ParameterError` for any parameter outside its declared range."""
-        vals = np.array(self._pcheck(p)).ravel()
-        for (name, _, (lo, hi), unit), v in zip(self.dae.param_checks, vals):
-            if not np.isfinite(v) or v < lo or v > hi:
-                raise ParameterError(
-                    f"parameter '{name}' = {v:.6g} {unit} is outside its allowed range [{lo}, {hi}] {unit}; "
-                    "give a value inside it"
-                )
+        vals = self._pcheck(p).full().ravel()
+        lo, hi = self._pbounds
+        bad = np.flatnonzero(~np.isfinite(vals) | (vals < lo) | (vals > hi))
+        if bad.size:
+            k = int(bad[0])
+            name, ((lo_k, hi_k), unit), v = self._pcheck_names[k], self._pcheck_spec[k], vals[k]
+            raise ParameterError(
+                f"parameter '{name}' = {v:.6g} {unit} is outside its allowed range [{lo_k}, {hi_k}] {unit}; "
+                "give a value inside it"
+            )
 
     def _reset_expr(self, e) -> cs.SX:
         d = self.dae
