@@ -43,12 +43,14 @@ class Model:
     graph : BondGraph
     jit : bool
         Compile the DAE functions with the system C compiler (gcc) before integrating.
+    batch : bool
+        Generate identical elements' equations as vectors (:func:`~pbc_bond.equations.build_dae`).
     """
 
-    def __init__(self, graph: BondGraph, jit: bool = False) -> None:
+    def __init__(self, graph: BondGraph, jit: bool = False, batch: bool = True) -> None:
         t0 = _time.perf_counter()
         self.graph = graph
-        self.dae: DAE = build_dae(graph)
+        self.dae: DAE = build_dae(graph, batch=batch)
         self.build_time = _time.perf_counter() - t0
         d = self.dae
         self.nx, self.nz, self.np_ = d.x.numel(), d.z.numel(), d.p.numel()
