@@ -59,7 +59,7 @@ def check_connected(graph: BondGraph) -> None:
 
 
 def assign_causality(graph: BondGraph) -> Causality:
-    """Run SCAP on ``graph``.
+    """Run SCAP on ``graph`` (remembered until the graph changes: adding an element or a bond).
 
     Raises
     ------
@@ -69,6 +69,15 @@ def assign_causality(graph: BondGraph) -> Causality:
         If the graph is over-constrained (e.g. two effort sources on one 0-junction); the
         message names the elements and bonds involved.
     """
+    cached = getattr(graph, "_causality_cache", None)
+    if cached is not None and cached[0] == graph._version:
+        return cached[1]
+    result = _scap(graph)
+    graph._causality_cache = (graph._version, result)
+    return result
+
+
+def _scap(graph: BondGraph) -> Causality:
     check_connected(graph)
     port_c: dict[PortRef, str] = {}
     origin: dict[str, str] = {}  # bond -> which step/element set it

@@ -123,7 +123,11 @@ class Element:
     # ---------------------------------------------------------------- parameters
     @property
     def parameters(self) -> dict[str, Parameter]:
-        return {p.name: p for p in self.PARAMS}
+        params = self.PARAMS
+        cache = self.__dict__.get("_params_cache")
+        if cache is None or cache[0] is not params:  # (fields set their own PARAMS)
+            cache = self._params_cache = (params, {p.name: p for p in params})
+        return cache[1]
 
     def set(self, **params: ParamValue) -> "Element":
         """Set parameter values; unknown names raise a :class:`ParameterError`."""
@@ -157,7 +161,21 @@ class Element:
 
     @property
     def ports(self) -> dict[str, Port]:
-        return {p.name: p for p in self.port_list()}
+        """``{name: Port}`` from :meth:`port_list`, cached (call :meth:`_ports_changed` when
+        the port list changes; copies start without the cache)."""
+        cache = self.__dict__.get("_ports_cache")
+        if cache is None:
+            cache = self._ports_cache = {p.name: p for p in self.port_list()}
+        return cache
+
+    def _ports_changed(self) -> None:
+        self.__dict__.pop("_ports_cache", None)
+
+    def __copy__(self) -> "Element":
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        new._ports_changed()  # a copy may get another domain or more ports
+        return new
 
     # ---------------------------------------------------------------- causality (SCAP)
     def fixed_causality(self) -> dict[str, str]:

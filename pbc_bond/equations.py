@@ -109,13 +109,18 @@ class _Vars:
         self.slots: dict[VarKey, tuple[int, int]] = {}
         self.names: list[str] = []
         n = 0
+        els, slots, names = graph.elements, self.slots, self.names
         for b in graph.bonds:
-            t, h = b.tail, b.head
-            dim = max(graph.elements[t.element].ports[t.port].domain.dim,
-                      graph.elements[h.element].ports[h.port].domain.dim)
+            (te, tp), (he, hp), nm = b.tail, b.head, b.name
+            dim = max(els[te].ports[tp].domain.dim, els[he].ports[hp].domain.dim)
+            if dim == 1:
+                slots[(nm, "e")], slots[(nm, "f")] = (n, 1), (n + 1, 1)
+                names += (nm + ".e", nm + ".f")
+                n += 2
+                continue
             for var in ("e", "f"):
-                self.slots[(b.name, var)] = (n, dim)
-                self.names += [f"{b.name}.{var}"] if dim == 1 else [f"{b.name}.{var}{i}" for i in range(dim)]
+                slots[(nm, var)] = (n, dim)
+                names += [f"{nm}.{var}{i}" for i in range(dim)]
                 n += dim
         self.n = n
         self.W = cs.SX.sym("bondvar", n)
@@ -253,6 +258,7 @@ class _BatchContext:
         self.b = builder
         self.els = els
         self.first = els[0]
+        self.names = [el.name for el in els]
         self.k = len(els)
         self.t = builder.t
         self.tag = tag
@@ -263,8 +269,8 @@ class _BatchContext:
         self.staged_params: list[tuple[cs.SX | None, list[str], list[float], tuple, str, cs.SX]] = []
 
     def _idx(self, port: str, var: str) -> list[int]:
-        pb = self.b.port_bond
-        return [self.b.vars.slots[(pb[(el.name, port)].name, var)][0] for el in self.els]
+        ps, j = self.b.port_slot, 0 if var == "e" else 1
+        return [ps[(n, port)][j] for n in self.names]
 
     def causality(self, port: str) -> str:
         return self.b.causality_of(self.first.name, port, self.b.port_bond[(self.first.name, port)])
@@ -395,18 +401,25 @@ class _Builder:
         self.p_default: list[float] = []
         self.param_checks: list[tuple[list[str], cs.SX, tuple[float, float], str]] = []
         self._param_cache: dict[tuple[str, str], cs.SX] = {}
+        slots = self.vars.slots
+        #: (element, port) -> (offset of the bond's effort in W, of its flow, +1 if the port is the head)
+        self.port_slot: dict[tuple[str, str], tuple[int, int, int]] = {}
         for b in graph.bonds:
-            self.port_bond[(b.tail.element, b.tail.port)] = b
-            self.port_bond[(b.head.element, b.head.port)] = b
+            self.port_bond[b.tail] = b
+            self.port_bond[b.head] = b
+            ea, fa = slots[(b.name, "e")][0], slots[(b.name, "f")][0]
+            self.port_slot[b.tail] = (ea, fa, -1)
+            self.port_slot[b.head] = (ea, fa, 1)
+        #: ports that impose their bond's effort (PortRef is a tuple: plain tuples look it up)
+        self.effort_out: set = set(caus.effort_setter.values())
         for name, gp in graph.params.items():
             self.p_syms.append(gp.symbol)
             self.p_names.append(name)
             self.p_default.append(gp.value)
             self.param_checks.append(([name], gp.symbol, gp.spec.bounds, gp.spec.unit))
 
-    def causality_of(self, element: str, port: str, bond: Bond) -> str:
-        setter = self.caus.effort_setter[bond.name]
-        return EFFORT_OUT if setter == PortRef(element, port) else FLOW_OUT
+    def causality_of(self, element: str, port: str, bond: Bond | None = None) -> str:
+        return EFFORT_OUT if (element, port) in self.effort_out else FLOW_OUT
 
     def add_definition(self, idx: list[int], expr: cs.SX, who: list[str], derivative: bool) -> None:
         for i in idx:
@@ -489,22 +502,22 @@ class _Builder:
         if type(el).law is not owner.law:  # a subclass with its own law: element by element
             return None
         ports = []
+        name, ps, eo, dim1 = el.name, self.port_slot, self.effort_out, self._dim1
         for pname, port in el.ports.items():
-            bond = self.port_bond.get((el.name, pname))
-            if bond is None or port.domain.dim != 1 or port.domain.power is not _product:
+            slot = ps.get((name, pname))
+            if slot is None or port.domain.power is not _product or slot[0] not in dim1:
                 return None
-            if self.vars.slots[(bond.name, "e")][1] != 1:
-                return None
-            sign = 1 if bond.head == PortRef(el.name, pname) else -1
-            ports.append((pname, port.domain.name, self.causality_of(el.name, pname, bond), sign))
+            ports.append((pname, port.domain.name, (name, pname) in eo, slot[2]))
         kinds = []
-        for pname in el.parameters:
-            v = el.values.get(pname, el.parameters[pname].default)
+        values = el.values
+        for pname, spec in el.parameters.items():
+            v = values.get(pname, spec.default)
             kinds.append((pname, "none" if v is None else "num" if isinstance(v, (int, float)) else "expr"))
         return (type(el), sig, tuple(ports), tuple(kinds))
 
     def run_laws(self, batch: bool) -> None:
         elements = list(self.g.elements.values())
+        self._dim1 = {a for (a, d) in self.vars.slots.values() if d == 1}
         groups: dict[Hashable, list[Element]] = {}
         keys: dict[str, Hashable] = {}
         if batch:
@@ -633,20 +646,21 @@ def _substitution_order(vars_: _Vars, def_rows_var: np.ndarray, vdef: cs.SX) -> 
 def _powers(b: _Builder, elements: list[Element]) -> cs.SX:
     """Every element's power in (the sum over its ports of e*f, power-in convention), as one
     vector: one sparse product for the one-dimensional ports, the domain's own law for others."""
-    W, slots = b.vars.W, b.vars.slots
+    W, ps = b.vars.W, b.port_slot
+    dims = {a: d for (a, d) in b.vars.slots.values()}
     rows, e_idx, f_idx, signs = [], [], [], []
     other_rows, other = [], []
     for r, el in enumerate(elements):
+        name = el.name
         for pname, port in el.ports.items():
-            bond = b.port_bond[(el.name, pname)]
-            sign = 1.0 if bond.head == PortRef(el.name, pname) else -1.0
-            ea, dim = slots[(bond.name, "e")]
-            if dim == 1 and port.domain.power is _product:
+            ea, fa, sign = ps[(name, pname)]
+            if dims[ea] == 1 and port.domain.power is _product:
                 rows.append(r)
                 e_idx.append(ea)
-                f_idx.append(slots[(bond.name, "f")][0])
+                f_idx.append(fa)
                 signs.append(sign)
             else:
+                bond = b.port_bond[(name, pname)]
                 f = b.vars.sym((bond.name, "f"))
                 other_rows.append(r)
                 other.append(port.domain.power(b.vars.sym((bond.name, "e")), f if sign > 0 else -f))

@@ -11,7 +11,7 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass
-from typing import Iterable, Union
+from typing import Iterable, NamedTuple, Union
 
 import casadi as cs
 import networkx as nx
@@ -21,8 +21,10 @@ from .element import Element, Parameter
 from .errors import ConnectionError_, ParameterError
 
 
-@dataclass(frozen=True)
-class PortRef:
+class PortRef(NamedTuple):
+    """A port of an element in a graph (a named tuple: hashing it is cheap, and SCAP hashes
+    port references a million times on a 10 000-section graph)."""
+
     element: str
     port: str
 

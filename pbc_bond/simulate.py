@@ -68,7 +68,7 @@ class Model:
                         for i, e in enumerate(d.events)]
         y_at = {n: i for i, n in enumerate(d.y_names)}
         self._energy = cs.Function("E", [d.x, d.z, d.p, d.t],
-                                   [cs.vertcat(*[d.y[y_at[k]] for k in d.energy_names.values()])
+                                   [d.y[[y_at[k] for k in d.energy_names.values()]]
                                     if d.energy_names else cs.SX(0, 1)])
         self._alg = cs.Function("alg", [d.z, d.x, d.p, d.t], [d.alg]) if self.nz else None
         self._integrators: dict = {}
