@@ -50,7 +50,8 @@ def run(n: int, t_end: float, scipy_too: bool) -> dict:
     t0 = time.perf_counter(); assign_causality(g); t_caus = time.perf_counter() - t0
     t0 = time.perf_counter(); m = Model(g); t_dae = time.perf_counter() - t0
     t0 = time.perf_counter(); res = simulate(m, t_end, n_out=11, rtol=1e-6, atol=1e-6); t_sim = time.perf_counter() - t0
-    row = {"N": n, "build_s": t_build, "causality_s": t_caus, "dae_s": t_dae, "simulate_s": t_sim,
+    row = {"N": n, "build_s": t_build, "causality_s": t_caus, "dae_s": t_dae,
+           "through_dae_s": t_build + t_caus + t_dae, "simulate_s": t_sim,
            "states": m.nx, "steps": res.stats.get("nsteps")}
     if scipy_too:
         from scipy.integrate import solve_ivp
@@ -74,7 +75,7 @@ def main() -> None:
         print(json.dumps(rows, indent=2))
         return
     keys = list(rows[-1].keys() | rows[0].keys())
-    keys = [k for k in ["N", "states", "build_s", "causality_s", "dae_s", "simulate_s", "steps", "scipy_bdf_s",
+    keys = [k for k in ["N", "states", "build_s", "causality_s", "dae_s", "through_dae_s", "simulate_s", "steps", "scipy_bdf_s",
                         "ratio_scipy_over_ours"] if k in keys]
     print(" ".join(f"{k:>14}" for k in keys))
     for r in rows:

@@ -108,7 +108,7 @@ def _scap(graph: BondGraph) -> Causality:
         while queue:
             name = queue.popleft()
             el = graph.elements[name]
-            assigned = {p: port_c.get(PortRef(name, p)) for p in el.ports}
+            assigned = {p: port_c.get((name, p)) for p in el.ports}  # (PortRef is a tuple)
             try:
                 forced = el.propagate(assigned)
             except CausalConflict as exc:

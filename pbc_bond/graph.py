@@ -72,7 +72,6 @@ class BondGraph:
 
     def __init__(self, name: str = "graph") -> None:
         self.name = name
-        self.nx = nx.MultiDiGraph()
         self.elements: dict[str, Element] = {}
         self.bonds: list[Bond] = []
         self.exposed: dict[str, PortRef] = {}
@@ -92,7 +91,6 @@ class BondGraph:
                 if item.name in self.elements:
                     raise ConnectionError_(f"graph '{self.name}' already has an element named '{item.name}'")
                 self.elements[item.name] = item
-                self.nx.add_node(item.name, element=item)
             else:
                 raise TypeError(f"cannot add {item!r} to a BondGraph: expected an Element or a BondGraph")
         self._version += 1
@@ -127,7 +125,6 @@ class BondGraph:
         self._bond_names.add(bond.name)
         self._connected[t] = bond
         self._connected[h] = bond
-        self.nx.add_edge(t.element, h.element, key=bond.name, bond=bond)
         self._version += 1
         return bond
 
@@ -147,6 +144,19 @@ class BondGraph:
         return sym
 
     # ------------------------------------------------------------------ queries
+    @property
+    def nx(self) -> nx.MultiDiGraph:
+        """The graph as a networkx multigraph: elements are nodes (attribute ``element``),
+        bonds are edges tail -> head keyed by bond name (attribute ``bond``).  Built when asked
+        for and kept until the graph changes."""
+        cached = self.__dict__.get("_nx_cache")
+        if cached is None or cached[0] != self._version:
+            G = nx.MultiDiGraph()
+            G.add_nodes_from((n, {"element": el}) for n, el in self.elements.items())
+            G.add_edges_from((b.tail.element, b.head.element, b.name, {"bond": b}) for b in self.bonds)
+            cached = self._nx_cache = (self._version, G)
+        return cached[1]
+
     def element(self, name: str) -> Element:
         try:
             return self.elements[name]
