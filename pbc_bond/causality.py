@@ -7,6 +7,7 @@ structures) arbitrarily and propagation.  The result is a pure value, :class:`Ca
 """
 from __future__ import annotations
 
+import gc
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -72,7 +73,13 @@ def assign_causality(graph: BondGraph) -> Causality:
     cached = getattr(graph, "_causality_cache", None)
     if cached is not None and cached[0] == graph._version:
         return cached[1]
-    result = _scap(graph)
+    enabled = gc.isenabled()
+    gc.disable()  # SCAP allocates many small, acyclic objects: the collector only costs time
+    try:
+        result = _scap(graph)
+    finally:
+        if enabled:
+            gc.enable()
     graph._causality_cache = (graph._version, result)
     return result
 

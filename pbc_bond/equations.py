@@ -25,6 +25,7 @@ and a graph of 10 000 sections has 10^5 bond variables:
 from __future__ import annotations
 
 import difflib
+import gc
 from collections.abc import Hashable
 from dataclasses import dataclass, field
 from typing import Mapping
@@ -495,25 +496,23 @@ class _Builder:
     # ------------------------------------------------------------ batching
     def batch_key(self, el: Element) -> Hashable | None:
         """Elements with equal keys can share one vectorised law call (None: never batch)."""
+        cls = type(el)
+        if not _batchable_class(cls):
+            return None
         sig = el.batch_signature()
         if sig is None:
             return None
-        owner = next(c for c in type(el).__mro__ if "batch_signature" in c.__dict__)
-        if type(el).law is not owner.law:  # a subclass with its own law: element by element
-            return None
-        ports = []
         name, ps, eo, dim1 = el.name, self.port_slot, self.effort_out, self._dim1
+        ports = []
         for pname, port in el.ports.items():
             slot = ps.get((name, pname))
             if slot is None or port.domain.power is not _product or slot[0] not in dim1:
                 return None
             ports.append((pname, port.domain.name, (name, pname) in eo, slot[2]))
-        kinds = []
         values = el.values
-        for pname, spec in el.parameters.items():
-            v = values.get(pname, spec.default)
-            kinds.append((pname, "none" if v is None else "num" if isinstance(v, (int, float)) else "expr"))
-        return (type(el), sig, tuple(ports), tuple(kinds))
+        kinds = tuple("none" if v is None else "num" if isinstance(v, (int, float)) else "expr"
+                      for v in (values.get(p.name, p.default) for p in el.PARAMS))
+        return (cls, sig, tuple(ports), kinds)
 
     def run_laws(self, batch: bool) -> None:
         elements = list(self.g.elements.values())
@@ -543,6 +542,18 @@ class _Builder:
                         keys.pop(g.name, None)
             el.law(_Context(self, el))
             done.add(el.name)
+
+
+_BATCHABLE: dict[type, bool] = {}
+
+
+def _batchable_class(cls: type) -> bool:
+    """Whether ``cls`` declares a batch signature for its own law (a subclass that overrides
+    :meth:`law` is never batched through its parent's signature)."""
+    if cls not in _BATCHABLE:
+        owner = next(c for c in cls.__mro__ if "batch_signature" in c.__dict__)
+        _BATCHABLE[cls] = owner is not Element and cls.law is owner.law
+    return _BATCHABLE[cls]
 
 
 def _check_free_symbols(b: _Builder, allowed: list, exprs: list) -> None:
@@ -700,6 +711,16 @@ def build_dae(graph: BondGraph, caus: Causality | None = None, batch: bool = Tru
         For missing or unknown parameters, or references to unknown variables.
     """
     caus = caus or assign_causality(graph)
+    enabled = gc.isenabled()
+    gc.disable()  # generation allocates ~10^6 small objects, none cyclic: the collector only costs time
+    try:
+        return _generate(graph, caus, batch)
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def _generate(graph: BondGraph, caus: Causality, batch: bool) -> DAE:
     b = _Builder(graph, caus)
     b.run_laws(batch)
     V = b.vars
