@@ -37,6 +37,41 @@ def _add_sliding_body(g: BondGraph, body: Mass, b: object, area: object, lower: 
     g.connect("j", f"{upper}.p1")
 
 
+def _add_spring_loaded_body(g: BondGraph, body: str, *, m: object, area: object, k: object, preload: object,
+                            b: object, x_max: object, k_stop: object, c_stop: object, closing_force0: object,
+                            stop_width: float, lower: str, upper: str) -> None:
+    """A sliding body (no gravity) held on its seat at lift 0 by a preloaded spring (``preload``
+    = force at lift 0, stiffness ``k``), its lift limited to ``[0, x_max]`` by two compliant
+    stops: the check-valve disk and the Ćuk's coupling piston.  It starts in equilibrium on its
+    seat under the net closing force ``closing_force0`` (its lift ``z`` is then -penetration;
+    the stops measure from the state at t = 0)."""
+    seat_pen0 = closing_force0 / k_stop + stop_width / 2
+    _add_sliding_body(
+        g, Mass(body, m=m, g=0.0, z0=-seat_pen0), b, area, lower, upper,
+        parts=(C("spring", TRANSLATION, c=1.0 / k, q0=preload / k),
+               EndStop("seat", gap=-seat_pen0, k=k_stop, c=c_stop, width=stop_width, direction=-1.0),
+               EndStop("limiter", gap=x_max + seat_pen0, k=k_stop, c=c_stop, width=stop_width, direction=1.0)))
+
+
+def coupling_piston(name: str, *, area: object, m: object, k: object, preload: object, b: object,
+                    x_max: object, k_stop: object, c_stop: object, stop_width: float = 1e-5) -> BondGraph:
+    """A free piston on a preloaded spring between two gas volumes: the pneumatic *series*
+    capacitor (the Ćuk's coupling capacitor C1, compliance ``area^2 / k``).
+
+    It passes volume but no gas: gas on side ``a`` pushing it by ``dV`` pushes ``dV`` out of
+    side ``b``.  The spring holds it on its seat (lift 0, towards ``a``) with ``preload`` until
+    ``(p_a - p_b) area`` exceeds it; its stroke is ``x_max``.  Exposed: ``a`` and ``b``, volume-flow
+    ports for the two volumes' walls (``GasVolume(..., wall=True)``).
+    """
+    g = BondGraph(name)
+    _add_spring_loaded_body(g, "piston", m=m, area=area, k=k, preload=preload, b=b, x_max=x_max,
+                            k_stop=k_stop, c_stop=c_stop, closing_force0=preload, stop_width=stop_width,
+                            lower="face_a", upper="face_b")
+    g.expose("face_a.p2", "a")
+    g.expose("face_b.p2", "b")
+    return g
+
+
 def switched_valve(name: str, *, a_max: object, control, cd: object, gas: Gas, reg: float = 1e-4) -> BondGraph:
     """An actively switched valve: an orifice of area ``a_max * control(v)``.
 
@@ -97,13 +132,9 @@ def check_valve(name: str, *, r: object, face_area: object, m_disk: object, k: o
         return one_way_orifice(name, a_max=2 * cs.pi * r * x_max, p_crack=preload / face_area,
                                dp_full=k * x_max / face_area, cd=cd, gas=gas, reg=reg)
     g = BondGraph(name)
-    # start in equilibrium on the seat: lift y0 = -penetration; stops measure from the state at t=0
-    seat_pen0 = closing_force0 / k_stop + stop_width / 2
-    _add_sliding_body(
-        g, Mass("disk", m=m_disk, g=0.0, z0=-seat_pen0), b, face_area, "face_up", "face_down",
-        parts=(C("spring", TRANSLATION, c=1.0 / k, q0=preload / k),
-               EndStop("seat", gap=-seat_pen0, k=k_stop, c=c_stop, width=stop_width, direction=-1.0),
-               EndStop("limiter", gap=x_max + seat_pen0, k=k_stop, c=c_stop, width=stop_width, direction=1.0)))
+    _add_spring_loaded_body(g, "disk", m=m_disk, area=face_area, k=k, preload=preload, b=b, x_max=x_max,
+                            k_stop=k_stop, c_stop=c_stop, closing_force0=closing_force0,
+                            stop_width=stop_width, lower="face_up", upper="face_down")
     g.add(Orifice("orifice", area_law=lambda v: 2 * cs.pi * r * ramp(v("disk.z"), stop_width), cd=cd,
                   reg=reg, **gas))
     g.expose("face_up.p2", "face_in")

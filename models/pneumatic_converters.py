@@ -52,14 +52,26 @@ def parameters() -> dict[str, float]:
     return out
 
 
-def buck_boost(**overrides: float) -> BondGraph:
-    """The pneumatic buck-boost (vacuum) converter.  ``overrides``: any parameter, SI."""
+def _values(name: str, overrides: dict, extra: dict | None = None) -> dict:
     v = dict(parameters())
+    v.update(extra or {})
     unknown = set(overrides) - set(v)
     if unknown:
-        raise KeyError(f"pneumatic buck_boost has no parameter(s) {sorted(unknown)}; known: {sorted(v)}")
+        raise KeyError(f"pneumatic {name} has no parameter(s) {sorted(unknown)}; known: {sorted(v)}")
     v.update(overrides)
-    gas = {"gamma": v["gamma"], "R": v["R_air"], "cp": v["cp_air"]}
+    return v
+
+
+def _gas(v: dict) -> dict:
+    return {"gamma": v["gamma"], "R": v["R_air"], "cp": v["cp_air"]}
+
+
+def _add_ball_drive(g: BondGraph, v: dict, node_ports: tuple[str, ...], face: bool) -> None:
+    """The inductor and switch both converters share: the PBC's ball-in-tube cell, fed from the
+    supply through a PWM-switched valve into a manifold ``node`` (ports ``sw``, ``cell``,
+    ``reset`` and ``node_ports``), and the reset valve that lets the gas under the ball out so
+    that it falls back for the next stroke.  The tube's top (``cell.outlet``) is closed."""
+    gas = _gas(v)
     T0, p_atm, D = v["T_room"], v["P_atm"], v["D"]
     A = math.pi * D**2 / 4
     m_ball = v["rho_steel"] * math.pi / 6 * D**3
@@ -67,45 +79,64 @@ def buck_boost(**overrides: float) -> BondGraph:
     L_total = v["L1"] + v["L2"] + h
     V_ball = math.pi / 6 * D**3
     V_bb = V_ball / 4
-    g = BondGraph("pneumatic_buck_boost")
     k_stop = v["k_ball_stop"]
     cell = ball_tube_cell(
         "cell", D=D, m_ball=m_ball, b=v["b"], g_acc=v["g"], L1=v["L1"], h_vent=h, A_vent=v["A_vent"],
         z_ceiling=L_total - D, V1_0=v["V_dead_bot"] + V_bb, V2_0=A * L_total + v["V_dead_top"] - V_ball - V_bb,
         p_atm=p_atm, T0=T0, A_leak=v["A_leak"], cd=v["c_d"], gas=gas, k_stop=k_stop,
         c_floor=restitution_damping(v["e_floor"], k_stop, m_ball),
-        c_ceiling=restitution_damping(v["e_ceiling"], k_stop, m_ball), vent="slot", face=False)
-    r_cv, A_cs = v["r_cv"], math.pi * v["r_cv"] ** 2
-    m_cv = math.pi * v["R_disk"] ** 2 * v["t_disk"] * v["rho_disk"]
-    k_cv = v["k_cv"]
-    x_max = v["A_cv_max"] / (2 * math.pi * r_cv)
-    valve = check_valve("cv", r=r_cv, face_area=A_cs, m_disk=m_cv, k=k_cv, preload=v["P_crack"] * A_cs,
-                        b=2 * v["zeta_cv"] * math.sqrt(k_cv * m_cv), x_max=x_max, k_stop=v["k_cv_stop"],
-                        c_stop=0.0, cd=v["c_d"], gas=gas, closing_force0=0.0, quasi_static=True)
+        c_ceiling=restitution_damping(v["e_ceiling"], k_stop, m_ball), vent="slot", face=face)
     clock = pwm(v["period"], v["duty"], v["edge"])
     sw = switched_valve("sw", a_max=v["A_sol"], control=clock, cd=1.0, gas=gas)
     reset = switched_valve("reset", a_max=v["A_sol"], cd=1.0, gas=gas,
                            control=pwm(v["period"], v["reset_duty"], v["edge"], delay=v["reset_delay"] * v["period"]))
-    g.add(cell, valve, sw, reset, PressureSource("atm_reset", p=p_atm, T=T0),
+    g.add(cell, sw, reset, PressureSource("atm_reset", p=p_atm, T=T0),
           PressureSource("supply", p=v["p_supply"], T=T0),
-          GasVolume("node", ("sw", "cv", "cell", "reset"), V0=v["V_node"], p0=p_atm, T0=T0, **gas),
+          GasVolume("node", ("sw", *node_ports, "cell", "reset"), V0=v["V_node"], p0=p_atm, T0=T0, **gas),
           Orifice("inlet", area=v["A_inlet"], cd=1.0, **gas),
-          GasVolume("load", ("cv", "use"), V0=v["V_load"], p0=p_atm, T0=T0, **gas),
-          Orifice("use", area=v["A_use"], cd=1.0, **gas),
           Orifice("cap", area=0.0, **gas),  # the tube's closed top
-          PressureSource("atm_load", p=p_atm, T=T0), PressureSource("atm_top", p=p_atm, T=T0))
+          PressureSource("atm_top", p=p_atm, T=T0))
     g.connect("supply", "sw.inlet")
     g.connect("sw.outlet", "node.sw")
     g.connect("node.reset", "reset.inlet")
     g.connect("reset.outlet", "atm_reset")
     g.connect("node.cell", "inlet.a")
     g.connect("inlet.b", "cell.inlet")
-    g.connect("load.cv", "cv.inlet")
-    g.connect("cv.outlet", "node.cv")
-    g.connect("load.use", "use.a")
-    g.connect("use.b", "atm_load")
     g.connect("cell.outlet", "cap.a")
     g.connect("cap.b", "atm_top")
+
+
+def _check_valve(name: str, v: dict):
+    """The prototype's check valve, quasi-static (its disk's 6.5 kHz dynamics are not what a
+    converter's period of a second resolves)."""
+    r_cv, A_cs = v["r_cv"], math.pi * v["r_cv"] ** 2
+    m_cv = math.pi * v["R_disk"] ** 2 * v["t_disk"] * v["rho_disk"]
+    k_cv = v["k_cv"]
+    x_max = v["A_cv_max"] / (2 * math.pi * r_cv)
+    return check_valve(name, r=r_cv, face_area=A_cs, m_disk=m_cv, k=k_cv, preload=v["P_crack"] * A_cs,
+                       b=2 * v["zeta_cv"] * math.sqrt(k_cv * m_cv), x_max=x_max, k_stop=v["k_cv_stop"],
+                       c_stop=0.0, cd=v["c_d"], gas=_gas(v), closing_force0=0.0, quasi_static=True)
+
+
+def _add_load(g: BondGraph, v: dict, port: str) -> None:
+    """The load volume to be evacuated, ``load`` (ports ``port`` and ``use``), leaking to
+    atmosphere through ``use`` (the vacuum's consumer)."""
+    gas, T0, p_atm = _gas(v), v["T_room"], v["P_atm"]
+    g.add(GasVolume("load", (port, "use"), V0=v["V_load"], p0=p_atm, T0=T0, **gas),
+          Orifice("use", area=v["A_use"], cd=1.0, **gas), PressureSource("atm_load", p=p_atm, T=T0))
+    g.connect("load.use", "use.a")
+    g.connect("use.b", "atm_load")
+
+
+def buck_boost(**overrides: float) -> BondGraph:
+    """The pneumatic buck-boost (vacuum) converter.  ``overrides``: any parameter, SI."""
+    v = _values("buck_boost", overrides)
+    g = BondGraph("pneumatic_buck_boost")
+    _add_ball_drive(g, v, ("cv",), face=False)
+    g.add(_check_valve("cv", v))
+    _add_load(g, v, "cv")
+    g.connect("load.cv", "cv.inlet")
+    g.connect("cv.outlet", "node.cv")
     g.meta = dict(v)
     return g
 
