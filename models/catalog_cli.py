@@ -28,10 +28,12 @@ def _prototype(params):
     return ev.result, {"dP_kPa": ev.dP_tank / 1e3, "E_reclaimed_J": ev.E_reclaimed, "eta_pct": 100 * ev.efficiency}
 
 
-def _vacuum(params):
-    from . import pneumatic_converters as pc
-    r = pc.run(**params)
-    return r.result, r.summary()
+def _vacuum(topology):
+    def run(params):
+        from . import pneumatic_converters as pc
+        r = pc.run(topology=topology, **params)
+        return r.result, r.summary()
+    return run
 
 
 def _hydraulic(name):
@@ -57,7 +59,8 @@ MODELS = {
     "boost": ("Chapter II electrical boost converter, thesis values (params: any of the set, SI)", _boost),
     "buck_boost": ("electrical buck-boost converter, PWM (params duty, period, L, C, R ...; SI)", _converter("buck_boost")),
     "cuk": ("electrical Cuk converter, PWM (params duty, period, L, C, C1, R ...; SI)", _converter("cuk")),
-    "pneumatic_buck_boost": ("pneumatic buck-boost from the PBC's parts: draws a vacuum (params duty, period, V_load, A_use ...; SI)", _vacuum),
+    "pneumatic_buck_boost": ("pneumatic buck-boost from the PBC's parts: draws a vacuum (params duty, period, V_load, A_use ...; SI)", _vacuum("buck_boost")),
+    "pneumatic_cuk": ("pneumatic Cuk from the PBC's parts + a coupling piston: draws a vacuum (params d_piston, k_piston, V_load ...; SI)", _vacuum("cuk")),
     "buck_boost_volume_flow": ("buck-boost mapped to the volume-flow domain by analogue() (params p_in_gauge [Pa], duty ...)", _hydraulic("buck_boost")),
     "cuk_volume_flow": ("Cuk mapped to the volume-flow domain by analogue() (params p_in_gauge [Pa], duty ...)", _hydraulic("cuk")),
 }
@@ -73,9 +76,9 @@ def _graph(name):
     if name == "pbc_lossless":
         from . import pbc_lossless as pl
         return pl.build()
-    if name == "pneumatic_buck_boost":
+    if name in ("pneumatic_buck_boost", "pneumatic_cuk"):
         from . import pneumatic_converters as pc
-        return pc.buck_boost()
+        return pc.TOPOLOGIES[name[len("pneumatic_"):]]()
     if name.endswith("_volume_flow"):
         from pbc_bond.analogue import analogue
         from . import converters as cv

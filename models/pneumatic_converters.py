@@ -33,15 +33,22 @@ from pathlib import Path
 import numpy as np
 
 from pbc_bond import BondGraph, Model, simulate
-from pbc_bond.components.compounds import ball_tube_cell, check_valve, switched_valve
+from pbc_bond.components.compounds import ball_tube_cell, check_valve, coupling_piston, switched_valve
 from pbc_bond.components.mechanical import restitution_damping
-from pbc_bond.components.pneumatic import GasVolume, Orifice, PressureSource
+from pbc_bond.components.pneumatic import GasColumn, GasVolume, Orifice, PressureSource
 from pbc_bond.components.signals import pwm
 from pbc_bond.params import load_parameters
 
 from . import pbc_prototype as pp
 
 PARAMETER_FILE = Path(__file__).with_name("parameters") / "pneumatic_buck_boost.toml"
+CUK_PARAMETER_FILE = Path(__file__).with_name("parameters") / "pneumatic_cuk.toml"
+
+
+@lru_cache(maxsize=None)
+def cuk_parameters() -> dict[str, float]:
+    """The Ćuk's own values (SI), on top of :func:`parameters`."""
+    return {k: e.value for k, e in load_parameters(CUK_PARAMETER_FILE).items()}
 
 
 @lru_cache(maxsize=None)
@@ -141,6 +148,54 @@ def buck_boost(**overrides: float) -> BondGraph:
     return g
 
 
+def cuk(**overrides: float) -> BondGraph:
+    """The pneumatic Ćuk (vacuum) converter.  ``overrides``: any parameter, SI.
+
+    The electrical Ćuk: supply -> L1 -> node a, switch a -> ground, coupling capacitor C1
+    a -> b, diode b -> ground, L2 b -> output, output capacitor and load.  From the PBC's parts:
+
+    * **L1 and the switch**: the ball in its tube and its vent, driven as in the buck-boost
+      (:func:`_add_ball_drive`); node a is the gas above the ball (V2);
+    * **C1**: a free piston on a preloaded spring (:func:`~pbc_bond.components.compounds.coupling_piston`)
+      whose a side is V2's wall (the cell's ``face``) and whose b side bounds node b: it passes
+      volume, not gas;
+    * **diode**: the prototype's check valve from node b to atmosphere;
+    * **L2**: a pipe (:class:`~pbc_bond.components.pneumatic.GasColumn`) from the load to node b;
+    * output capacitor and load: the load volume and its leak, as in the buck-boost.
+
+    Each stroke: the ball passes the vent and compresses V2, the piston sweeps node b's gas out
+    through the check valve; as the ball falls back V2 vents, the spring returns the piston, and
+    node b, expanded, draws the load's gas in through L2.  Like the buck-boost, the ball carries
+    the flow of one stroke at a time, not a steady current.
+    """
+    v = _values("cuk", overrides, cuk_parameters())
+    gas, T0, p_atm = _gas(v), v["T_room"], v["P_atm"]
+    g = BondGraph("pneumatic_cuk")
+    _add_ball_drive(g, v, (), face=True)
+    A_p = math.pi * v["d_piston"] ** 2 / 4
+    m_p, k_p = v["m_piston"], v["k_piston"]
+    piston = coupling_piston("c1", area=A_p, m=m_p, k=k_p, preload=v["p_preload"] * A_p,
+                             b=2 * v["zeta_piston"] * math.sqrt(k_p * m_p), x_max=v["x_piston"],
+                             k_stop=v["k_piston_stop"],
+                             c_stop=restitution_damping(v["e_piston_stop"], v["k_piston_stop"], m_p))
+    rho0 = p_atm / (v["R_air"] * T0)
+    L, d = v["L_column"], v["d_column"]
+    poiseuille = 128 * v["mu_air"] * L / (math.pi * d**4)  # laminar pipe resistance, Pa s/m^3
+    g.add(piston, _check_valve("cv", v), PressureSource("atm_cv", p=p_atm, T=T0),
+          GasVolume("nodeb", ("cv", "l2"), wall=True, V0=v["V_b_dead"] + A_p * v["x_piston"], p0=p_atm,
+                    T0=T0, **gas),
+          GasColumn("l2", length=L, area=math.pi * d**2 / 4, rho=rho0, friction=poiseuille / rho0, **gas))
+    _add_load(g, v, "l2")
+    g.connect("cell.face", "c1.a")
+    g.connect("c1.b", "nodeb.wall")
+    g.connect("nodeb.cv", "cv.inlet")
+    g.connect("cv.outlet", "atm_cv")
+    g.connect("load.l2", "l2.a")
+    g.connect("l2.b", "nodeb.l2")
+    g.meta = dict(v)
+    return g
+
+
 @dataclass
 class VacuumRun:
     """One run of the pneumatic buck-boost.
@@ -182,9 +237,16 @@ def vacuum_exergy(p: float, V: float, p_atm: float) -> float:
     return V * (p_atm - p) - p * V * math.log(p_atm / p)
 
 
-def run(t_end: float | None = None, n_out: int = 3001, rtol: float = 1e-9, **overrides) -> VacuumRun:
-    """Simulate ``t_end`` (default: the file's, 5 periods) from rest, load at atmosphere."""
-    g = buck_boost(**overrides)
+TOPOLOGIES = {"buck_boost": buck_boost, "cuk": cuk}
+
+
+def run(t_end: float | None = None, n_out: int = 3001, rtol: float = 1e-9, topology: str = "buck_boost",
+        **overrides) -> VacuumRun:
+    """Simulate ``t_end`` (default: the file's, 5 periods) from rest, load at atmosphere.
+    ``topology``: ``"buck_boost"`` or ``"cuk"``."""
+    if topology not in TOPOLOGIES:
+        raise KeyError(f"no pneumatic topology {topology!r}; known: {sorted(TOPOLOGIES)}")
+    g = TOPOLOGIES[topology](**overrides)
     v = g.meta
     T = v["t_end"] if t_end is None else t_end
     res = simulate(g, T, n_out=n_out, rtol=rtol, atol=rtol)

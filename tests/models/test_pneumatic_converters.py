@@ -1,4 +1,4 @@
-"""Converters composed from the PBC's parts: the pneumatic buck-boost draws a vacuum; the
+"""Converters composed from the PBC's parts: the pneumatic buck-boost and Ćuk draw a vacuum; the
 electrical converters mapped to the volume-flow domain; the shared compounds; the slug."""
 import numpy as np
 import pytest
@@ -29,6 +29,38 @@ def test_pneumatic_buck_boost_ledger_closes_and_mass_is_conserved(vacuum):
     assert np.max(np.abs(m - m[0] - delivered)) < 1e-7 * m[0]
 
 
+@pytest.fixture(scope="module")
+def cuk():
+    return pc.run(topology="cuk", rtol=1e-10)
+
+
+def test_pneumatic_cuk_drives_the_load_below_atmosphere(cuk):
+    assert cuk.vacuum_kPa > 10.0
+    assert cuk.p_load_min < cuk.p_load_end < cuk.p_atm
+    assert cuk.E_supply > 0 and 0 < cuk.efficiency_pct < 100
+    # the piston (C1) passes volume, not gas: node b's gas leaves by the check valve only
+    r = cuk.result
+    assert r["cv.orifice.m_passed"][-1] > 0
+    assert np.all(np.diff(r["cv.orifice.m_passed"]) > -1e-12)
+
+
+def test_pneumatic_cuk_ledger_closes_and_mass_is_conserved(cuk):
+    r = cuk.result
+    assert cuk.ledger_closure < 1e-6
+    gas = ["node", "load", "cell.V1", "cell.V2", "nodeb"]
+    m = sum(r[f"{n}.m"] for n in gas)
+    sources = ["supply", "atm_reset", "atm_load", "atm_top", "atm_cv", "cell.atm1", "cell.atm2"]
+    delivered = sum(r[f"{s}.m_delivered"] for s in sources)
+    assert np.max(np.abs(m - m[0] - delivered)) < 1e-7 * m[0]
+
+
+def test_pneumatic_cuk_vacuum_grows_with_the_coupling_piston():
+    """C1's swept volume (the piston's bore at a fixed stroke) is what each stroke pumps."""
+    small = pc.run(topology="cuk", t_end=2.5, d_piston=0.02)
+    large = pc.run(topology="cuk", t_end=2.5, d_piston=0.03)
+    assert large.vacuum_kPa > small.vacuum_kPa + 2.0
+
+
 def test_each_stroke_pulls_the_load_down():
     r = pc.run(t_end=0.5)  # one stroke: the valve opens at t ~ 0
     p = r.result["load.p"]
@@ -52,7 +84,7 @@ def test_volume_flow_analogue_draws_the_load_below_atmosphere(name):
 
 def test_cell_and_check_valve_are_shared_by_all_three(monkeypatch):
     """A change to the cell or the check valve changes the PBC, the lossless PBC and the pneumatic
-    buck-boost alike: all three build them through the same compound functions."""
+    buck-boost and Ćuk alike: all four build them through the same compound functions."""
     from pbc_bond.components import compounds
     from pbc_bond.models import pbc_lossless, pbc_prototype
     calls = []
@@ -66,6 +98,6 @@ def test_cell_and_check_valve_are_shared_by_all_three(monkeypatch):
         for mod in (pbc_prototype, pbc_lossless, pc):
             if hasattr(mod, fname):
                 monkeypatch.setattr(mod, fname, spy)
-    pbc_prototype.build(); pbc_lossless.build(); pc.buck_boost()
-    assert calls.count("ball_tube_cell") == 3
-    assert calls.count("check_valve") == 2 and "one_way_orifice" in calls
+    pbc_prototype.build(); pbc_lossless.build(); pc.buck_boost(); pc.cuk()
+    assert calls.count("ball_tube_cell") == 4
+    assert calls.count("check_valve") == 3 and "one_way_orifice" in calls
