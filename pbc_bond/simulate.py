@@ -160,8 +160,13 @@ class Model:
         # integrates; tests/engine/test_fit.py checks 3-parameter Jacobians against differences.
         # quad_err_con: the ledger's and the orifices' quadratures (energies, masses passed) are
         # error-controlled like the states, so the ledger closes and mass balances to rtol
+        # show_eval_warnings / disable_internal_warnings: a NaN in a trial step (a volume
+        # overshooting to negative in a step the error test then rejects) is recovered by the
+        # solver's step control; casadi and sundials would print a line for each, up to 10^5
+        # lines on a hard run.  A failure that is not recovered raises SolverError with the time
+        # interval and the state.
         opts = {"abstol": o.atol, "reltol": o.rtol, "max_num_steps": o.max_num_steps, "max_num_dir": 1,
-                "quad_err_con": True}
+                "quad_err_con": True, "show_eval_warnings": False, "disable_internal_warnings": True}
         if o.max_step:
             opts["max_step_size"] = o.max_step
         if o.jit or self.jit:
