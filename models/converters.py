@@ -67,9 +67,18 @@ def settle(graph, t_end: float):
     """Simulate ``graph`` to ``t_end``: ``(result, mean effort on C_out over the last 20 %)``.
 
     Shared by the circuits and their analogues in other domains (same element names)."""
-    res = simulate(graph, t_end, n_out=2001, rtol=1e-8, atol=1e-10)
+    res = simulate(graph, t_end, n_out=2001, rtol=1e-9, atol=1e-11)  # ledger closes to ~1e-7 (1e-8: 2e-6)
     out = res.effort("C_out", "p")
     return res, float(np.mean(out[int(0.8 * len(out)):]))
+
+
+def steady_efficiency(res) -> float:
+    """Power into the load over power from the supply, from the ledger's quadratures over the
+    last 20 % of the run (energy differences, so the switching ripple averages out exactly)."""
+    k = int(0.8 * len(res.t))
+    load = res["R_load.dissipated"][-1] - res["R_load.dissipated"][k]
+    supplied = res["V_in.supplied"][-1] - res["V_in.supplied"][k]
+    return float(load / supplied)
 
 
 def steady_output(name: str, **overrides) -> dict:
@@ -79,7 +88,8 @@ def steady_output(name: str, **overrides) -> dict:
     res, v_mean = settle(g, v["t_end"])
     return {"model": name, "duty": v["duty"], "v_out_mean_V": v_mean,
             "ideal_V": -v["duty"] / (1 - v["duty"]) * v["V_in"],
-            "ledger_relative_closure": res.ledger().relative_closure, "result": res, "graph": g}
+            "ledger_relative_closure": res.ledger().relative_closure, "efficiency": steady_efficiency(res),
+            "result": res, "graph": g}
 
 
 def loss_model_output(name: str, **overrides) -> float:

@@ -273,4 +273,6 @@ def hydraulic_analogue(name: str, p_in_gauge: float, **overrides):
     v = circuit.meta
     res, p_mean = cv.settle(g, v["t_end"])
     return g, {"p_out_gauge_Pa": p_mean,
-               "ideal_gauge_Pa": -v["duty"] / (1 - v["duty"]) * p_in_gauge, "result": res}
+               "ideal_gauge_Pa": -v["duty"] / (1 - v["duty"]) * p_in_gauge,
+               "ledger_relative_closure": res.ledger().relative_closure,
+               "efficiency": cv.steady_efficiency(res), "result": res}

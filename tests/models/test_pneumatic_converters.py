@@ -73,6 +73,10 @@ def test_volume_flow_analogue_is_the_circuit_in_another_domain(name):
     _, hyd = pc.hydraulic_analogue(name, 12.0, duty=0.5)  # same numbers as the circuit's 12 V
     el = cv.steady_output(name, duty=0.5)
     assert hyd["p_out_gauge_Pa"] == pytest.approx(el["v_out_mean_V"], rel=1e-9)
+    # the same energy flows: efficiency (load power / supply power, steady window) and ledger
+    assert 0.9 < el["efficiency"] < 1
+    assert hyd["efficiency"] == pytest.approx(el["efficiency"], rel=1e-9)
+    assert el["ledger_relative_closure"] < 1e-6 and hyd["ledger_relative_closure"] < 1e-6
 
 
 @pytest.mark.parametrize("name", ["buck_boost", "cuk"])
