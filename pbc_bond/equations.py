@@ -143,7 +143,23 @@ class _Vars:
         return bond, var[0]
 
 
-class _Context:
+class _Setters:
+    """The four output setters of a law context, all through its ``_assign``."""
+
+    def set_e(self, port: str, expr) -> None:
+        self._assign(port, "e", expr)
+
+    def set_f(self, port: str, expr) -> None:
+        self._assign(port, "f", expr)
+
+    def set_e_derivative(self, port: str, quantity) -> None:
+        self._assign(port, "e", quantity, derivative=True)
+
+    def set_f_derivative(self, port: str, quantity) -> None:
+        self._assign(port, "f", quantity, derivative=True)
+
+
+class _Context(_Setters):
     """The :class:`~pbc_bond.element.LawContext` handed to one element's law."""
 
     def __init__(self, builder: "_Builder", el: Element) -> None:
@@ -193,18 +209,6 @@ class _Context:
             x = -x
         self.b.add_definition(idx, x, [self.el.name] * len(idx), derivative)
 
-    def set_e(self, port: str, expr) -> None:
-        self._assign(port, "e", expr)
-
-    def set_f(self, port: str, expr) -> None:
-        self._assign(port, "f", expr)
-
-    def set_e_derivative(self, port: str, quantity) -> None:
-        self._assign(port, "e", quantity, derivative=True)
-
-    def set_f_derivative(self, port: str, quantity) -> None:
-        self._assign(port, "f", quantity, derivative=True)
-
     # parameters, states, refs ------------------------------------------------
     def param(self, name: str) -> cs.SX:
         return self.b.param_expr(self.el, name)
@@ -250,7 +254,7 @@ class _Context:
                                        cs.SX(indicator), full, direction, self.el.name))
 
 
-class _BatchContext:
+class _BatchContext(_Setters):
     """The law context of ``k`` elements of one batch: ports, parameters and states are
     ``k``-vectors.  Everything is staged and handed to the builder only if the law finishes;
     a request that cannot be vectorised raises :class:`_NotBatchable`."""
@@ -298,18 +302,6 @@ class _BatchContext:
         if var == "f" and self.sign(port) < 0:
             x = -x
         self.staged_defs.append((self._idx(port, var), x, derivative))
-
-    def set_e(self, port: str, expr) -> None:
-        self._assign(port, "e", expr)
-
-    def set_f(self, port: str, expr) -> None:
-        self._assign(port, "f", expr)
-
-    def set_e_derivative(self, port: str, quantity) -> None:
-        self._assign(port, "e", quantity, derivative=True)
-
-    def set_f_derivative(self, port: str, quantity) -> None:
-        self._assign(port, "f", quantity, derivative=True)
 
     def param(self, name: str) -> cs.SX:
         if name in self._params:
