@@ -98,3 +98,22 @@ def test_a_law_the_batch_cannot_serve_falls_back_to_element_by_element(cls):
     # Thevenin: 2 V through 1 ohm into C = 1 F loaded by 0.5 ohm -> tau = 1/3 s, v_inf = 2/3 V
     t = res.t
     assert np.allclose(res["C.q"], 2 / 3 * (1 - np.exp(-3 * t)), atol=1e-8)
+
+
+def test_batched_storages_in_derivative_causality_merge_like_one_capacitor():
+    """Four capacitors on one 0-junction: one integrates, three (a batch) are in derivative
+    causality; the node must charge like a single capacitor of the summed capacitance."""
+    g = BondGraph("four_c")
+    g.add(Se("V", ELECTRICAL, e=1.0), One("j", ELECTRICAL), R("R", ELECTRICAL, r=2.0), Zero("n", ELECTRICAL))
+    g.connect("V", "j"); g.connect("j", "R"); g.connect("j", "n")
+    cs_ = [0.5, 0.25, 0.125, 0.125]
+    for k, c in enumerate(cs_):
+        g.add(C(f"C{k}", ELECTRICAL, c=c))
+        g.connect("n", f"C{k}")
+    d = build_dae(g)
+    assert d.z.numel() == 3  # three flows in derivative causality, solved as algebraic unknowns
+    res = simulate(g, 3.0, n_out=31, rtol=1e-10, atol=1e-10)
+    tau = 2.0 * sum(cs_)
+    v = res.effort("C0", "p")
+    assert np.allclose(v, 1 - np.exp(-res.t / tau), atol=1e-7)
+    assert res.ledger().relative_closure < 1e-6
