@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pbc_bond import BondGraph, Model, simulate
+from pbc_bond import BondGraph, simulate
 from pbc_bond.components.compounds import ball_tube_cell, check_valve, coupling_piston, switched_valve
 from pbc_bond.components.mechanical import restitution_damping
 from pbc_bond.components.pneumatic import GasColumn, GasVolume, Orifice, PressureSource
