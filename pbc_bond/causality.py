@@ -1,9 +1,9 @@
 """Sequential causality assignment procedure (SCAP, Karnopp/Rosenberg) on a bond graph.
 
 SCAP walks the graph's elements and bonds directly (a work queue of elements whose ports
-changed, port causalities in a dict keyed by :class:`~pbc_bond.graph.PortRef`): on a graph of
-10^5 bonds that is several times faster than walking its networkx view, which remains
-available as ``graph.nx`` (and serves the cycle analysis in :mod:`pbc_bond.equations`).
+changed, port causalities in a dict keyed by :class:`~pbc_bond.graph.PortRef`); the graph's
+networkx view is ``graph.nx``, and networkx does the cycle analysis (algebraic loops) in
+:mod:`pbc_bond.equations`.
 
 Order: fixed-causality ports (sources, fixed laws) and propagation; storages in preferred
 (integral) causality and propagation, a storage already forced the other way becoming
