@@ -80,7 +80,7 @@ def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path =
 
     Graph-level parameters (SI): ``p_supply`` (supply pressure, absolute, also the initial
     exhaust pressure), ``p_tank0`` (initial tank pressure), ``L2``, ``b``, ``A_leak``,
-    ``e_ceiling``, ``c_d``.
+    ``A_vent``, ``e_ceiling``, ``c_d``.
     """
     P = parameters(parameter_file)
     v = lambda k: P[k].value
@@ -100,6 +100,7 @@ def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path =
     else:
         raise ParameterError(f"option leak_area must be appendix|gap_inch|gap_mm, not {options.leak_area!r}")
     A_leak = g.param("A_leak", a_leak0, "m^2", (0.0, 1e-4), "leak area around the ball")
+    A_vent = g.param("A_vent", v("A_vent"), "m^2", (1e-7, math.pi * D**2 / 4), "total vent area (App. B)")
     e_ceiling = g.param("e_ceiling", v("e_ceiling"), "1", (0.01, 1.0), "ball/ceiling restitution")
     c_d = g.param("c_d", v("c_d"), "1", (0.05, 1.0), "discharge coefficient")
     if options.cd_on not in ("geometric", "all", "none"):
@@ -132,7 +133,7 @@ def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path =
 
     k_stop = v("k_ball_stop")
     cell = ball_tube_cell(
-        "cell", D=D, m_ball=m_ball, b=b, g_acc=v("g"), L1=v("L1"), h_vent=h, A_vent=v("A_vent"),
+        "cell", D=D, m_ball=m_ball, b=b, g_acc=v("g"), L1=v("L1"), h_vent=h, A_vent=A_vent,
         z_ceiling=L_total - L_body, V1_0=v("V_dead_bot") + V_bb, V2_0=V_pbc, p_atm=p_atm, T0=T0,
         A_leak=A_leak, cd=cd_geo, gas=gas, k_stop=k_stop,
         c_floor=restitution_damping(v("e_floor"), k_stop, m_ball),
