@@ -37,6 +37,9 @@ def main(args) -> int:
         return 0 if out["success"] else 1
     print(f"status: {out['status']} after {out['iterations']} iterations, {out['wall_s']:.1f} s")
     for n in out["params"]:
+        if out["ci95_all"][n] is None:
+            print(f"  {n} = {out['estimate'][n]:.6g}  (no interval: the fit stopped before its statistics)")
+            continue
         lo, hi = out["ci95_all"][n]
         print(f"  {n} = {out['estimate'][n]:.6g}  (95 % CI {lo:.6g} .. {hi:.6g}, se {out['std_error'][n]:.3g})")
     if args.plot:

@@ -10,7 +10,10 @@ Parameters the thesis itself calls uncertain, each with physical bounds:
 * ``b`` — the effective ball damping, "tuned" to 0.26 N s/m (III.C): [0, 2] N s/m;
 * ``A_leak`` — the leak's effective area around the ball (eq 24 with a gap "estimated"):
   [0.1, 20] mm^2 (20 mm^2 ~ a 0.33 mm radial gap);
-* ``e_ceiling`` — the ball/ceiling restitution, never measured: [0.05, 1].
+* ``e_ceiling`` — the ball/ceiling restitution, never measured: [0.05, 1];
+* ``A_inlet`` — the effective area of the inlet valve, "approximated using given manufacturer
+  data (... flow coefficients)" (III, parameter sources): App. B takes 0.88 of the Bimba valve's
+  7 mm^2 orifice; bounded by [1, 7] mm^2, the orifice itself being the most it can pass.
 """
 from __future__ import annotations
 
@@ -25,8 +28,8 @@ from pbc_bond.units import psig_to_pa
 from . import pbc_prototype as pp
 from .thesis_data import table_3_3
 
-BOUNDS = {"b": (0.0, 2.0), "A_leak": (0.1e-6, 20e-6), "e_ceiling": (0.05, 1.0)}
-START = {"b": 0.26, "A_leak": None, "e_ceiling": None}  # None: the model's default value
+BOUNDS = {"b": (0.0, 2.0), "A_leak": (0.1e-6, 20e-6), "e_ceiling": (0.05, 1.0), "A_inlet": (1e-6, 7e-6)}
+START = {"b": 0.26, "A_leak": None, "e_ceiling": None, "A_inlet": None}  # None: the model's default value
 ROWS = ("recommended", "all80", "all")
 T_EVENT = 0.4  # s, one reclamation event from rest (as pbc_prototype.run_event)
 
@@ -120,14 +123,17 @@ def fit_report(params=("b",), rows: str = "all80", jit: bool = True, progress=No
     if plot and len(res.model_values):
         fit_figure(res, rows, path=plot)
     est = dict(zip(res.names, res.estimate.tolist()))
+    # a fit that failed before its statistics (an integrator failure inside IPOPT) has none:
+    # report null intervals and errors, and the reason in "status", not a crash
+    have_stats = len(res.ci95) == len(res.names)
     out = {"params": res.names, "estimate": est, "status": res.status, "success": res.success,
            "iterations": res.iterations, "wall_s": wall, "rows": rows,
-           "std_error": dict(zip(res.names, res.std_error.tolist())),
-           "ci95_all": {n: ci for n, ci in zip(res.names, res.ci95.tolist())},
-           "correlation": res.correlation.tolist()}
+           "std_error": {n: (float(res.std_error[i]) if have_stats else None) for i, n in enumerate(res.names)},
+           "ci95_all": {n: (res.ci95[i].tolist() if have_stats else None) for i, n in enumerate(res.names)},
+           "correlation": res.correlation.tolist() if have_stats else None}
     if "b" in est:
         out["b"] = est["b"]
-        out["ci95"] = res.ci95[res.names.index("b")].tolist()
+        out["ci95"] = out["ci95_all"]["b"]
     if res.success:
         out["mean_abs_err_vs_exp_pct"] = errors_after_fit(est)
     return out

@@ -80,7 +80,7 @@ def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path =
 
     Graph-level parameters (SI): ``p_supply`` (supply pressure, absolute, also the initial
     exhaust pressure), ``p_tank0`` (initial tank pressure), ``L2``, ``b``, ``A_leak``,
-    ``A_vent``, ``e_ceiling``, ``c_d``.
+    ``A_vent``, ``A_sol``, ``A_inlet``, ``e_ceiling``, ``c_d``.
     """
     P = parameters(parameter_file)
     v = lambda k: P[k].value
@@ -101,6 +101,8 @@ def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path =
         raise ParameterError(f"option leak_area must be appendix|gap_inch|gap_mm, not {options.leak_area!r}")
     A_leak = g.param("A_leak", a_leak0, "m^2", (0.0, 1e-4), "leak area around the ball")
     A_vent = g.param("A_vent", v("A_vent"), "m^2", (1e-7, math.pi * D**2 / 4), "total vent area (App. B)")
+    A_sol = g.param("A_sol", v("A_sol"), "m^2", (1e-8, 1e-4), "effective solenoid area (from its C_v, eq 13)")
+    A_inlet = g.param("A_inlet", v("A_inlet"), "m^2", (1e-8, 1e-4), "effective inlet area (from its C_v, eq 13)")
     e_ceiling = g.param("e_ceiling", v("e_ceiling"), "1", (0.01, 1.0), "ball/ceiling restitution")
     c_d = g.param("c_d", v("c_d"), "1", (0.05, 1.0), "discharge coefficient")
     if options.cd_on not in ("geometric", "all", "none"):
@@ -158,8 +160,8 @@ def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path =
     g.add(
         GasVolume("exhaust", ("out",), V0=V_exhaust, p0=p_supply, T0=T0, **gas),
         GasVolume("tubing2", ("in", "out"), V0=A_tub * v("L_tubing2"), p0=p_atm, T0=T0, **gas),
-        Orifice("solenoid", area=v("A_sol"), cd=cd_eff, **gas),
-        Orifice("inlet", area=v("A_inlet"), cd=cd_eff, **gas),
+        Orifice("solenoid", area=A_sol, cd=cd_eff, **gas),
+        Orifice("inlet", area=A_inlet, cd=cd_eff, **gas),
         GasVolume("tank", ("in",), wall=dyn, V0=V_tank, p0=p_tank0, T0=T0, **gas),
         cell, valve,
     )

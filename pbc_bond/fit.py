@@ -423,7 +423,8 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
             sol, failure = None, str(exc).splitlines()[-1][:300]
     wall = time.perf_counter() - t0
     st = solver.stats()
-    status = st.get("return_status", "unknown") if failure is None else f"error: {failure}"
+    status = (st.get("return_status", "unknown") if failure is None
+              else f"error: {failure} (no estimate: the start values are reported)")
     stopper = keep.get("stop") if method == "single_shooting" else None
     if stopper is not None and stopper.fired and status == "User_Requested_Stop":
         status = f"Converged: Gauss-Newton step below {stop_step_se:g} standard errors"

@@ -44,3 +44,23 @@ def test_fit_writes_the_data_vs_model_plot(fit_json):
     _, _, png = fit_json
     assert png.exists() and png.stat().st_size > 20_000
 
+
+
+def test_a_fit_that_fails_inside_ipopt_is_reported_not_raised(monkeypatch, capsys):
+    """An integrator failure at an IPOPT trial point leaves no statistics: the report says so
+    (success false, the reason in status, null intervals) instead of crashing."""
+    import numpy as np
+
+    from pbc_bond.fit import FitResult
+    from pbc_bond.models import pbc_fit as pf
+    failed = FitResult(["b", "A_inlet"], np.array([0.26, 6.16e-6]), np.array([0.26, 6.16e-6]), False,
+                       'error: CVode returned "CV_ERR_FAILURE" (no estimate: the start values are reported)',
+                       7, 1.0, float("nan"), np.zeros(0), np.zeros(0), np.zeros(0))
+    monkeypatch.setattr(pf, "fit_prototype", lambda *a, **k: failed)
+    assert main(["fit", "--params", "b,A_inlet", "--json"]) == 1
+    out = json.loads(capsys.readouterr().out)
+    assert out["success"] is False and "CV_ERR_FAILURE" in out["status"]
+    assert out["ci95"] is None and out["ci95_all"]["A_inlet"] is None and out["std_error"]["b"] is None
+    assert "mean_abs_err_vs_exp_pct" not in out
+    assert main(["fit", "--params", "b,A_inlet", "--quiet"]) == 1
+    assert "no interval" in capsys.readouterr().out
