@@ -25,6 +25,7 @@ VARIANTS = [
     ("cp_law=gamma_R", pp.PrototypeOptions(cp_law="gamma_R"), {}),
     ("e_ceiling=0.1", pp.PrototypeOptions(), {"e_ceiling": 0.1}),
     ("e_ceiling=0.9", pp.PrototypeOptions(), {"e_ceiling": 0.9}),
+    ("drive=eq3", pp.PrototypeOptions(drive="eq3"), {}),
 ]
 
 

@@ -61,6 +61,14 @@ class PrototypeOptions:
         ``"ball"`` (the prototype) or ``"slug"``: the thesis's alternative inertia, a cylinder
         of ``L_slug`` and ``rho_slug`` (parameter file) in the same tube, with the ball's leak
         and damping unless given (graph parameters ``A_leak``, ``b``).
+    drive : str
+        ``"orifices"`` (default): App. B's chain, exhaust chamber (piston + tubing 1, at supply
+        pressure) -> solenoid -> tubing 2 (at atmosphere) -> inlet -> V1, with the Table 3-2
+        effective areas (and eq 15's m_exhaust into V1).  ``"eq3"``: eq 3 read literally,
+        ``V1 = A z + V_exhaust`` with V_exhaust "the volume of the piston chamber being exhausted
+        in addition to any dead volume in the valve, tubing, or boost converter": one volume
+        under the ball, all at supply pressure ("all volumes initiate at atmospheric pressure
+        except for the discharging exhaust volume"), no restriction before the ball.
     """
 
     cd_on: str = "geometric"
@@ -69,10 +77,11 @@ class PrototypeOptions:
     check_valve: str = "dynamic"
     cp_law: str = "cp"
     body: str = "ball"
+    drive: str = "orifices"
 
 
 # graph-level (symbolic) parameters: can be swept and fitted without recompiling
-SYMBOLIC = ("p_supply", "p_tank0", "L2", "b", "A_leak", "e_ceiling", "c_d")
+SYMBOLIC = ("p_supply", "p_tank0", "L2", "b", "A_leak", "A_vent", "A_sol", "A_inlet", "e_ceiling", "c_d")
 
 
 def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path = PARAMETER_FILE) -> BondGraph:
@@ -133,10 +142,15 @@ def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path =
     V_exhaust = math.pi / 4 * v("D_piston") ** 2 * v("L_piston") + A_tub * v("L_tubing1")
     V_tank = v("V_tank_vessel") + math.pi / 4 * v("D_adjuster") ** 2 * v("L_adjuster") + A_tub * v("L_tank_tubing")
 
+    if options.drive not in ("orifices", "eq3"):
+        raise ParameterError(f"option drive must be orifices|eq3, not {options.drive!r}")
+    eq3 = options.drive == "eq3"
+    V1_0 = v("V_dead_bot") + V_bb + (V_exhaust + A_tub * v("L_tubing2") if eq3 else 0.0)
     k_stop = v("k_ball_stop")
     cell = ball_tube_cell(
         "cell", D=D, m_ball=m_ball, b=b, g_acc=v("g"), L1=v("L1"), h_vent=h, A_vent=A_vent,
-        z_ceiling=L_total - L_body, V1_0=v("V_dead_bot") + V_bb, V2_0=V_pbc, p_atm=p_atm, T0=T0,
+        z_ceiling=L_total - L_body, V1_0=V1_0, V2_0=V_pbc, p_atm=p_atm, T0=T0,
+        p1_0=p_supply if eq3 else None, inlet=not eq3,
         A_leak=A_leak, cd=cd_geo, gas=gas, k_stop=k_stop,
         c_floor=restitution_damping(v("e_floor"), k_stop, m_ball),
         c_ceiling=restitution_damping(e_ceiling, k_stop, m_ball),
@@ -157,18 +171,16 @@ def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path =
         quasi_static=options.check_valve == "quasi_static",
     )
     dyn = options.check_valve == "dynamic"
-    g.add(
-        GasVolume("exhaust", ("out",), V0=V_exhaust, p0=p_supply, T0=T0, **gas),
-        GasVolume("tubing2", ("in", "out"), V0=A_tub * v("L_tubing2"), p0=p_atm, T0=T0, **gas),
-        Orifice("solenoid", area=A_sol, cd=cd_eff, **gas),
-        Orifice("inlet", area=A_inlet, cd=cd_eff, **gas),
-        GasVolume("tank", ("in",), wall=dyn, V0=V_tank, p0=p_tank0, T0=T0, **gas),
-        cell, valve,
-    )
-    g.connect("exhaust.out", "solenoid.a")
-    g.connect("solenoid.b", "tubing2.in")
-    g.connect("tubing2.out", "inlet.a")
-    g.connect("inlet.b", "cell.inlet")
+    g.add(GasVolume("tank", ("in",), wall=dyn, V0=V_tank, p0=p_tank0, T0=T0, **gas), cell, valve)
+    if not eq3:
+        g.add(GasVolume("exhaust", ("out",), V0=V_exhaust, p0=p_supply, T0=T0, **gas),
+              GasVolume("tubing2", ("in", "out"), V0=A_tub * v("L_tubing2"), p0=p_atm, T0=T0, **gas),
+              Orifice("solenoid", area=A_sol, cd=cd_eff, **gas),
+              Orifice("inlet", area=A_inlet, cd=cd_eff, **gas))
+        g.connect("exhaust.out", "solenoid.a")
+        g.connect("solenoid.b", "tubing2.in")
+        g.connect("tubing2.out", "inlet.a")
+        g.connect("inlet.b", "cell.inlet")
     g.connect("cell.outlet", "cv.inlet")
     g.connect("cv.outlet", "tank.in")
     if dyn:

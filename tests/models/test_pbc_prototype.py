@@ -36,6 +36,18 @@ def test_energy_ledger_closes(event):
     assert event.H_check_valve == pytest.approx(event.E_reclaimed, rel=1e-3)
 
 
+def test_eq3_drive_is_one_unrestricted_volume_under_the_ball(event):
+    """Option drive="eq3" (V1 = A z + V_exhaust, no solenoid or inlet): the same exhaust gas
+    launches the ball harder, so more is reclaimed than through the orifice chain; mass and
+    energy still balance."""
+    ev = pp.run_event(SUPPLY, 0.09144, options=pp.PrototypeOptions(drive="eq3"))
+    g = pp.model(pp.PrototypeOptions(drive="eq3")).graph
+    assert "solenoid" not in g.elements and "inlet" not in g.elements
+    assert ev.result["cell.V1.p"][0] == pytest.approx(SUPPLY)
+    assert ev.E_reclaimed > 2 * event.E_reclaimed
+    assert ev.ledger.relative_closure <= 1e-6
+
+
 def test_exhaust_energy_is_eq_32():
     V = pp.model().graph.meta["V_exhaust"]
     pa = 101325.0
