@@ -26,6 +26,10 @@ from .graph import BondGraph
 from .result import Result, Series
 
 
+#: casadi options that compile a function with the system C compiler (gcc)
+_JIT_OPTS = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"], "verbose": False}}
+
+
 @dataclass
 class SolverOptions:
     rtol: float = 1e-8
@@ -289,9 +293,6 @@ def simulate(
         raise SolverError(f"non-finite state at t={grid[bad]:.6g}; last good state: "
                           f"{_state_text(model, X[:, max(bad - 1, 0)])}")
     return _result(model, grid, p, X, Z, Q, stats, log, losses)
-
-
-_JIT_OPTS = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"], "verbose": False}}
 
 
 def _model_of(g: BondGraph | Model, jit: bool) -> Model:
