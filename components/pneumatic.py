@@ -81,6 +81,13 @@ def adiabatic_expansion_energy(p, V, p_atm, gamma):
     return p * V * (1 - (p_atm / p) ** ((gamma - 1) / gamma)) / (gamma - 1)
 
 
+def adiabatic_compression_work(p0, V0, p1, gamma):
+    """Work to compress gas at ``p0`` in ``V0`` adiabatically to ``p1``, ``p0 V0 ((p1/p0)^((gamma-1)/gamma) - 1)
+    / (gamma-1)``: the energy the compressed gas (``V0 (p0/p1)^(1/gamma)`` at ``p1``) would give back
+    expanding to ``p0``, i.e. :func:`adiabatic_expansion_energy` of that state."""
+    return adiabatic_expansion_energy(p1, V0 * (p0 / p1) ** (1 / gamma), p0, gamma)
+
+
 def _series_part(name: str, *elements: Element):
     """An analogue part for a two-port flow element: ``elements`` on a 1-junction in series
     between ports ``a`` (flow in) and ``b`` (flow out); returns ``(part, orientation)``."""

@@ -16,11 +16,13 @@ from functools import lru_cache
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+import numpy as np
 
 from pbc_bond import BondGraph, Model, simulate
 from pbc_bond.components.compounds import ball_tube_cell, check_valve
 from pbc_bond.components.mechanical import restitution_damping
-from pbc_bond.components.pneumatic import GasVolume, Orifice, adiabatic_expansion_energy
+from pbc_bond.components.pneumatic import (GasVolume, Orifice, adiabatic_compression_work,
+                                           adiabatic_expansion_energy)
 from pbc_bond.errors import ParameterError
 from pbc_bond.params import load_parameters
 from pbc_bond.units import psig_to_pa
@@ -264,3 +266,35 @@ def run_actuations(supply_pa: float, L2: float, b: float = 0.26, n: int = 6,
         out.append(ev)
         p_tank = float(ev.result["tank.p"][-1])
     return out
+
+
+def upstroke_budget(L2: float, supply_pa: float | None = None, b: float = 0.26,
+                    options: PrototypeOptions = PrototypeOptions()) -> dict:
+    """Energy budget of one event's first upstroke (docs/reproduction.md, session 4).
+
+    At the first output point after V2 is sealed (the ball's equator, or the slug's top,
+    past the vent slot): the body's kinetic energy, V2's volume and pressure, and the adiabatic
+    work that brings that gas to the supply pressure; over the event, the energy reclaimed
+    (eq 29) and the damper's loss; from sealing to the first stop, the work V1 does on the body
+    and the body on V2, and V2's peak pressure.  Integrals on the output grid (0.5 ms: +-5 %).
+    """
+    P = parameters()
+    D, L1, h, gam = P["D"].value, P["L1"].value, P["h_vent"].value, P["gamma"].value
+    supply_pa = psig_to_pa(80.0) if supply_pa is None else supply_pa
+    ev = run_event(supply_pa, L2, b, options=options)
+    r, meta = ev.result, model(options).graph.meta
+    A, m = meta["A"], meta["m_ball"]
+    top = D / 2 if options.body == "ball" else P["L_slug"].value
+    t, z, vel = r.t, r["cell.ball.z"], r["cell.ball.p"] / m
+    seal = int(np.argmax(z + top >= L1 + h))
+    stop = seal + int(np.argmax(vel[seal:] <= 0))
+    sl = slice(seal, stop + 1)
+    p0, V2 = float(r["cell.V2.p"][seal]), float(r["cell.V2.V"][seal])
+    return {"L2_mm": 1e3 * L2, "KE_seal_J": 0.5 * m * float(vel[seal]) ** 2, "V2_seal_cc": 1e6 * V2,
+            "p2_seal_kPa": p0 / 1e3,
+            "W_adiabatic_J": adiabatic_compression_work(p0, V2, supply_pa, gam),
+            "E_reclaimed_J": ev.E_reclaimed, "damper_J": ev.ledger.dissipated["cell.damper"],
+            "W_V1_on_ball_J": float(np.trapezoid(r["cell.V1.p"][sl] * A * vel[sl], t[sl])),
+            "W_ball_on_V2_J": float(np.trapezoid(r["cell.V2.p"][sl] * A * vel[sl], t[sl])),
+            "p2_peak_kPa": float(np.max(r["cell.V2.p"][sl])) / 1e3}
+

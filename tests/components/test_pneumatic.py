@@ -152,3 +152,13 @@ def test_gas_column_analogue_is_an_inductor():
     i = np.where((x[:-1] > 0) & (x[1:] <= 0))[0]
     tz = r.t[i] + (r.t[i + 1] - r.t[i]) * x[i] / (x[i] - x[i + 1])
     assert np.all(np.abs(np.diff(tz) / T - 1) < 1e-4)  # the linear LC circuit itself
+
+
+def test_adiabatic_compression_work_is_the_closed_form_and_the_expansion_energy_reversed():
+    from pbc_bond.components.pneumatic import adiabatic_compression_work, adiabatic_expansion_energy
+    p0, V0, p1, g = 101325.0, 2.4e-5, 653e3, 1.4
+    W = adiabatic_compression_work(p0, V0, p1, g)
+    assert W == pytest.approx(p0 * V0 / (g - 1) * ((p1 / p0) ** ((g - 1) / g) - 1), rel=1e-13)
+    V1 = V0 * (p0 / p1) ** (1 / g)
+    assert W == pytest.approx((p1 * V1 - p0 * V0) / (g - 1), rel=1e-13)  # the change of p V/(gamma-1)
+    assert adiabatic_expansion_energy(p1, V1, p0, g) == pytest.approx(W, rel=1e-13)

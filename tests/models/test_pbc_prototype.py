@@ -48,6 +48,16 @@ def test_eq3_drive_is_one_unrestricted_volume_under_the_ball(event):
     assert ev.ledger.relative_closure <= 1e-6
 
 
+def test_upstroke_budget_the_drive_does_not_depend_on_L2():
+    """The ball reaches the vent with the same energy whatever L2; the gas it must compress
+    grows with L2, and at the long end the peak V2 pressure only just passes the supply's."""
+    short, long_ = pp.upstroke_budget(0.0914), pp.upstroke_budget(0.1422)
+    assert short["KE_seal_J"] == pytest.approx(long_["KE_seal_J"], rel=0.01)
+    assert long_["W_adiabatic_J"] > 1.4 * short["W_adiabatic_J"]
+    assert short["p2_peak_kPa"] > long_["p2_peak_kPa"] > SUPPLY / 1e3
+    assert long_["E_reclaimed_J"] < short["E_reclaimed_J"]
+
+
 def test_exhaust_energy_is_eq_32():
     V = pp.model().graph.meta["V_exhaust"]
     pa = 101325.0
