@@ -432,9 +432,7 @@ class _Junction(Element):
     def grow_port(self) -> str:
         n = f"p{len(self._ports) + 1}"
         self._ports.append(n)
-        cache = self.__dict__.get("_ports_cache")
-        if cache is not None:  # keep the cached port dict in step (cheaper than rebuilding it)
-            cache[n] = Port(n, self.domain)
+        self._port_added(Port(n, self.domain))
         return n
 
     def port_list(self):

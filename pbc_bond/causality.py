@@ -12,10 +12,10 @@ structures) arbitrarily and propagation.  The result is a pure value, :class:`Ca
 """
 from __future__ import annotations
 
-import gc
 from collections import deque
 from dataclasses import dataclass, field
 
+from ._gc import gc_paused
 from .element import EFFORT_OUT, CausalConflict, opposite
 from .errors import CausalityError, ConnectionError_
 from .graph import Bond, BondGraph, PortRef
@@ -78,13 +78,8 @@ def assign_causality(graph: BondGraph) -> Causality:
     cached = getattr(graph, "_causality_cache", None)
     if cached is not None and cached[0] == graph._version:
         return cached[1]
-    enabled = gc.isenabled()
-    gc.disable()  # SCAP allocates many small, acyclic objects: the collector only costs time
-    try:
+    with gc_paused():
         result = _scap(graph)
-    finally:
-        if enabled:
-            gc.enable()
     graph._causality_cache = (graph._version, result)
     return result
 

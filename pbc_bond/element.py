@@ -171,6 +171,12 @@ class Element:
     def _ports_changed(self) -> None:
         self.__dict__.pop("_ports_cache", None)
 
+    def _port_added(self, port: Port) -> None:
+        """Keep the cached port dict in step with one new port (cheaper than rebuilding it)."""
+        cache = self.__dict__.get("_ports_cache")
+        if cache is not None:
+            cache[port.name] = port
+
     def __copy__(self) -> "Element":
         new = object.__new__(type(self))
         new.__dict__.update(self.__dict__)

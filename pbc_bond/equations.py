@@ -25,7 +25,6 @@ and a graph of 10 000 sections has 10^5 bond variables:
 from __future__ import annotations
 
 import difflib
-import gc
 from collections.abc import Hashable
 from dataclasses import dataclass, field
 from typing import Mapping
@@ -34,6 +33,7 @@ import casadi as cs
 import networkx as nx
 import numpy as np
 
+from ._gc import gc_paused
 from .causality import Causality, assign_causality
 from .domains import _product
 from .element import EFFORT_OUT, FLOW_OUT, Element, EventSpec
@@ -175,7 +175,8 @@ class _Context(_Setters):
             raise BondGraphError(f"element '{self.el.name}' has no connected port '{port}'") from None
 
     def causality(self, port: str) -> str:
-        return self.b.causality_of(self.el.name, port, self._bond(port))
+        self._bond(port)  # an unconnected port raises, naming the element
+        return self.b.causality_of(self.el.name, port)
 
     def sign(self, port: str) -> int:
         bond = self._bond(port)
@@ -278,7 +279,7 @@ class _BatchContext(_Setters):
         return [ps[(n, port)][j] for n in self.names]
 
     def causality(self, port: str) -> str:
-        return self.b.causality_of(self.first.name, port, self.b.port_bond[(self.first.name, port)])
+        return self.b.causality_of(self.first.name, port)
 
     def sign(self, port: str) -> int:
         bond = self.b.port_bond[(self.first.name, port)]
@@ -411,7 +412,7 @@ class _Builder:
             self.p_default.append(gp.value)
             self.param_checks.append(([name], gp.symbol, gp.spec.bounds, gp.spec.unit))
 
-    def causality_of(self, element: str, port: str, bond: Bond | None = None) -> str:
+    def causality_of(self, element: str, port: str) -> str:
         return EFFORT_OUT if (element, port) in self.effort_out else FLOW_OUT
 
     def add_definition(self, idx: list[int], expr: cs.SX, who: list[str], derivative: bool) -> None:
@@ -703,13 +704,8 @@ def build_dae(graph: BondGraph, caus: Causality | None = None, batch: bool = Tru
         For missing or unknown parameters, or references to unknown variables.
     """
     caus = caus or assign_causality(graph)
-    enabled = gc.isenabled()
-    gc.disable()  # generation allocates ~10^6 small objects, none cyclic: the collector only costs time
-    try:
+    with gc_paused():
         return _generate(graph, caus, batch)
-    finally:
-        if enabled:
-            gc.enable()
 
 
 def _generate(graph: BondGraph, caus: Causality, batch: bool) -> DAE:
