@@ -16,7 +16,7 @@ from collections import deque
 from dataclasses import dataclass, field
 
 from ._gc import gc_paused
-from .element import EFFORT_OUT, CausalConflict, opposite
+from .element import EFFORT_OUT, CausalConflict, Element, opposite
 from .errors import CausalityError, ConnectionError_
 from .graph import Bond, BondGraph, PortRef
 
@@ -84,22 +84,46 @@ def assign_causality(graph: BondGraph) -> Causality:
     return result
 
 
+def _has_rule(el) -> bool:
+    """Whether ``el`` has a propagation rule (junctions, TF, GY...): only those need visiting
+    when one of their ports gets a causality."""
+    cls = type(el)
+    hit = _HAS_RULE.get(cls)
+    if hit is None:
+        hit = _HAS_RULE[cls] = cls.propagate is not Element.propagate
+    return hit
+
+
+_HAS_RULE: dict[type, bool] = {}
+
+
 def _scap(graph: BondGraph) -> Causality:
     check_connected(graph)
     port_c: dict[PortRef, str] = {}
-    origin: dict[str, str] = {}  # bond -> which step/element set it
+    #: bond -> (what set it, element name, element kind): formatted only for an error message
+    origin: dict[str, tuple[str, str, str]] = {}
     result = Causality()
     queue: deque[str] = deque()
+    elements = graph.elements
+    ruled = {name: None for name, el in elements.items() if _has_rule(el)}  # (ordered, for the final check)
+    bond_at = graph._connected
+    setter = result.effort_setter
 
-    def set_port(ref: PortRef, c: str, why: str) -> None:
-        bond = graph.bond_at(ref)
+    def describe(why: tuple[str, str, str]) -> str:
+        step, name, kind = why
+        return {"fixed": f"source/fixed law '{name}' ({kind})", "rule": f"the rule of '{name}' ({kind})",
+                "storage": f"storage '{name}' (integral causality)",
+                "resistor": f"resistor '{name}' (free choice)"}.get(step, "free choice")
+
+    def set_port(ref: PortRef, c: str, why: tuple[str, str, str]) -> None:
+        bond = bond_at[ref]
         other = bond.head if ref == bond.tail else bond.tail
         have = port_c.get(ref)
         if have is not None:
             if have != c:
                 raise CausalityError(
-                    f"causality conflict on bond '{bond.name}': {why} wants port '{ref}' to be {c}, "
-                    f"but {origin[bond.name]} already made it {have}. The graph is over-constrained "
+                    f"causality conflict on bond '{bond.name}': {describe(why)} wants port '{ref}' to be {c}, "
+                    f"but {describe(origin[bond.name])} already made it {have}. The graph is over-constrained "
                     "(e.g. two effort sources on one 0-junction, or two flow sources on one 1-junction): "
                     "remove one source or put a resistor between them"
                 )
@@ -107,14 +131,16 @@ def _scap(graph: BondGraph) -> Causality:
         port_c[ref] = c
         port_c[other] = opposite(c)
         origin[bond.name] = why
-        result.effort_setter[bond.name] = ref if c == EFFORT_OUT else other
-        queue.append(ref.element)
-        queue.append(other.element)
+        setter[bond.name] = ref if c == EFFORT_OUT else other
+        if ref.element in ruled:
+            queue.append(ref.element)
+        if other.element in ruled:
+            queue.append(other.element)
 
     def propagate() -> None:
         while queue:
             name = queue.popleft()
-            el = graph.elements[name]
+            el = elements[name]
             assigned = {p: port_c.get((name, p)) for p in el.ports}  # (PortRef is a tuple)
             try:
                 forced = el.propagate(assigned)
@@ -125,13 +151,15 @@ def _scap(graph: BondGraph) -> Causality:
                     "The graph is over-constrained: remove a source, or add a compliance (C) or a "
                     "resistor (R) where two elements impose the same variable"
                 ) from None
-            for p, c in forced.items():
-                set_port(PortRef(name, p), c, f"the rule of '{name}' ({el.kind})")
+            if forced:
+                why = ("rule", name, el.kind)
+                for p, c in forced.items():
+                    set_port(PortRef(name, p), c, why)
 
     # 1. fixed causalities
     for el in graph.elements.values():
         for p, c in el.fixed_causality().items():
-            set_port(PortRef(el.name, p), c, f"source/fixed law '{el.name}' ({el.kind})")
+            set_port(PortRef(el.name, p), c, ("fixed", el.name, el.kind))
             propagate()
     propagate()
     # 2. storages, preferred integral causality
@@ -143,24 +171,25 @@ def _scap(graph: BondGraph) -> Causality:
                 if port_c[ref] != c and el.name not in result.derivative:
                     result.derivative.append(el.name)
                 continue
-            set_port(ref, c, f"storage '{el.name}' (integral causality)")
+            set_port(ref, c, ("storage", el.name, el.kind))
             propagate()
     # 3. resistors
     for el in graph.elements.values():
         for p, c in el.arbitrary_causality().items():
             ref = PortRef(el.name, p)
             if ref not in port_c:
-                set_port(ref, c, f"resistor '{el.name}' (free choice)")
+                set_port(ref, c, ("resistor", el.name, el.kind))
                 result.arbitrary.append(graph.bond_at(ref).name)
                 propagate()
     # 4. anything left (loops of junctions/TF/GY)
     for b in graph.bonds:
         if b.name not in result.effort_setter:
-            set_port(b.tail, EFFORT_OUT, "free choice")
+            set_port(b.tail, EFFORT_OUT, ("free", b.name, ""))
             result.arbitrary.append(b.name)
             propagate()
-    # final check of every element's constraint
-    for el in graph.elements.values():
+    # final check of every element's constraint (elements without a rule have none)
+    for name in ruled:
+        el = elements[name]
         assigned = {p: port_c[PortRef(el.name, p)] for p in el.ports}
         try:
             el.propagate(assigned)

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Callable, Hashable, Mapping, Protocol
+from typing import Any, Callable, Hashable, Mapping, NamedTuple, Protocol
 
 import casadi as cs
 
@@ -38,9 +38,9 @@ class CausalConflict(Exception):
     """Raised by an element's propagation rule; the engine turns it into a CausalityError."""
 
 
-@dataclass(frozen=True)
-class Port:
-    """A power port of an element."""
+class Port(NamedTuple):
+    """A power port of an element (a named tuple: graphs of 10 000 sections create 100 000 of
+    them, and a frozen dataclass costs several times more to create)."""
 
     name: str
     domain: Domain
@@ -95,6 +95,10 @@ class LawContext(Protocol):
               name: str = "") -> None: ...
 
 
+#: id(PARAMS tuple) -> (the tuple, {name: Parameter}); the tuple is kept so its id stays unique
+_PARAM_INDEX: dict[int, tuple[tuple[Parameter, ...], dict[str, Parameter]]] = {}
+
+
 class Element:
     """Base class of all bond-graph elements.
 
@@ -112,6 +116,10 @@ class Element:
     kind: str = "element"
     role: str = "conserving"  # source | storage | dissipator | conserving
     PARAMS: tuple[Parameter, ...] = ()
+    #: ``{name: Port}``, built on first use of :attr:`ports` (a class default, not an instance
+    #: ``__dict__`` entry: reading ``__dict__`` would make Python 3.11+ materialise one dict
+    #: per element, which the garbage collector then scans on every full collection)
+    _ports_cache: dict[str, Port] | None = None
 
     def __init__(self, name: str, **params: ParamValue) -> None:
         if not name or "/" in name:
@@ -123,11 +131,13 @@ class Element:
     # ---------------------------------------------------------------- parameters
     @property
     def parameters(self) -> dict[str, Parameter]:
+        """``{name: Parameter}`` of :attr:`PARAMS`, one dict per distinct PARAMS tuple (shared
+        by all elements of a class; fields that set their own PARAMS get their own)."""
         params = self.PARAMS
-        cache = self.__dict__.get("_params_cache")
-        if cache is None or cache[0] is not params:  # (fields set their own PARAMS)
-            cache = self._params_cache = (params, {p.name: p for p in params})
-        return cache[1]
+        hit = _PARAM_INDEX.get(id(params))
+        if hit is None or hit[0] is not params:
+            hit = _PARAM_INDEX[id(params)] = (params, {p.name: p for p in params})
+        return hit[1]
 
     def set(self, **params: ParamValue) -> "Element":
         """Set parameter values; unknown names raise a :class:`ParameterError`."""
@@ -163,17 +173,17 @@ class Element:
     def ports(self) -> dict[str, Port]:
         """``{name: Port}`` from :meth:`port_list`, cached (call :meth:`_ports_changed` when
         the port list changes; copies start without the cache)."""
-        cache = self.__dict__.get("_ports_cache")
+        cache = self._ports_cache
         if cache is None:
             cache = self._ports_cache = {p.name: p for p in self.port_list()}
         return cache
 
     def _ports_changed(self) -> None:
-        self.__dict__.pop("_ports_cache", None)
+        self._ports_cache = None
 
     def _port_added(self, port: Port) -> None:
         """Keep the cached port dict in step with one new port (cheaper than rebuilding it)."""
-        cache = self.__dict__.get("_ports_cache")
+        cache = self._ports_cache
         if cache is not None:
             cache[port.name] = port
 

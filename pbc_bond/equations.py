@@ -104,37 +104,55 @@ def _broadcast(expr, k: int) -> cs.SX:
 
 
 class _Vars:
-    """All bond variables of a graph as one symbol vector, bond by bond, effort then flow."""
+    """All bond variables of a graph as one symbol vector, bond by bond, effort then flow.
+
+    Per bond (in ``graph.bonds`` order): ``offset[i]`` of its effort in :attr:`W` (its flow
+    follows at ``offset[i] + dim[i]``), ``dim[i]``, and whether both ends have the scalar
+    product ``e * f`` as power (``scalar[i]``, the fast path of :func:`_powers`).
+    """
 
     def __init__(self, graph: BondGraph) -> None:
-        self.slots: dict[VarKey, tuple[int, int]] = {}
-        self.names: list[str] = []
+        els = graph.elements
+        self.bond_index: dict[str, int] = {}
+        self.offset: list[int] = []
+        self.dim: list[int] = []
+        self.scalar: list[bool] = []
+        names: list[str] = []
         n = 0
-        els, slots, names = graph.elements, self.slots, self.names
-        for b in graph.bonds:
+        bi, off, dims, scalar = self.bond_index, self.offset, self.dim, self.scalar
+        for i, b in enumerate(graph.bonds):
             (te, tp), (he, hp), nm = b.tail, b.head, b.name
-            dim = max(els[te].ports[tp].domain.dim, els[he].ports[hp].domain.dim)
+            dt, dh = els[te].ports[tp].domain, els[he].ports[hp].domain
+            dim = dt.dim if dt.dim >= dh.dim else dh.dim
+            bi[nm] = i
+            off.append(n)
+            dims.append(dim)
             if dim == 1:
-                slots[(nm, "e")], slots[(nm, "f")] = (n, 1), (n + 1, 1)
+                scalar.append(dt.power is _product and dh.power is _product)
                 names += (nm + ".e", nm + ".f")
-                n += 2
-                continue
-            for var in ("e", "f"):
-                slots[(nm, var)] = (n, dim)
-                names += [f"{nm}.{var}{i}" for i in range(dim)]
-                n += dim
+            else:
+                scalar.append(False)
+                names += [f"{nm}.{var}{k}" for var in ("e", "f") for k in range(dim)]
+            n += 2 * dim
+        self.names = names
         self.n = n
         self.W = cs.SX.sym("bondvar", n)
         self._cache: dict[VarKey, cs.SX] = {}
 
+    def slot(self, key: VarKey) -> tuple[int, int]:
+        """``(offset, dim)`` of one bond variable in :attr:`W`."""
+        i = self.bond_index[key[0]]
+        d = self.dim[i]
+        return (self.offset[i] if key[1] == "e" else self.offset[i] + d), d
+
     def sym(self, key: VarKey) -> cs.SX:
         if key not in self._cache:
-            a, d = self.slots[key]
+            a, d = self.slot(key)
             self._cache[key] = self.W[a] if d == 1 else self.W[a:a + d]
         return self._cache[key]
 
     def index(self, key: VarKey) -> list[int]:
-        a, d = self.slots[key]
+        a, d = self.slot(key)
         return list(range(a, a + d))
 
     def key_of(self, i: int) -> VarKey:
@@ -199,7 +217,7 @@ class _Context(_Setters):
             )
         key = (bond.name, var)
         idx = self.b.vars.index(key)
-        if any(self.b.status[i] for i in idx):
+        if self.b.status[idx].any():
             raise BondGraphError(f"bond variable {key} defined twice (by '{self.el.name}')")
         x = cs.SX(expr)
         if x.numel() not in (1, len(idx)):
@@ -260,7 +278,8 @@ class _BatchContext(_Setters):
     ``k``-vectors.  Everything is staged and handed to the builder only if the law finishes;
     a request that cannot be vectorised raises :class:`_NotBatchable`."""
 
-    def __init__(self, builder: "_Builder", els: list[Element], tag: str) -> None:
+    def __init__(self, builder: "_Builder", els: list[Element], tag: str,
+                 slots: list[tuple] | None = None) -> None:
         self.b = builder
         self.els = els
         self.first = els[0]
@@ -269,14 +288,24 @@ class _BatchContext(_Setters):
         self.t = builder.t
         self.tag = tag
         self._params: dict[str, cs.SX] = {}
+        self._idx_cache: dict[tuple[str, str], list[int]] = {}
+        if slots is not None:  # port_slot entries per element, in port order (from batch_key)
+            for i, pname in enumerate(self.first.ports):
+                column = [sl[i] for sl in slots]
+                self._idx_cache[(pname, "e")] = [c[0] for c in column]
+                self._idx_cache[(pname, "f")] = [c[1] for c in column]
         self.staged_defs: list[tuple[list[int], cs.SX, bool]] = []
         self.staged_states: list[_StateBlock] = []
         self.staged_energy: list[cs.SX] = []
         self.staged_params: list[tuple[cs.SX | None, list[str], list[float], tuple, str, cs.SX]] = []
 
     def _idx(self, port: str, var: str) -> list[int]:
-        ps, j = self.b.port_slot, 0 if var == "e" else 1
-        return [ps[(n, port)][j] for n in self.names]
+        key = (port, var)
+        hit = self._idx_cache.get(key)
+        if hit is None:
+            ps, j = self.b.port_slot, 0 if var == "e" else 1
+            hit = self._idx_cache[key] = [ps[(n, port)][j] for n in self.names]
+        return hit
 
     def causality(self, port: str) -> str:
         return self.b.causality_of(self.first.name, port)
@@ -351,7 +380,7 @@ class _BatchContext(_Setters):
     def commit(self) -> None:
         b = self.b
         for idx, x, derivative in self.staged_defs:
-            if any(b.status[i] for i in idx):
+            if b.status[idx].any():
                 raise _NotBatchable
         for sym, names, defaults, bounds, unit, expr in self.staged_params:
             if sym is not None:
@@ -374,7 +403,7 @@ class _Builder:
         self.caus = caus
         self.t = cs.SX.sym("t")
         self.vars = _Vars(graph)
-        self.status = bytearray(self.vars.n)  # 0 undefined, 1 defined, 2 derivative-defined
+        self.status = np.zeros(self.vars.n, dtype=np.int8)  # 0 undefined, 1 defined, 2 derivative-defined
         self.port_bond: dict[tuple[str, str], Bond] = {}
         self.def_idx: list[list[int]] = []
         self.def_expr: list[cs.SX] = []
@@ -395,15 +424,13 @@ class _Builder:
         self.p_default: list[float] = []
         self.param_checks: list[tuple[list[str], cs.SX, tuple[float, float], str]] = []
         self._param_cache: dict[tuple[str, str], cs.SX] = {}
-        slots = self.vars.slots
         #: (element, port) -> (offset of the bond's effort in W, of its flow, +1 if the port is the head)
         self.port_slot: dict[tuple[str, str], tuple[int, int, int]] = {}
-        for b in graph.bonds:
-            self.port_bond[b.tail] = b
-            self.port_bond[b.head] = b
-            ea, fa = slots[(b.name, "e")][0], slots[(b.name, "f")][0]
-            self.port_slot[b.tail] = (ea, fa, -1)
-            self.port_slot[b.head] = (ea, fa, 1)
+        pb, psl, V = self.port_bond, self.port_slot, self.vars
+        for b, ea, d in zip(graph.bonds, V.offset, V.dim):
+            pb[b.tail] = pb[b.head] = b
+            psl[b.tail] = (ea, ea + d, -1)
+            psl[b.head] = (ea, ea + d, 1)
         #: ports that impose their bond's effort (PortRef is a tuple: plain tuples look it up)
         self.effort_out: set = set(caus.effort_setter.values())
         for name, gp in graph.params.items():
@@ -416,8 +443,7 @@ class _Builder:
         return EFFORT_OUT if (element, port) in self.effort_out else FLOW_OUT
 
     def add_definition(self, idx: list[int], expr: cs.SX, who: list[str], derivative: bool) -> None:
-        for i in idx:
-            self.status[i] = 2 if derivative else 1
+        self.status[idx] = 2 if derivative else 1
         if derivative:
             self.deriv_idx.append(idx)
             self.deriv_expr.append(expr)
@@ -487,54 +513,72 @@ class _Builder:
         return self.refs[name][0]
 
     # ------------------------------------------------------------ batching
-    def batch_key(self, el: Element) -> Hashable | None:
-        """Elements with equal keys can share one vectorised law call (None: never batch)."""
+    def batch_key(self, el: Element) -> tuple[Hashable, tuple] | None:
+        """``(key, slots)``: elements with equal keys can share one vectorised law call, and
+        ``slots`` are the element's ``port_slot`` entries in port order (None: never batch)."""
         cls = type(el)
-        if not _batchable_class(cls):
+        ok = _BATCHABLE.get(cls)
+        if ok is None:
+            ok = _batchable_class(cls)
+        if not ok:
             return None
         sig = el.batch_signature()
         if sig is None:
             return None
         name, ps, eo, dim1 = el.name, self.port_slot, self.effort_out, self._dim1
-        ports = []
+        ports, slots = [], []
         for pname, port in el.ports.items():
-            slot = ps.get((name, pname))
+            pk = (name, pname)
+            slot = ps.get(pk)
             if slot is None or port.domain.power is not _product or slot[0] not in dim1:
                 return None
-            ports.append((pname, port.domain.name, (name, pname) in eo, slot[2]))
+            ports.append((pname, port.domain.name, pk in eo, slot[2]))
+            slots.append(slot)
         values = el.values
-        kinds = tuple("none" if v is None else "num" if isinstance(v, (int, float)) else "expr"
-                      for v in (values.get(p.name, p.default) for p in el.PARAMS))
-        return (cls, sig, tuple(ports), kinds)
+        kinds = tuple([_value_kind(values.get(p.name, p.default)) for p in el.PARAMS])
+        return (cls, sig, tuple(ports), kinds), tuple(slots)
 
     def run_laws(self, batch: bool) -> None:
         elements = list(self.g.elements.values())
-        self._dim1 = {a for (a, d) in self.vars.slots.values() if d == 1}
+        V = self.vars
+        self._dim1 = {a for a, d in zip(V.offset, V.dim) if d == 1}
         groups: dict[Hashable, list[Element]] = {}
+        group_slots: dict[Hashable, list[tuple]] = {}
         keys: dict[str, Hashable] = {}
         if batch:
             for el in elements:
-                key = self.batch_key(el)
-                if key is not None:
-                    groups.setdefault(key, []).append(el)
+                hit = self.batch_key(el)
+                if hit is not None:
+                    key, slots = hit
+                    if key in groups:
+                        groups[key].append(el)
+                        group_slots[key].append(slots)
+                    else:
+                        groups[key], group_slots[key] = [el], [slots]
                     keys[el.name] = key
         done: set[str] = set()
         for el in elements:
             if el.name in done:
                 continue
-            group = groups.get(keys.get(el.name), [])
+            key = keys.get(el.name)
+            group = groups.get(key, []) if key is not None else []
             if len(group) >= BATCH_MIN:
-                ctx = _BatchContext(self, group, f"batch{len(self.state_blocks)}_{el.name}")
+                ctx = _BatchContext(self, group, f"batch{len(self.state_blocks)}_{el.name}", group_slots[key])
                 try:
                     el.law(ctx)
                     ctx.commit()
-                    done.update(g.name for g in group)
+                    done.update(ctx.names)
                     continue
                 except _NotBatchable:
                     for g in group:  # element by element, never again as a batch
                         keys.pop(g.name, None)
             el.law(_Context(self, el))
             done.add(el.name)
+
+
+def _value_kind(v) -> str:
+    """How a parameter value enters a batch: absent, a number, or an expression."""
+    return "none" if v is None else "num" if isinstance(v, (int, float)) else "expr"
 
 
 _BATCHABLE: dict[type, bool] = {}
@@ -649,30 +693,32 @@ def _substitution_order(vars_: _Vars, def_rows_var: np.ndarray, vdef: cs.SX) -> 
 
 def _powers(b: _Builder, elements: list[Element]) -> cs.SX:
     """Every element's power in (the sum over its ports of e*f, power-in convention), as one
-    vector: one sparse product for the one-dimensional ports, the domain's own law for others."""
-    W, ps = b.vars.W, b.port_slot
-    dims = {a: d for (a, d) in b.vars.slots.values()}
-    rows, e_idx, f_idx, signs = [], [], [], []
-    other_rows, other = [], []
-    for r, el in enumerate(elements):
-        name = el.name
-        for pname, port in el.ports.items():
-            ea, fa, sign = ps[(name, pname)]
-            if dims[ea] == 1 and port.domain.power is _product:
-                rows.append(r)
-                e_idx.append(ea)
-                f_idx.append(fa)
-                signs.append(sign)
-            else:
-                bond = b.port_bond[(name, pname)]
-                f = b.vars.sym((bond.name, "f"))
-                other_rows.append(r)
-                other.append(port.domain.power(b.vars.sym((bond.name, "e")), f if sign > 0 else -f))
+    vector.  A scalar bond's power ``e*f`` enters its head's row with + and its tail's with -
+    (one sparse product for all of them); other bonds use their ports' domain power laws."""
+    V = b.vars
+    W = V.W
+    el_row = {el.name: r for r, el in enumerate(elements)}
     n = len(elements)
+    fast = np.flatnonzero(np.asarray(V.scalar, dtype=bool)) if V.scalar else np.zeros(0, dtype=np.int64)
     P = cs.SX(n, 1)
-    if rows:
-        S = cs.DM(cs.Sparsity.triplet(n, len(rows), rows, list(range(len(rows)))), 1.0)
-        P = cs.mtimes(S, W[e_idx] * (cs.DM(signs) * W[f_idx]))
+    bonds = b.g.bonds
+    if fast.size:
+        off = np.asarray(V.offset, dtype=np.int64)[fast]
+        heads = [el_row[bonds[i].head[0]] for i in fast.tolist()]
+        tails = [el_row[bonds[i].tail[0]] for i in fast.tolist()]
+        m = fast.size
+        cols = np.arange(m).tolist()
+        S = cs.DM(cs.Sparsity.triplet(n, m, heads, cols), 1.0) - cs.DM(cs.Sparsity.triplet(n, m, tails, cols), 1.0)
+        P = cs.mtimes(S, W[off.tolist()] * W[(off + 1).tolist()])
+    other_rows, other = [], []
+    for i, bond in enumerate(bonds):
+        if V.scalar[i]:
+            continue
+        e, f = V.sym((bond.name, "e")), V.sym((bond.name, "f"))
+        for ref, sign in ((bond.head, 1), (bond.tail, -1)):
+            port = b.g.elements[ref.element].ports[ref.port]
+            other_rows.append(el_row[ref.element])
+            other.append(port.domain.power(e, f if sign > 0 else -f))
     if other:
         S = cs.DM(cs.Sparsity.triplet(n, len(other), other_rows, list(range(len(other)))), 1.0)
         P = P + cs.mtimes(S, cs.vertcat(*other))
@@ -714,7 +760,7 @@ def _generate(graph: BondGraph, caus: Causality, batch: bool) -> DAE:
     V = b.vars
 
     # every bond variable must be defined exactly once
-    if 0 in b.status:
+    if not b.status.all():
         for bond in graph.bonds:
             for var in ("e", "f"):
                 if not any(b.status[i] for i in V.index((bond.name, var))):

@@ -32,7 +32,7 @@ class PortRef(NamedTuple):
         return f"{self.element}.{self.port}"
 
 
-@dataclass
+@dataclass(slots=True)
 class Bond:
     """A power bond from ``tail`` to ``head`` (power positive in that direction)."""
 
@@ -118,7 +118,7 @@ class BondGraph:
                 f"cannot bond '{t}' ({dt.name}) to '{h}' ({dh.name}): different domains; "
                 "insert a transducer (TF/GY) between them"
             )
-        bond = Bond(name or f"{t}>{h}", t, h)
+        bond = Bond(name or f"{t.element}.{t.port}>{h.element}.{h.port}", t, h)
         if bond.name in self._bond_names:
             raise ConnectionError_(f"a bond named '{bond.name}' already exists")
         self.bonds.append(bond)
@@ -267,6 +267,9 @@ class BondGraph:
             self.aliases[prefix + ename] = PortRef(mapping[ref.element], ref.port)
 
     def unconnected_ports(self) -> list[PortRef]:
+        # every key of _connected is a distinct, existing port: equal counts mean none is free
+        if sum(len(el.ports) for el in self.elements.values()) == len(self._connected):
+            return []
         out = []
         for el in self.elements.values():
             for p in el.ports:
