@@ -104,6 +104,7 @@ def _scap(graph: BondGraph) -> Causality:
     origin: dict[str, tuple[str, str, str]] = {}
     result = Causality()
     queue: deque[str] = deque()
+    pending: set[str] = set()
     elements = graph.elements
     ruled = {name: None for name, el in elements.items() if _has_rule(el)}  # (ordered, for the final check)
     bond_at = graph._connected
@@ -132,14 +133,15 @@ def _scap(graph: BondGraph) -> Causality:
         port_c[other] = opposite(c)
         origin[bond.name] = why
         setter[bond.name] = ref if c == EFFORT_OUT else other
-        if ref.element in ruled:
-            queue.append(ref.element)
-        if other.element in ruled:
-            queue.append(other.element)
+        for name in (ref.element, other.element):
+            if name in ruled and name not in pending:  # (once in the queue is enough: it sees all
+                pending.add(name)                       #  assignments made before its turn)
+                queue.append(name)
 
     def propagate() -> None:
         while queue:
             name = queue.popleft()
+            pending.discard(name)
             el = elements[name]
             assigned = {p: port_c.get((name, p)) for p in el.ports}  # (PortRef is a tuple)
             try:

@@ -46,6 +46,19 @@ class Port(NamedTuple):
     domain: Domain
 
 
+_PORTS: dict[tuple[str, int], Port] = {}
+
+
+def _interned(port: Port) -> Port:
+    """One shared :class:`Port` per (name, domain): ports are immutable, and a 10 000-section
+    graph would otherwise keep 100 000 equal ones alive for the garbage collector to scan."""
+    key = (port.name, id(port.domain))
+    hit = _PORTS.get(key)
+    if hit is None or hit.domain is not port.domain:
+        hit = _PORTS[key] = port
+    return hit
+
+
 @dataclass(frozen=True)
 class Parameter:
     """A parameter declaration.
@@ -126,7 +139,8 @@ class Element:
             raise ValueError(f"invalid element name {name!r}")
         self.name = name
         self.values: dict[str, ParamValue] = {}
-        self.set(**params)
+        if params:
+            self.set(**params)
 
     # ---------------------------------------------------------------- parameters
     @property
@@ -175,7 +189,7 @@ class Element:
         the port list changes; copies start without the cache)."""
         cache = self._ports_cache
         if cache is None:
-            cache = self._ports_cache = {p.name: p for p in self.port_list()}
+            cache = self._ports_cache = {p.name: _interned(p) for p in self.port_list()}
         return cache
 
     def _ports_changed(self) -> None:
@@ -185,7 +199,7 @@ class Element:
         """Keep the cached port dict in step with one new port (cheaper than rebuilding it)."""
         cache = self._ports_cache
         if cache is not None:
-            cache[port.name] = port
+            cache[port.name] = _interned(port)
 
     def __copy__(self) -> "Element":
         new = object.__new__(type(self))

@@ -113,7 +113,7 @@ class BondGraph:
                 )
         dt = self.elements[t.element].ports[t.port].domain
         dh = self.elements[h.element].ports[h.port].domain
-        if not compatible(dt, dh):
+        if dt is not dh and not compatible(dt, dh):
             raise ConnectionError_(
                 f"cannot bond '{t}' ({dt.name}) to '{h}' ({dh.name}): different domains; "
                 "insert a transducer (TF/GY) between them"
@@ -193,18 +193,11 @@ class BondGraph:
 
     # ------------------------------------------------------------------ internals
     def _resolve(self, port: PortLike) -> PortRef:
-        if isinstance(port, PortRef):
-            ref = port
-        elif isinstance(port, Element):
-            ref = self._single_port(port.name)
-        elif isinstance(port, tuple):
-            el, p = port
-            ref = PortRef(el.name if isinstance(el, Element) else el, p)
-        elif isinstance(port, str):
+        if isinstance(port, str):
+            if port in self.elements and port not in self.aliases:
+                return self._single_port(port)  # (a port it grew or its only port: valid)
             if port in self.aliases:
                 ref = self.aliases[port]
-            elif port in self.elements:
-                ref = self._single_port(port)
             else:
                 el, _, p = port.rpartition(".")
                 if el in self.elements:
@@ -214,6 +207,13 @@ class BondGraph:
                         f"'{port}' names no element, port or exposed port of graph '{self.name}'; "
                         f"elements: {', '.join(sorted(self.elements)) or '(none)'}"
                     )
+        elif isinstance(port, PortRef):
+            ref = port
+        elif isinstance(port, Element):
+            ref = self._single_port(port.name)
+        elif isinstance(port, tuple):
+            el, p = port
+            ref = PortRef(el.name if isinstance(el, Element) else el, p)
         else:
             raise TypeError(f"cannot interpret {port!r} as a port")
         if ref.element not in self.elements:

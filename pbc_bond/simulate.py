@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import time as _time
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Mapping, Sequence
 
 import casadi as cs
@@ -62,24 +63,43 @@ class Model:
         self._x0 = cs.Function("x0", [d.p], [d.x0, d.x_nominal])
         checks = [cs.vec(c[1]) for c in d.param_checks]
         self._pcheck = cs.Function("pcheck", [d.p], [cs.vertcat(*checks)] if checks else [cs.DM(0, 1)])
-        self._pcheck_names = [n for c in d.param_checks for n in c[0]]
-        self._pcheck_spec = [(c[2], c[3]) for c in d.param_checks for _ in c[0]]
-        self._pbounds = np.array([b for b, _ in self._pcheck_spec], dtype=float).reshape(-1, 2).T
-        self._y = cs.Function("y", [d.x, d.z, d.p, d.t], [d.y], _JIT_OPTS if jit else {})
-        self._ind = cs.Function("ind", [d.x, d.z, d.p, d.t], [cs.vertcat(*[e.indicator for e in d.events])
-                                                              if d.events else cs.SX(0, 1)])
-        self._resets = [cs.Function(f"reset{i}", [d.x, d.z, d.p, d.t], [self._reset_expr(e)])
-                        for i, e in enumerate(d.events)]
-        y_at = {n: i for i, n in enumerate(d.y_names)}
-        self._energy = cs.Function("E", [d.x, d.z, d.p, d.t],
-                                   [d.y[[y_at[k] for k in d.energy_names.values()]]
-                                    if d.energy_names else cs.SX(0, 1)])
+        sizes = [len(c[0]) for c in d.param_checks]
+        self._pcheck_start = np.cumsum([0] + sizes)
+        bounds = np.array([c[2] for c in d.param_checks], dtype=float).reshape(-1, 2)
+        self._pbounds = np.repeat(bounds, sizes, axis=0).T
         self._alg = cs.Function("alg", [d.z, d.x, d.p, d.t], [d.alg]) if self.nz else None
         self._integrators: dict = {}
         self._y_maps: dict = {}
         self.p_index = {n: i for i, n in enumerate(d.p_names)}
         self.x_index = {n: i for i, n in enumerate(d.x_names)}
         self.solver = "idas" if self.nz else "cvodes"
+
+    # output, indicator, reset and energy functions: built on first use (a model that is only
+    # integrated, or only fitted, never needs some of them; on a 10 000-section graph each costs
+    # tens of ms)
+    @cached_property
+    def _y(self) -> cs.Function:
+        d = self.dae
+        return cs.Function("y", [d.x, d.z, d.p, d.t], [d.y], _JIT_OPTS if self.jit else {})
+
+    @cached_property
+    def _ind(self) -> cs.Function:
+        d = self.dae
+        return cs.Function("ind", [d.x, d.z, d.p, d.t],
+                           [cs.vertcat(*[e.indicator for e in d.events]) if d.events else cs.SX(0, 1)])
+
+    @cached_property
+    def _resets(self) -> list[cs.Function]:
+        d = self.dae
+        return [cs.Function(f"reset{i}", [d.x, d.z, d.p, d.t], [self._reset_expr(e)])
+                for i, e in enumerate(d.events)]
+
+    @cached_property
+    def _energy(self) -> cs.Function:
+        d = self.dae
+        y_at = {n: i for i, n in enumerate(d.y_names)}
+        return cs.Function("E", [d.x, d.z, d.p, d.t],
+                           [d.y[[y_at[k] for k in d.energy_names.values()]] if d.energy_names else cs.SX(0, 1)])
 
     def outputs_map(self, n: int) -> cs.Function:
         """The output function mapped over ``n`` grid points (cached: building a map costs ms)."""
@@ -117,7 +137,9 @@ class Model:
         bad = np.flatnonzero(~np.isfinite(vals) | (vals < lo) | (vals > hi))
         if bad.size:
             k = int(bad[0])
-            name, ((lo_k, hi_k), unit), v = self._pcheck_names[k], self._pcheck_spec[k], vals[k]
+            j = int(np.searchsorted(self._pcheck_start, k, side="right")) - 1
+            names, _, (lo_k, hi_k), unit = self.dae.param_checks[j]
+            name, v = names[k - int(self._pcheck_start[j])], vals[k]
             raise ParameterError(
                 f"parameter '{name}' = {v:.6g} {unit} is outside its allowed range [{lo_k}, {hi_k}] {unit}; "
                 "give a value inside it"
