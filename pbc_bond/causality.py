@@ -84,17 +84,21 @@ def assign_causality(graph: BondGraph) -> Causality:
     return result
 
 
-def _has_rule(el) -> bool:
-    """Whether ``el`` has a propagation rule (junctions, TF, GY...): only those need visiting
-    when one of their ports gets a causality."""
-    cls = type(el)
-    hit = _HAS_RULE.get(cls)
+def _overrides(el: Element, hook: str) -> bool:
+    """Whether ``el``'s class overrides the :class:`Element` hook ``hook`` (the base hooks
+    return nothing: elements that keep them need no visit in that SCAP step)."""
+    key = (type(el), hook)
+    hit = _OVERRIDES.get(key)
     if hit is None:
-        hit = _HAS_RULE[cls] = cls.propagate is not Element.propagate
+        hit = _OVERRIDES[key] = getattr(type(el), hook) is not getattr(Element, hook)
     return hit
 
 
-_HAS_RULE: dict[type, bool] = {}
+_OVERRIDES: dict[tuple[type, str], bool] = {}
+
+
+def _with_hook(elements, hook: str) -> list:
+    return [el for el in elements if _overrides(el, hook)]
 
 
 def _scap(graph: BondGraph) -> Causality:
@@ -106,7 +110,7 @@ def _scap(graph: BondGraph) -> Causality:
     queue: deque[str] = deque()
     pending: set[str] = set()
     elements = graph.elements
-    ruled = {name: None for name, el in elements.items() if _has_rule(el)}  # (ordered, for the final check)
+    ruled = {el.name: None for el in _with_hook(elements.values(), "propagate")}  # (ordered, for the final check)
     bond_at = graph._connected
     setter = result.effort_setter
 
@@ -159,13 +163,13 @@ def _scap(graph: BondGraph) -> Causality:
                     set_port(PortRef(name, p), c, why)
 
     # 1. fixed causalities
-    for el in graph.elements.values():
+    for el in _with_hook(elements.values(), "fixed_causality"):
         for p, c in el.fixed_causality().items():
             set_port(PortRef(el.name, p), c, ("fixed", el.name, el.kind))
             propagate()
     propagate()
     # 2. storages, preferred integral causality
-    for el in graph.elements.values():
+    for el in _with_hook(elements.values(), "preferred_causality"):
         pref = el.preferred_causality()
         for p, c in pref.items():
             ref = PortRef(el.name, p)
@@ -176,7 +180,7 @@ def _scap(graph: BondGraph) -> Causality:
             set_port(ref, c, ("storage", el.name, el.kind))
             propagate()
     # 3. resistors
-    for el in graph.elements.values():
+    for el in _with_hook(elements.values(), "arbitrary_causality"):
         for p, c in el.arbitrary_causality().items():
             ref = PortRef(el.name, p)
             if ref not in port_c:
