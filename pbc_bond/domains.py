@@ -6,7 +6,7 @@ its energy flow is the enthalpy flow H_dot, not a product of effort and flow.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable
 
 import casadi as cs
@@ -34,10 +34,14 @@ class Domain:
     effort_units: tuple[str, ...]
     flow_units: tuple[str, ...]
     power: Callable[[cs.SX, cs.SX], cs.SX]
+    #: the bond's dimension (number of effort components); set from ``efforts``
+    dim: int = field(init=False, repr=False, compare=False)
+    #: one effort, one flow and power ``e * f`` (the engine's vectorised fast path)
+    scalar: bool = field(init=False, repr=False, compare=False)
 
-    @property
-    def dim(self) -> int:
-        return len(self.efforts)
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "dim", len(self.efforts))
+        object.__setattr__(self, "scalar", len(self.efforts) == 1 and self.power is _product)
 
     def __repr__(self) -> str:  # pragma: no cover - cosmetic
         return f"Domain({self.name})"

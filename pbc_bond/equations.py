@@ -112,7 +112,6 @@ class _Vars:
     """
 
     def __init__(self, graph: BondGraph) -> None:
-        els = graph.elements
         self.bond_index: dict[str, int] = {}
         self.offset: list[int] = []
         self.dim: list[int] = []
@@ -121,17 +120,14 @@ class _Vars:
         n = 0
         bi, off, dims, scalar = self.bond_index, self.offset, self.dim, self.scalar
         for i, b in enumerate(graph.bonds):
-            (te, tp), (he, hp), nm = b.tail, b.head, b.name
-            dt, dh = els[te].ports[tp].domain, els[he].ports[hp].domain
-            dim = dt.dim if dt.dim >= dh.dim else dh.dim
+            nm, dim = b.name, b.dim
             bi[nm] = i
             off.append(n)
             dims.append(dim)
+            scalar.append(b.scalar)
             if dim == 1:
-                scalar.append(dt.power is _product and dh.power is _product)
                 names += (nm + ".e", nm + ".f")
             else:
-                scalar.append(False)
                 names += [f"{nm}.{var}{k}" for var in ("e", "f") for k in range(dim)]
             n += 2 * dim
         self.names = names

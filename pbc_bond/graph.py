@@ -34,11 +34,17 @@ class PortRef(NamedTuple):
 
 @dataclass(slots=True)
 class Bond:
-    """A power bond from ``tail`` to ``head`` (power positive in that direction)."""
+    """A power bond from ``tail`` to ``head`` (power positive in that direction).
+
+    ``dim`` is the number of effort (and flow) components, ``scalar`` whether both ends'
+    domains have one of each with power ``e * f`` (set by :meth:`BondGraph.connect`).
+    """
 
     name: str
     tail: PortRef
     head: PortRef
+    dim: int = 1
+    scalar: bool = True
 
 
 @dataclass
@@ -118,7 +124,8 @@ class BondGraph:
                 f"cannot bond '{t}' ({dt.name}) to '{h}' ({dh.name}): different domains; "
                 "insert a transducer (TF/GY) between them"
             )
-        bond = Bond(name or f"{t.element}.{t.port}>{h.element}.{h.port}", t, h)
+        bond = Bond(name or f"{t.element}.{t.port}>{h.element}.{h.port}", t, h,
+                    dt.dim if dt.dim >= dh.dim else dh.dim, dt.scalar and dh.scalar)
         if bond.name in self._bond_names:
             raise ConnectionError_(f"a bond named '{bond.name}' already exists")
         self.bonds.append(bond)
