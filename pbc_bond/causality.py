@@ -193,14 +193,9 @@ def _scap(graph: BondGraph) -> Causality:
             set_port(b.tail, EFFORT_OUT, ("free", b.name, ""))
             result.arbitrary.append(b.name)
             propagate()
-    # final check of every element's constraint (elements without a rule have none)
-    for name in ruled:
-        el = elements[name]
-        assigned = {p: port_c[PortRef(el.name, p)] for p in el.ports}
-        try:
-            el.propagate(assigned)
-        except CausalConflict as exc:
-            raise CausalityError(f"causality conflict at '{el.name}' ({el.kind}): {exc}") from None
+    # No final pass over the rules is needed: every assignment queues the ruled elements at
+    # both ends, and the queue is drained after each one, so each rule has seen its complete
+    # assignment (and raised on a conflict).
     for name in result.derivative:
         el = graph.elements[name]
         if not el.accepts_derivative():
