@@ -6,7 +6,9 @@ same ladder as a hand-written numpy right-hand side under scipy's solve_ivp (BDF
 from __future__ import annotations
 
 import argparse
+import gc
 import json
+import statistics
 import time
 
 import numpy as np
@@ -45,14 +47,28 @@ def numpy_rhs(n: int):
     return f
 
 
-def run(n: int, t_end: float, scipy_too: bool) -> dict:
+def through_dae(n: int) -> tuple[float, float, float, Model]:
+    """Wall times of building the graph, assigning causality and generating the DAE."""
     t0 = time.perf_counter(); g = ladder(n); t_build = time.perf_counter() - t0
     t0 = time.perf_counter(); assign_causality(g); t_caus = time.perf_counter() - t0
     t0 = time.perf_counter(); m = Model(g); t_dae = time.perf_counter() - t0
+    return t_build, t_caus, t_dae, m
+
+
+def run(n: int, t_end: float, scipy_too: bool, repeat: int = 1) -> dict:
+    """One row; with ``repeat`` > 1 the build/causality/DAE times are medians (and the
+    through-DAE minimum is reported too: wall times on a shared 2-core machine vary)."""
+    runs = []
+    for _ in range(repeat):
+        *times, m = through_dae(n)
+        runs.append(times)
+        gc.collect()
+    t_build, t_caus, t_dae = (statistics.median(r[i] for r in runs) for i in range(3))
+    totals = [sum(r) for r in runs]
     t0 = time.perf_counter(); res = simulate(m, t_end, n_out=11, rtol=1e-6, atol=1e-6); t_sim = time.perf_counter() - t0
     row = {"N": n, "build_s": t_build, "causality_s": t_caus, "dae_s": t_dae,
-           "through_dae_s": t_build + t_caus + t_dae, "simulate_s": t_sim,
-           "states": m.nx, "steps": res.stats.get("nsteps")}
+           "through_dae_s": statistics.median(totals), "through_dae_min_s": min(totals), "repeats": repeat,
+           "simulate_s": t_sim, "states": m.nx, "steps": res.stats.get("nsteps")}
     if scipy_too:
         from scipy.integrate import solve_ivp
         t0 = time.perf_counter()
@@ -69,13 +85,16 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--sizes", default="10,100,1000,10000")
     ap.add_argument("--no-scipy", action="store_true")
+    ap.add_argument("--repeat", type=int, default=5, help="repetitions of build/causality/DAE for N >= 1000")
     a = ap.parse_args()
-    rows = [run(int(n), 0.05, not a.no_scipy and int(n) <= 1000) for n in a.sizes.split(",")]
+    rows = [run(int(n), 0.05, not a.no_scipy and int(n) <= 1000, a.repeat if int(n) >= 1000 else 1)
+            for n in a.sizes.split(",")]
     if a.json:
         print(json.dumps(rows, indent=2))
         return
     keys = list(rows[-1].keys() | rows[0].keys())
-    keys = [k for k in ["N", "states", "build_s", "causality_s", "dae_s", "through_dae_s", "simulate_s", "steps", "scipy_bdf_s",
+    keys = [k for k in ["N", "states", "build_s", "causality_s", "dae_s", "through_dae_s", "through_dae_min_s",
+                        "simulate_s", "steps", "scipy_bdf_s",
                         "ratio_scipy_over_ours"] if k in keys]
     print(" ".join(f"{k:>14}" for k in keys))
     for r in rows:
