@@ -58,11 +58,12 @@ def through_dae(n: int) -> tuple[float, float, float, Model]:
 def run(n: int, t_end: float, scipy_too: bool, repeat: int = 1) -> dict:
     """One row; with ``repeat`` > 1 the build/causality/DAE times are medians (and the
     through-DAE minimum is reported too: wall times on a shared 2-core machine vary)."""
-    runs = []
+    runs, m = [], None
     for _ in range(repeat):
+        m = None  # (the previous model would make the garbage collector's full passes longer)
+        gc.collect()
         *times, m = through_dae(n)
         runs.append(times)
-        gc.collect()
     t_build, t_caus, t_dae = (statistics.median(r[i] for r in runs) for i in range(3))
     totals = [sum(r) for r in runs]
     t0 = time.perf_counter(); res = simulate(m, t_end, n_out=11, rtol=1e-6, atol=1e-6); t_sim = time.perf_counter() - t0
