@@ -15,7 +15,7 @@ import casadi as cs
 
 from pbc_bond.domains import GENERIC, Domain
 from pbc_bond.element import (EFFORT_OUT, FLOW_OUT, Element, Modulus, Parameter, Port, exactly_one,
-                              paired)
+                              paired, port)
 
 POS = (0.0, math.inf)
 
@@ -26,7 +26,7 @@ class _OnePort(Element):
         super().__init__(name, **params)
 
     def port_list(self) -> list[Port]:
-        return [Port("p", self.domain)]
+        return [port("p", self.domain)]
 
 
 # ---------------------------------------------------------------------------- sources
@@ -326,7 +326,7 @@ class _TwoPort(Element):
         super().__init__(name, **params)
 
     def port_list(self):
-        return [Port("p1", self.d1), Port("p2", self.d2)]
+        return [port("p1", self.d1), port("p2", self.d2)]
 
 
 class TF(_TwoPort):
@@ -432,11 +432,11 @@ class _Junction(Element):
     def grow_port(self) -> str:
         n = f"p{len(self._ports) + 1}"
         self._ports.append(n)
-        self._port_added(Port(n, self.domain))
+        self._port_added(port(n, self.domain))
         return n
 
     def port_list(self):
-        return [Port(p, self.domain) for p in self._ports]
+        return [port(p, self.domain) for p in self._ports]
 
 
 class Zero(_Junction):

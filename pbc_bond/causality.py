@@ -120,24 +120,25 @@ def _scap(graph: BondGraph) -> Causality:
                 "storage": f"storage '{name}' (integral causality)",
                 "resistor": f"resistor '{name}' (free choice)"}.get(step, "free choice")
 
-    def set_port(ref: PortRef, c: str, why: tuple[str, str, str]) -> None:
+    def set_port(ref: tuple[str, str], c: str, why: tuple[str, str, str]) -> None:
+        """Give port ``ref`` (a PortRef or a plain ``(element, port)`` tuple) causality ``c``."""
         bond = bond_at[ref]
-        other = bond.head if ref == bond.tail else bond.tail
-        have = port_c.get(ref)
+        mine, other = (bond.tail, bond.head) if ref == bond.tail else (bond.head, bond.tail)
+        have = port_c.get(mine)
         if have is not None:
             if have != c:
                 raise CausalityError(
-                    f"causality conflict on bond '{bond.name}': {describe(why)} wants port '{ref}' to be {c}, "
+                    f"causality conflict on bond '{bond.name}': {describe(why)} wants port '{mine}' to be {c}, "
                     f"but {describe(origin[bond.name])} already made it {have}. The graph is over-constrained "
                     "(e.g. two effort sources on one 0-junction, or two flow sources on one 1-junction): "
                     "remove one source or put a resistor between them"
                 )
             return
-        port_c[ref] = c
+        port_c[mine] = c
         port_c[other] = opposite(c)
         origin[bond.name] = why
-        setter[bond.name] = ref if c == EFFORT_OUT else other
-        for name in (ref.element, other.element):
+        setter[bond.name] = mine if c == EFFORT_OUT else other
+        for name in (mine.element, other.element):
             if name in ruled and name not in pending:  # (once in the queue is enough: it sees all
                 pending.add(name)                       #  assignments made before its turn)
                 queue.append(name)
@@ -160,7 +161,7 @@ def _scap(graph: BondGraph) -> Causality:
             if forced:
                 why = ("rule", name, el.kind)
                 for p, c in forced.items():
-                    set_port(PortRef(name, p), c, why)
+                    set_port((name, p), c, why)
 
     # 1. fixed causalities
     for el in _with_hook(elements.values(), "fixed_causality"):

@@ -59,6 +59,15 @@ def _interned(port: Port) -> Port:
     return hit
 
 
+def port(name: str, domain: Domain) -> Port:
+    """The shared :class:`Port` ``(name, domain)`` (what ``Port(name, domain)`` gives, without
+    creating a new one each time)."""
+    hit = _PORTS.get((name, id(domain)))
+    if hit is not None and hit.domain is domain:
+        return hit
+    return _interned(Port(name, domain))
+
+
 @dataclass(frozen=True)
 class Parameter:
     """A parameter declaration.
