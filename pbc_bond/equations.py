@@ -307,8 +307,7 @@ class _BatchContext(_Setters):
         return self.b.causality_of(self.first.name, port)
 
     def sign(self, port: str) -> int:
-        bond = self.b.port_bond[(self.first.name, port)]
-        return 1 if bond.head == PortRef(self.first.name, port) else -1
+        return self.b.port_slot[(self.first.name, port)][2]
 
     def e(self, port: str) -> cs.SX:
         return self.b.vars.W[self._idx(port, "e")]
@@ -400,7 +399,8 @@ class _Builder:
         self.t = cs.SX.sym("t")
         self.vars = _Vars(graph)
         self.status = np.zeros(self.vars.n, dtype=np.int8)  # 0 undefined, 1 defined, 2 derivative-defined
-        self.port_bond: dict[tuple[str, str], Bond] = {}
+        #: (element, port) -> its bond: the graph's own index of connected ports (read only here)
+        self.port_bond: Mapping[tuple[str, str], Bond] = graph._connected
         self.def_idx: list[list[int]] = []
         self.def_expr: list[cs.SX] = []
         self.def_who: list[list[str]] = []
@@ -422,9 +422,8 @@ class _Builder:
         self._param_cache: dict[tuple[str, str], cs.SX] = {}
         #: (element, port) -> (offset of the bond's effort in W, of its flow, +1 if the port is the head)
         self.port_slot: dict[tuple[str, str], tuple[int, int, int]] = {}
-        pb, psl, V = self.port_bond, self.port_slot, self.vars
+        psl, V = self.port_slot, self.vars
         for b, ea, d in zip(graph.bonds, V.offset, V.dim):
-            pb[b.tail] = pb[b.head] = b
             psl[b.tail] = (ea, ea + d, -1)
             psl[b.head] = (ea, ea + d, 1)
         #: ports that impose their bond's effort (PortRef is a tuple: plain tuples look it up)
@@ -521,14 +520,15 @@ class _Builder:
         sig = el.batch_signature()
         if sig is None:
             return None
-        name, ps, eo, dim1 = el.name, self.port_slot, self.effort_out, self._dim1
+        name, ps, eo = el.name, self.port_slot, self.effort_out
         ports, slots = [], []
         for pname, port in el.ports.items():
             pk = (name, pname)
             slot = ps.get(pk)
-            if slot is None or port.domain.power is not _product or slot[0] not in dim1:
+            # (a scalar port's bond is scalar: only its own or the generic domain bonds to it)
+            if slot is None or not port.domain.scalar:
                 return None
-            ports.append((pname, port.domain.name, pk in eo, slot[2]))
+            ports.append((id(port), pk in eo, slot[2]))  # (ports are shared objects: see element.port)
             slots.append(slot)
         values = el.values
         kinds = tuple([_value_kind(values.get(p.name, p.default)) for p in el.PARAMS])
@@ -536,8 +536,6 @@ class _Builder:
 
     def run_laws(self, batch: bool) -> None:
         elements = list(self.g.elements.values())
-        V = self.vars
-        self._dim1 = {a for a, d in zip(V.offset, V.dim) if d == 1}
         groups: dict[Hashable, list[Element]] = {}
         group_slots: dict[Hashable, list[tuple]] = {}
         keys: dict[str, Hashable] = {}
