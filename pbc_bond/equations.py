@@ -685,13 +685,12 @@ def _substitution_order(vars_: _Vars, def_rows_var: np.ndarray, vdef: cs.SX) -> 
     return order, [n[2] for n in tears]
 
 
-def _powers(b: _Builder, elements: list[Element]) -> cs.SX:
+def _powers(b: _Builder, elements: list[Element], el_row: dict[str, int]) -> cs.SX:
     """Every element's power in (the sum over its ports of e*f, power-in convention), as one
     vector.  A scalar bond's power ``e*f`` enters its head's row with + and its tail's with -
     (one sparse product for all of them); other bonds use their ports' domain power laws."""
     V = b.vars
     W = V.W
-    el_row = {el.name: r for r, el in enumerate(elements)}
     n = len(elements)
     fast = np.flatnonzero(np.asarray(V.scalar, dtype=bool)) if V.scalar else np.zeros(0, dtype=np.int64)
     P = cs.SX(n, 1)
@@ -790,7 +789,7 @@ def _generate(graph: BondGraph, caus: Causality, batch: bool) -> DAE:
     DQ = _cat(b.deriv_expr)
     elements = list(graph.elements.values())
     el_row = {el.name: r for r, el in enumerate(elements)}
-    P = _powers(b, elements)
+    P = _powers(b, elements, el_row)
     roles: dict[str, list[str]] = {"source": [], "storage": [], "dissipator": [], "conserving": []}
     for el in elements:
         roles.setdefault(el.role, []).append(el.name)
