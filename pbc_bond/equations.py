@@ -334,9 +334,13 @@ class _BatchContext(_Setters):
         if name not in self.first.parameters:
             raise _NotBatchable
         spec = self.first.parameters[name]
-        values = [el.value_of(name) for el in self.els]
+        default = spec.default
+        values = [el.values.get(name, default) for el in self.els]
+        if default is None and any(v is None for v in values):
+            values = [el.value_of(name) for el in self.els]  # raises, naming the element
         names = [f"{el.name}.{name}" for el in self.els]
-        if all(isinstance(v, (int, float)) for v in values):
+        kinds = {type(v) for v in values}
+        if kinds <= {int, float} or all(isinstance(v, (int, float)) for v in values):
             expr = cs.SX.sym(f"{self.tag}.{name}", self.k)
             self.staged_params.append((expr, names, [float(v) for v in values], spec.bounds, spec.unit, expr))
         elif all(isinstance(v, (cs.SX, cs.MX)) for v in values):
@@ -536,38 +540,41 @@ class _Builder:
 
     def run_laws(self, batch: bool) -> None:
         elements = list(self.g.elements.values())
-        groups: dict[Hashable, list[Element]] = {}
+        n = len(elements)
+        groups: dict[Hashable, list[int]] = {}  # key -> element indices
         group_slots: dict[Hashable, list[tuple]] = {}
-        keys: dict[str, Hashable] = {}
+        key_of: list[Hashable | None] = [None] * n
         if batch:
-            for el in elements:
+            for i, el in enumerate(elements):
                 hit = self.batch_key(el)
                 if hit is not None:
                     key, slots = hit
                     if key in groups:
-                        groups[key].append(el)
+                        groups[key].append(i)
                         group_slots[key].append(slots)
                     else:
-                        groups[key], group_slots[key] = [el], [slots]
-                    keys[el.name] = key
-        done: set[str] = set()
-        for el in elements:
-            if el.name in done:
+                        groups[key], group_slots[key] = [i], [slots]
+                    key_of[i] = key
+        done = bytearray(n)
+        for i, el in enumerate(elements):
+            if done[i]:
                 continue
-            key = keys.get(el.name)
-            group = groups.get(key, []) if key is not None else []
-            if len(group) >= BATCH_MIN:
+            key = key_of[i]
+            members = groups[key] if key is not None else ()
+            if len(members) >= BATCH_MIN:
+                group = [elements[j] for j in members]
                 ctx = _BatchContext(self, group, f"batch{len(self.state_blocks)}_{el.name}", group_slots[key])
                 try:
                     el.law(ctx)
                     ctx.commit()
-                    done.update(ctx.names)
+                    for j in members:
+                        done[j] = 1
                     continue
                 except _NotBatchable:
-                    for g in group:  # element by element, never again as a batch
-                        keys.pop(g.name, None)
+                    for j in members:  # element by element, never again as a batch
+                        key_of[j] = None
             el.law(_Context(self, el))
-            done.add(el.name)
+            done[i] = 1
 
 
 def _value_kind(v) -> str:
