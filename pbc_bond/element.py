@@ -62,10 +62,11 @@ def _interned(port: Port) -> Port:
 def port(name: str, domain: Domain) -> Port:
     """The shared :class:`Port` ``(name, domain)`` (what ``Port(name, domain)`` gives, without
     creating a new one each time)."""
-    hit = _PORTS.get((name, id(domain)))
-    if hit is not None and hit.domain is domain:
-        return hit
-    return _interned(Port(name, domain))
+    key = (name, id(domain))
+    hit = _PORTS.get(key)
+    if hit is None or hit.domain is not domain:
+        hit = _PORTS[key] = Port(name, domain)
+    return hit
 
 
 @dataclass(frozen=True)
@@ -205,10 +206,11 @@ class Element:
         self._ports_cache = None
 
     def _port_added(self, port: Port) -> None:
-        """Keep the cached port dict in step with one new port (cheaper than rebuilding it)."""
+        """Keep the cached port dict in step with one new port (cheaper than rebuilding it);
+        ``port`` must come from :func:`port` (shared)."""
         cache = self._ports_cache
         if cache is not None:
-            cache[port.name] = _interned(port)
+            cache[port.name] = port
 
     def __copy__(self) -> "Element":
         new = object.__new__(type(self))
