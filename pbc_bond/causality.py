@@ -84,21 +84,24 @@ def assign_causality(graph: BondGraph) -> Causality:
     return result
 
 
-def _overrides(el: Element, hook: str) -> bool:
-    """Whether ``el``'s class overrides the :class:`Element` hook ``hook`` (the base hooks
-    return nothing: elements that keep them need no visit in that SCAP step)."""
-    key = (type(el), hook)
-    hit = _OVERRIDES.get(key)
-    if hit is None:
-        hit = _OVERRIDES[key] = getattr(type(el), hook) is not getattr(Element, hook)
-    return hit
+_HOOKS = ("fixed_causality", "preferred_causality", "arbitrary_causality", "propagate")
+_CLASS_HOOKS: dict[type, tuple[bool, ...]] = {}
 
 
-_OVERRIDES: dict[tuple[type, str], bool] = {}
-
-
-def _with_hook(elements, hook: str) -> list:
-    return [el for el in elements if _overrides(el, hook)]
+def _with_hooks(elements) -> dict[str, list[Element]]:
+    """For each SCAP hook, the elements (in graph order) whose class overrides the
+    :class:`Element` default (the defaults return nothing: those elements need no visit)."""
+    out: dict[str, list[Element]] = {h: [] for h in _HOOKS}
+    lists = [out[h] for h in _HOOKS]
+    for el in elements:
+        cls = type(el)
+        flags = _CLASS_HOOKS.get(cls)
+        if flags is None:
+            flags = _CLASS_HOOKS[cls] = tuple(getattr(cls, h) is not getattr(Element, h) for h in _HOOKS)
+        for want, lst in zip(flags, lists):
+            if want:
+                lst.append(el)
+    return out
 
 
 def _scap(graph: BondGraph) -> Causality:
@@ -110,7 +113,8 @@ def _scap(graph: BondGraph) -> Causality:
     queue: deque[str] = deque()
     pending: set[str] = set()
     elements = graph.elements
-    ruled = {el.name: None for el in _with_hook(elements.values(), "propagate")}  # (ordered, for the final check)
+    hooked = _with_hooks(elements.values())
+    ruled = {el.name for el in hooked["propagate"]}
     bond_at = graph._connected
     setter = result.effort_setter
 
@@ -164,13 +168,13 @@ def _scap(graph: BondGraph) -> Causality:
                     set_port((name, p), c, why)
 
     # 1. fixed causalities
-    for el in _with_hook(elements.values(), "fixed_causality"):
+    for el in hooked["fixed_causality"]:
         for p, c in el.fixed_causality().items():
             set_port(PortRef(el.name, p), c, ("fixed", el.name, el.kind))
             propagate()
     propagate()
     # 2. storages, preferred integral causality
-    for el in _with_hook(elements.values(), "preferred_causality"):
+    for el in hooked["preferred_causality"]:
         pref = el.preferred_causality()
         for p, c in pref.items():
             ref = PortRef(el.name, p)
@@ -181,7 +185,7 @@ def _scap(graph: BondGraph) -> Causality:
             set_port(ref, c, ("storage", el.name, el.kind))
             propagate()
     # 3. resistors
-    for el in _with_hook(elements.values(), "arbitrary_causality"):
+    for el in hooked["arbitrary_causality"]:
         for p, c in el.arbitrary_causality().items():
             ref = PortRef(el.name, p)
             if ref not in port_c:
