@@ -290,13 +290,19 @@ class Element:
 def exactly_one(ports: list[str], assigned: dict[str, str | None], special: str, element: str,
                 what: str) -> dict[str, str]:
     """Propagation rule "exactly one port has causality ``special``" (0- and 1-junctions)."""
-    other = opposite(special)
-    specials = [p for p in ports if assigned[p] == special]
-    if len(specials) > 1:
-        raise CausalConflict(f"{what} of '{element}' is imposed by more than one bond (ports {specials})")
-    free = [p for p in ports if assigned[p] is None]
-    if len(specials) == 1:
-        return {p: other for p in free}
+    strong = None
+    free = []
+    for p in ports:  # (one pass: SCAP applies this rule ~100 000 times on a large ladder)
+        c = assigned[p]
+        if c is None:
+            free.append(p)
+        elif c == special:
+            if strong is not None:
+                specials = [q for q in ports if assigned[q] == special]
+                raise CausalConflict(f"{what} of '{element}' is imposed by more than one bond (ports {specials})")
+            strong = p
+    if strong is not None:
+        return dict.fromkeys(free, opposite(special))
     if not free:
         raise CausalConflict(f"nothing imposes the {what} of '{element}' (ports {ports})")
     if len(free) == 1:
