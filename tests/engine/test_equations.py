@@ -117,3 +117,30 @@ def test_batched_storages_in_derivative_causality_merge_like_one_capacitor():
     v = res.effort("C0", "p")
     assert np.allclose(v, 1 - np.exp(-res.t / tau), atol=1e-7)
     assert res.ledger().relative_closure < 1e-6
+
+
+def test_an_out_of_range_parameter_inside_a_batch_is_named():
+    """The range check indexes batched parameters: the message names the one element."""
+    g = ladder(6)
+    g.set_param("C3.c", -1e-3)
+    m = Model(g)
+    with pytest.raises(Exception, match=r"'C3\.c' = -0\.001 .* outside its allowed range"):
+        m.parameters()
+
+
+def test_ports_are_shared_and_bonds_know_their_dimension():
+    from pbc_bond.components.pneumatic import GasVolume, Orifice
+    from pbc_bond.domains import GENERIC, THERMOFLUID
+    from pbc_bond.element import Port, port
+
+    g = ladder(3)
+    assert g.element("C0").ports["p"] is g.element("C2").ports["p"]  # one object per (name, domain)
+    assert port("p", ELECTRICAL) == Port("p", ELECTRICAL) and port("p", ELECTRICAL) is port("p", ELECTRICAL)
+    assert port("p", ELECTRICAL) is not port("p", GENERIC)
+    assert all(b.dim == 1 and b.scalar for b in g.bonds)
+    assert ELECTRICAL.scalar and not THERMOFLUID.scalar and THERMOFLUID.dim == 2
+    f = BondGraph("fluid")
+    f.add(GasVolume("a", ("out",), V0=1e-6, p0=2e5, T0=293.0), Orifice("o", area=1e-6),
+          GasVolume("b", ("in",), V0=1e-6, p0=1e5, T0=293.0))
+    bond = f.connect("a.out", "o.a")
+    assert bond.dim == 2 and not bond.scalar
