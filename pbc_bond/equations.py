@@ -133,7 +133,14 @@ class _Vars:
         self.names = names
         self.n = n
         self.W = cs.SX.sym("bondvar", n)
+        self._prefix = "bondvar_"  # (casadi names the entries of W bondvar_0, bondvar_1, ...)
         self._cache: dict[VarKey, cs.SX] = {}
+
+    def indices_in(self, expr: cs.SX) -> list[int]:
+        """Indices in :attr:`W` of the bond variables ``expr`` depends on (from the names of its
+        symbols, ``bondvar_<i>``: linear in the size of ``expr``, not of W)."""
+        prefix = self._prefix
+        return [int(n[len(prefix):]) for n in (v.name() for v in cs.symvar(expr)) if n.startswith(prefix)]
 
     def slot(self, key: VarKey) -> tuple[int, int]:
         """``(offset, dim)`` of one bond variable in :attr:`W`."""
@@ -285,6 +292,8 @@ class _BatchContext(_Setters):
         self.tag = tag
         self._params: dict[str, cs.SX] = {}
         self._idx_cache: dict[tuple[str, str], list[int]] = {}
+        self._first: dict[int, tuple[str, str]] | None = None
+        self._idx_arrays: dict[tuple[str, str], np.ndarray] = {}
         if slots is not None:  # port_slot entries per element, in port order (from batch_key)
             for i, pname in enumerate(self.first.ports):
                 column = [sl[i] for sl in slots]
@@ -376,6 +385,25 @@ class _BatchContext(_Setters):
 
     ref = dissipation = integral = output = event = _refuse
 
+    def _dependencies(self, idx: list[int], x: cs.SX) -> tuple[np.ndarray, np.ndarray] | None:
+        """Edges (defining variable, defined variable) of the definitions ``W[idx] = x``.
+
+        A batched law is elementwise and reads only its own elements' ports, so row ``j``
+        depends on element ``j``'s port variables exactly as row 0 does on element 0's: the
+        Jacobian sparsity of row 0 alone gives the pattern for all ``k`` rows.  None if row 0
+        reads a variable that is not one of element 0's (then the full sparsity is used)."""
+        cols = self.b.vars.indices_in(x[0])
+        if not cols:
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        if self._first is None:  # element 0's variable -> (port, var), and the index arrays
+            self._first = {lst[0]: key for key, lst in self._idx_cache.items()}
+            self._idx_arrays = {key: np.asarray(lst, dtype=np.int64) for key, lst in self._idx_cache.items()}
+        keys = [self._first.get(c) for c in cols]
+        if None in keys:
+            return None
+        src = np.concatenate([self._idx_arrays[key] for key in keys])
+        return src, np.tile(np.asarray(idx, dtype=np.int64), len(keys))
+
     def commit(self) -> None:
         b = self.b
         for idx, x, derivative in self.staged_defs:
@@ -389,7 +417,7 @@ class _BatchContext(_Setters):
             b.param_checks.append((names, expr, bounds, unit))
         who = [el.name for el in self.els]
         for idx, x, derivative in self.staged_defs:
-            b.add_definition(idx, x, who, derivative)
+            b.add_definition(idx, x, who, derivative, None if derivative else self._dependencies(idx, x))
         for blk in self.staged_states:
             b.add_states(blk)
         for x in self.staged_energy:
@@ -408,6 +436,9 @@ class _Builder:
         self.def_idx: list[list[int]] = []
         self.def_expr: list[cs.SX] = []
         self.def_who: list[list[str]] = []
+        #: per definition block, its dependency edges (defining variable, defined variable) in W
+        #: when a batch knew them, else None (then the Jacobian sparsity finds them)
+        self.def_deps: list[tuple[np.ndarray, np.ndarray] | None] = []
         self.deriv_idx: list[list[int]] = []
         self.deriv_expr: list[cs.SX] = []
         self.deriv_who: list[list[str]] = []
@@ -441,7 +472,8 @@ class _Builder:
     def causality_of(self, element: str, port: str) -> str:
         return EFFORT_OUT if (element, port) in self.effort_out else FLOW_OUT
 
-    def add_definition(self, idx: list[int], expr: cs.SX, who: list[str], derivative: bool) -> None:
+    def add_definition(self, idx: list[int], expr: cs.SX, who: list[str], derivative: bool,
+                       deps: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         self.status[idx] = 2 if derivative else 1
         if derivative:
             self.deriv_idx.append(idx)
@@ -451,6 +483,7 @@ class _Builder:
             self.def_idx.append(idx)
             self.def_expr.append(expr)
             self.def_who.append(who if len(who) == len(idx) else who * len(idx))
+            self.def_deps.append(deps)
 
     def add_states(self, block: _StateBlock) -> None:
         nb = len(self.state_blocks)
@@ -641,24 +674,51 @@ def _tear(graph: nx.DiGraph) -> list:
             work.remove_edges_from(list(work.in_edges(best)))
 
 
-def _substitution_order(vars_: _Vars, def_rows_var: np.ndarray, vdef: cs.SX) -> tuple[list[int], list[int]]:
+def _dependency_edges(vars_: _Vars, def_rows_var: np.ndarray, vdef: cs.SX,
+                      blocks: list[tuple[list[int], cs.SX, tuple[np.ndarray, np.ndarray] | None]] | None = None,
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """Edges (row it depends on, row) between the definitions ``W[def_rows_var] = vdef``.
+
+    From the edges batches already know (``blocks``: per definition block its variables,
+    expressions and edges or None) and the Jacobian sparsity of the other definitions (of all
+    of them without ``blocks``).
+    """
+    row_of = np.full(vars_.n, -1, dtype=np.int64)
+    row_of[def_rows_var] = np.arange(len(def_rows_var))
+    srcs, dsts = [], []
+    unknown = [(idx, x) for idx, x, deps in blocks if deps is None] if blocks is not None else None
+    if blocks is not None:
+        for _, _, deps in blocks:
+            if deps is not None:
+                srcs.append(row_of[deps[0]])
+                dsts.append(row_of[deps[1]])
+    if unknown is None or unknown:
+        expr = vdef if unknown is None else _cat([x for _, x in unknown])
+        var = def_rows_var if unknown is None else np.array([i for idx, _ in unknown for i in idx], dtype=np.int64)
+        rows, cols = cs.jacobian_sparsity(expr, vars_.W).get_triplet()
+        rows, cols = np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64)
+        srcs.append(row_of[cols] if len(cols) else np.zeros(0, dtype=np.int64))
+        dsts.append(row_of[var[rows]] if len(rows) else np.zeros(0, dtype=np.int64))
+    src = np.concatenate(srcs) if srcs else np.zeros(0, dtype=np.int64)
+    dst = np.concatenate(dsts) if dsts else np.zeros(0, dtype=np.int64)
+    keep = src >= 0
+    return src[keep], dst[keep]
+
+
+def _substitution_order(vars_: _Vars, def_rows_var: np.ndarray, vdef: cs.SX,
+                        blocks: list[tuple[list[int], cs.SX, tuple[np.ndarray, np.ndarray] | None]] | None = None,
+                        ) -> tuple[list[int], list[int]]:
     """Rows of the definitions in an order where each depends only on earlier ones, and the
     rows torn out of algebraic loops.
 
-    Kahn's algorithm on the Jacobian sparsity of the definitions settles every row that is not
-    on or behind a cycle (all of them, in a graph without algebraic loops); the rest, usually
-    few, are torn and sorted with networkx.
+    Kahn's algorithm on the :func:`_dependency_edges` settles every row that is not on or
+    behind a cycle (all of them, in a graph without algebraic loops); the rest, usually few,
+    are torn and sorted with networkx.
     """
     n_def = len(def_rows_var)
     if n_def == 0:
         return [], []
-    row_of = np.full(vars_.n, -1, dtype=np.int64)
-    row_of[def_rows_var] = np.arange(n_def)
-    rows, cols = cs.jacobian_sparsity(vdef, vars_.W).get_triplet()
-    rows, cols = np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64)
-    src = row_of[cols] if len(cols) else np.zeros(0, dtype=np.int64)
-    keep = src >= 0
-    src, dst = src[keep], rows[keep]
+    src, dst = _dependency_edges(vars_, def_rows_var, vdef, blocks)
     order_e = np.argsort(src, kind="stable")
     succ = dst[order_e].tolist()
     ptr = np.concatenate([[0], np.cumsum(np.bincount(src, minlength=n_def))]).tolist()
@@ -785,7 +845,7 @@ def _generate(graph: BondGraph, caus: Causality, batch: bool) -> DAE:
     # substitution order of the definitions; algebraic loops torn
     def_var = np.array([i for idx in b.def_idx for i in idx], dtype=np.int64)
     VDEF = _cat(b.def_expr)
-    order, tear_rows = _substitution_order(V, def_var, VDEF)
+    order, tear_rows = _substitution_order(V, def_var, VDEF, list(zip(b.def_idx, b.def_expr, b.def_deps)))
 
     # targets of the substitution
     for blk in b.state_blocks:

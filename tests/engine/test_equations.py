@@ -144,3 +144,21 @@ def test_ports_are_shared_and_bonds_know_their_dimension():
           GasVolume("b", ("in",), V0=1e-6, p0=1e5, T0=293.0))
     bond = f.connect("a.out", "o.a")
     assert bond.dim == 2 and not bond.scalar
+
+
+@pytest.mark.parametrize("graph", [ladder(5), *[random_graph(s) for s in range(12)]], ids=lambda g: g.name)
+def test_batch_dependency_patterns_equal_the_jacobian_sparsity(graph):
+    """Batches give their definitions' dependencies from row 0's pattern; the edges must be
+    exactly those of the full Jacobian sparsity."""
+    from pbc_bond import assign_causality
+    from pbc_bond.equations import _Builder, _cat, _dependency_edges
+
+    b = _Builder(graph, assign_causality(graph))
+    b.run_laws(batch=True)
+    def_var = np.array([i for idx in b.def_idx for i in idx], dtype=np.int64)
+    vdef = _cat(b.def_expr)
+    known = _dependency_edges(b.vars, def_var, vdef, list(zip(b.def_idx, b.def_expr, b.def_deps)))
+    full = _dependency_edges(b.vars, def_var, vdef)
+    assert sorted(zip(*map(list, known))) == sorted(zip(*map(list, full)))
+    if graph.name.startswith("ladder"):
+        assert any(d is not None and len(d[0]) for d in b.def_deps)  # the fast path was taken
