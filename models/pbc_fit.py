@@ -32,6 +32,10 @@ BOUNDS = {"b": (0.0, 2.0), "A_leak": (0.1e-6, 20e-6), "e_ceiling": (0.05, 1.0), 
 START = {"b": 0.26, "A_leak": None, "e_ceiling": None, "A_inlet": None}  # None: the model's default value
 ROWS = ("recommended", "all80", "all")
 T_EVENT = 0.4  # s, one reclamation event from rest (as pbc_prototype.run_event)
+#: integrator step bound for fits and scans.  Without it, one 0.4 s integration at b = 0.23,
+#: L2 = 104.1 mm ran out of steps (CV_TOO_MUCH_WORK between 0.3 and 0.4 s: the step grown in the
+#: quiet settling phase).  With it, 135 of 135 scan runs pass, and 26 % faster.
+MAX_STEP = 1e-3
 
 _JIT_MODEL: list[Model] = []
 
@@ -88,7 +92,7 @@ def fit_prototype(params=("b",), rows: str = "all80", jit: bool = True, verbose:
     """
     m = fit_model(jit)
     return fit(m, estimate_spec(m, params), experiments(rows), rtol=1e-7, atol=1e-7, verbose=verbose,
-               progress=progress)
+               progress=progress, max_step=MAX_STEP)
 
 
 def brute_force_scan(b_values: np.ndarray, rows: str = "all80", fixed: dict | None = None,
@@ -99,7 +103,7 @@ def brute_force_scan(b_values: np.ndarray, rows: str = "all80", fixed: dict | No
     """
     m = fit_model(jit)
     names = ["b", *sorted(fixed or {})]
-    R, _, _ = residual_function(m, names, experiments(rows))
+    R, _, _ = residual_function(m, names, experiments(rows), max_step=MAX_STEP)
     grid = np.vstack([np.asarray(b_values, float)] + [np.full(len(b_values), fixed[k]) for k in sorted(fixed or {})])
     res = np.array(R.map(grid.shape[1], "thread", 2)(grid))
     return 0.5 * np.sum(res**2, axis=0)
@@ -215,7 +219,7 @@ def recovery_trials(trials: int = 50, true: dict | None = None, noise: float = 0
             exps.append(Experiment(f"L2_{r.L2_mm:.2f}", {"p_supply": p, "p_tank0": p, "L2": r.L2_mm * 1e-3},
                                    T_EVENT, [Measurement("tank.p", y, noise * dp, "delta")]))
         t0 = time.perf_counter()
-        res = fit(m, spec, exps, rtol=rtol, atol=rtol, sigma_known=True)
+        res = fit(m, spec, exps, rtol=rtol, atol=rtol, sigma_known=True, max_step=MAX_STEP)
         walls.append(time.perf_counter() - t0)
         if not res.success:
             failed.append((seed, res.status))

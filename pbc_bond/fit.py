@@ -259,7 +259,7 @@ def _single_shooting(model: Model, names: list[str], scale: np.ndarray, theta: c
 
 def residual_function(model: Model, names: Sequence[str], experiments: Sequence[Experiment],
                       rtol: float = 1e-7, atol: float = 1e-7, parallel: str = "thread",
-                      workers: int = 2) -> tuple[cs.Function, np.ndarray, np.ndarray]:
+                      workers: int = 2, max_step: float | None = None) -> tuple[cs.Function, np.ndarray, np.ndarray]:
     """The fit's weighted residuals as a casadi Function of the parameters (SI).
 
     Returns ``(R, data, sigma)`` with ``R(theta) = (model(theta) - data) / sigma``: the very
@@ -267,7 +267,7 @@ def residual_function(model: Model, names: Sequence[str], experiments: Sequence[
     """
     names = list(names)
     theta = cs.MX.sym("theta", len(names))
-    o = SolverOptions(rtol, atol, 200000, None, False)
+    o = SolverOptions(rtol, atol, 200000, max_step, False)
     vals, ordered, _ = _single_shooting(model, names, np.ones(len(names)), theta, experiments, o,
                                         parallel, workers)
     d = np.concatenate([m.data() for e in ordered for m in e.measurements])
@@ -280,7 +280,7 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
         method: str = "single_shooting", n_intervals: int = 20, rtol: float = 1e-7, atol: float = 1e-7,
         sigma_known: bool = False, parallel: str = "thread", workers: int = 2,
         ipopt: Mapping[str, object] | None = None, max_iter: int = 100, verbose: bool = False,
-        stop_step_se: float = 0.01, progress=None) -> FitResult:
+        stop_step_se: float = 0.01, progress=None, max_step: float | None = None) -> FitResult:
     """Estimate parameters by weighted least squares.
 
     Parameters
@@ -300,6 +300,11 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
     progress : callable, optional
         Single shooting: called after every IPOPT iteration as
         ``progress(iteration, {name: value}, objective, step_over_se)``.
+    max_step : float, optional
+        Largest integrator step (s).  The fit's integrations run without the ledger
+        quadratures, whose error control otherwise keeps steps short.  On a model with sudden
+        events after quiet phases (the PBC's ball crossing its vent), an unbounded step can grow
+        in a quiet phase and then fail at the next event (CV_TOO_MUCH_WORK).
     sigma_known : bool
         If True the sigmas are true noise levels (covariance ``(J^T J)^-1``); otherwise they are
         weights and the covariance is scaled by ``RSS / (n - n_par)``.
@@ -329,7 +334,7 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
             model.check(p)
     scale = np.where(np.abs(start) > 0, np.abs(start), np.where(hi > 0, hi, 1.0))
     theta = cs.MX.sym("theta", len(names))
-    o = SolverOptions(rtol, atol, 200000, None, False)
+    o = SolverOptions(rtol, atol, 200000, max_step, False)
 
     if method not in ("single_shooting", "multiple_shooting"):
         raise ParameterError(f"fit: method must be single_shooting|multiple_shooting, not {method!r}")

@@ -64,3 +64,15 @@ def test_a_fit_that_fails_inside_ipopt_is_reported_not_raised(monkeypatch, capsy
     assert "mean_abs_err_vs_exp_pct" not in out
     assert main(["fit", "--params", "b,A_inlet", "--quiet"]) == 1
     assert "no interval" in capsys.readouterr().out
+
+
+def test_the_fit_objective_evaluates_where_an_unbounded_step_ran_out_of_steps(tmp_path, monkeypatch):
+    """b = 0.23 on all 80 psig rows: with an unbounded integrator step the 104.1 mm run
+    exhausted 200 000 steps (CV_TOO_MUCH_WORK); the fits and scans bound the step."""
+    import numpy as np
+
+    from pbc_bond.models import pbc_fit as pf
+
+    monkeypatch.chdir(tmp_path)  # (JIT sources)
+    f = pf.brute_force_scan(np.array([0.23, 0.26]))
+    assert np.all(np.isfinite(f)) and f[0] > 0 and f[1] > 0
