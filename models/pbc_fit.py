@@ -22,6 +22,7 @@ import time
 import numpy as np
 
 from pbc_bond import Model
+from pbc_bond.errors import SolverError
 from pbc_bond.fit import Experiment, FitResult, Measurement, fit, residual_function
 from pbc_bond.units import psig_to_pa
 
@@ -105,7 +106,18 @@ def brute_force_scan(b_values: np.ndarray, rows: str = "all80", fixed: dict | No
     names = ["b", *sorted(fixed or {})]
     R, _, _ = residual_function(m, names, experiments(rows), max_step=MAX_STEP)
     grid = np.vstack([np.asarray(b_values, float)] + [np.full(len(b_values), fixed[k]) for k in sorted(fixed or {})])
-    res = np.array(R.map(grid.shape[1], "thread", 2)(grid))
+    try:
+        res = np.array(R.map(grid.shape[1], "thread", 2)(grid))
+    except RuntimeError:
+        for j in range(grid.shape[1]):  # name the grid point whose integration failed
+            try:
+                R(grid[:, j])
+            except RuntimeError as exc:
+                raise SolverError(f"brute_force_scan: the event simulations failed at "
+                                  f"{dict(zip(names, grid[:, j].tolist()))} (rows {rows!r}; casadi "
+                                  "printed the integrator's reason above); a smaller MAX_STEP "
+                                  "or a narrower grid may help") from exc
+        raise
     return 0.5 * np.sum(res**2, axis=0)
 
 
