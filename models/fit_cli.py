@@ -44,8 +44,8 @@ def main(args) -> int:
         print(f"  {n} = {out['estimate'][n]:.6g}  (95 % CI {lo:.6g} .. {hi:.6g}, se {out['std_error'][n]:.3g})")
     if args.plot:
         print(f"plot written to {args.plot}")
-    if "mean_abs_err_vs_exp_pct" in out:
-        e = out["mean_abs_err_vs_exp_pct"]
+    e = out["mean_abs_err_vs_exp_pct"]
+    if e["all"] is not None:
         print(f"mean |(Exp-Sim)/Sim| after the fit: recommended {e['recommended']:.2f} % (thesis 4.04 %), "
               f"all {e['all']:.2f} % (thesis 12.05 %)")
     return 0 if out["success"] else 1

@@ -150,8 +150,8 @@ def fit_report(params=("b",), rows: str = "all80", jit: bool = True, progress=No
     if "b" in est:
         out["b"] = est["b"]
         out["ci95"] = out["ci95_all"]["b"]
-    if res.success:
-        out["mean_abs_err_vs_exp_pct"] = errors_after_fit(est)
+    # (null errors for a failed fit: the keys stay, the numbers would describe no fit)
+    out["mean_abs_err_vs_exp_pct"] = errors_after_fit(est) if res.success else {"recommended": None, "all": None}
     return out
 
 

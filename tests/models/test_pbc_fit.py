@@ -61,7 +61,7 @@ def test_a_fit_that_fails_inside_ipopt_is_reported_not_raised(monkeypatch, capsy
     out = json.loads(capsys.readouterr().out)
     assert out["success"] is False and "CV_ERR_FAILURE" in out["status"]
     assert out["ci95"] is None and out["ci95_all"]["A_inlet"] is None and out["std_error"]["b"] is None
-    assert "mean_abs_err_vs_exp_pct" not in out
+    assert out["mean_abs_err_vs_exp_pct"] == {"recommended": None, "all": None}
     assert main(["fit", "--params", "b,A_inlet", "--quiet"]) == 1
     assert "no interval" in capsys.readouterr().out
 
