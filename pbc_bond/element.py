@@ -49,24 +49,24 @@ class Port(NamedTuple):
 _PORTS: dict[tuple[str, int], Port] = {}
 
 
-def _interned(port: Port) -> Port:
+def _shared(name: str, domain: Domain) -> Port | None:
+    hit = _PORTS.get((name, id(domain)))
+    return hit if hit is not None and hit.domain is domain else None
+
+
+def _interned(p: Port) -> Port:
     """One shared :class:`Port` per (name, domain): ports are immutable, and a 10 000-section
     graph would otherwise keep 100 000 equal ones alive for the garbage collector to scan."""
-    key = (port.name, id(port.domain))
-    hit = _PORTS.get(key)
-    if hit is None or hit.domain is not port.domain:
-        hit = _PORTS[key] = port
+    hit = _shared(p.name, p.domain)
+    if hit is None:
+        hit = _PORTS[(p.name, id(p.domain))] = p
     return hit
 
 
 def port(name: str, domain: Domain) -> Port:
     """The shared :class:`Port` ``(name, domain)`` (what ``Port(name, domain)`` gives, without
     creating a new one each time)."""
-    key = (name, id(domain))
-    hit = _PORTS.get(key)
-    if hit is None or hit.domain is not domain:
-        hit = _PORTS[key] = Port(name, domain)
-    return hit
+    return _shared(name, domain) or _interned(Port(name, domain))
 
 
 @dataclass(frozen=True)
