@@ -275,8 +275,10 @@ class Element:
         """What must be equal for elements of this class to share one vectorised law call.
 
         ``None`` (the default): the law is always called element by element.  A class whose
-        law is elementwise (casadi operations only, no Python branching on values) returns
-        a hashable of whatever changes the law's structure (which optional laws are set...);
+        law is elementwise (casadi operations only, no Python branching on values, row ``j``
+        of every output depending on row ``j`` of the inputs alone: the engine derives a
+        batch's dependencies from its first row) returns a hashable of whatever changes the
+        law's structure (which optional laws are set...);
         the engine adds the causality, bond orientations and parameter kinds.  A subclass
         that overrides :meth:`law` is never batched through its parent's signature.
         """

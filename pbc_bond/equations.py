@@ -20,7 +20,10 @@ and a graph of 10 000 sections has 10^5 bond variables:
   generic elements) and share it, their causality, bond orientations and parameter kinds
   are *batched*: their law is called once, with vectors for ports, parameters and states.
   A law that asks a batch for something it cannot vectorise (a reference, an event, ...)
-  is simply called element by element instead.
+  is simply called element by element instead;
+* because a batched law is elementwise and reads only its own elements' ports, the
+  dependencies of a batch's definitions follow from the symbols of its first row; the
+  Jacobian sparsity is computed only for the definitions made element by element.
 """
 from __future__ import annotations
 
