@@ -393,8 +393,9 @@ class _BatchContext(_Setters):
 
         A batched law is elementwise and reads only its own elements' ports, so row ``j``
         depends on element ``j``'s port variables exactly as row 0 does on element 0's: the
-        Jacobian sparsity of row 0 alone gives the pattern for all ``k`` rows.  None if row 0
-        reads a variable that is not one of element 0's (then the full sparsity is used)."""
+        bond variables in row 0's expression give the pattern for all ``k`` rows.  None if
+        row 0 reads a variable that is not one of element 0's (then the Jacobian sparsity of
+        the block is used)."""
         cols = self.b.vars.indices_in(x[0])
         if not cols:
             return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
