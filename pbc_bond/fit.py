@@ -36,10 +36,6 @@ from .simulate import Model, SolverOptions
 FORWARD = {"ad_weight": 0, "ad_weight_sp": 0}
 
 
-#: a sensitivity run that fails is repeated once with tolerances this much tighter
-RETRY_TOL_FACTOR = 1e-2
-
-
 def _fwd_jacobian(expr: cs.MX, arg: cs.MX) -> cs.MX:
     """Jacobian by forward directional derivatives (one per parameter): forward CVODES
     sensitivities, never an adjoint run, whatever the output count."""
@@ -387,14 +383,8 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
         # least squares on theta alone: f, its gradient J^T r and the Gauss-Newton Hessian J^T J
         # come from one forward-sensitivity run (an oracle); no adjoint integrations, and no
         # lifted residual constraints for the integrator's noise to spoil
-        def tighter() -> cs.Function:
-            o_t = SolverOptions(rtol * RETRY_TOL_FACTOR, atol * RETRY_TOL_FACTOR, 4 * o.max_num_steps, max_step, False)
-            ss_t, _, _ = _single_shooting(model, names, scale, theta, experiments, o_t, parallel, workers)
-            r_t = (ss_t - d) / s
-            return cs.Function("rj_tight", [theta], [r_t, _fwd_jacobian(r_t, theta)], FORWARD)
-
         oracle = _LeastSquaresOracle(r0, cs.Function("rj", [theta], [r_ss, _fwd_jacobian(r_ss, theta)], FORWARD),
-                                     sigma_known, lo / scale, hi / scale, retry=tighter)
+                                     sigma_known, lo / scale, hi / scale)
         keep = oracle.callbacks(len(names))
         if stop_step_se or progress is not None:
             # statistical stopping: once the Gauss-Newton step is below stop_step_se standard
@@ -451,16 +441,9 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
     xs = np.array(sol["x"]).ravel()
     est = xs[: len(names)] * scale
     th_s = xs[: len(names)]
-    if method == "single_shooting":
-        # (r, J) at the solution: cached from the last iteration, or computed (with the retry);
-        # one plain run for the values
-        try:
-            rv, J = oracle.rj(th_s)
-        except RuntimeError as exc:  # the sensitivities fail at the returned point: say so, no crash
-            return FitResult(names, xs[: len(names)] * scale, start, False,
-                             f"{status}; then the sensitivities failed at the returned point: "
-                             f"{str(exc).splitlines()[-1][:200]}", iters, wall, float(sol["f"]), np.zeros(0),
-                             np.zeros(0), d, log=buf.getvalue(), method=method)
+    if method == "single_shooting" and oracle._key is not None and np.array_equal(oracle._key, th_s):
+        # (r, J) at the solution are cached from the last iteration: one plain run for the values
+        rv, J = oracle.rj(th_s)
         mv = np.array(cs.Function("fval", [theta], [cs.vertcat(*ss_vals)])(th_s))
     else:
         fres = cs.Function("fres", [theta], [r_ss, cs.vertcat(*ss_vals), _fwd_jacobian(r_ss, theta)], FORWARD)
@@ -473,9 +456,6 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
                              np.zeros(0), d, log=buf.getvalue(), method=method)
     rv, mv = rv.ravel(), mv.ravel()
     success = bool(st.get("success", False))
-    if method == "single_shooting" and oracle.retried:
-        status += (f" ({oracle.retried} sensitivity run(s) failed and were repeated at rtol "
-                   f"{rtol * RETRY_TOL_FACTOR:g})")
     res = FitResult(names, est, start, success, status, iters, wall, float(sol["f"]), rv, mv, d,
                     log=buf.getvalue(), method=method)
     Jp = J / scale[None, :]
@@ -532,15 +512,12 @@ class _LeastSquaresOracle:
     """
 
     def __init__(self, r_fun: cs.Function, rj_fun: cs.Function, sigma_known: bool = False,
-                 lo: np.ndarray | None = None, hi: np.ndarray | None = None, retry=None) -> None:
+                 lo: np.ndarray | None = None, hi: np.ndarray | None = None) -> None:
         self.r_fun, self.rj_fun = r_fun, rj_fun
         self.sigma_known = sigma_known
         self.lo, self.hi = lo, hi  # bounds in the same (scaled) coordinates as theta
         self._key = None
         self._r = self._J = None
-        #: ``retry()`` builds the same (r, J) function at a tighter tolerance, used where a
-        #: sensitivity run fails; ``retried`` counts those points (reported in the fit's status)
-        self._retry_builder, self._retry_fun, self.retried = retry, None, 0
 
     def step_over_se(self, th: np.ndarray) -> float:
         """Largest |Gauss-Newton step| / standard error at ``th`` (inf if singular), over the
@@ -556,17 +533,7 @@ class _LeastSquaresOracle:
 
     def rj(self, th: np.ndarray):
         if self._key is None or not np.array_equal(th, self._key) or self._J is None:
-            try:
-                r, J = self.rj_fun(th)
-            except RuntimeError:
-                # forward-sensitivity runs of stiff, contact-rich models fail sporadically
-                # (CV_ERR_FAILURE) at points whose neighbours pass: once more, tighter
-                if self._retry_builder is None:
-                    raise
-                if self._retry_fun is None:
-                    self._retry_fun = self._retry_builder()
-                r, J = self._retry_fun(th)
-                self.retried += 1
+            r, J = self.rj_fun(th)
             self._key, self._r, self._J = th.copy(), np.array(r).ravel(), np.array(J)
         return self._r, self._J
 

@@ -117,28 +117,3 @@ def test_optimum_on_a_bound_is_reported_as_such():
     assert r.estimate[0] == pytest.approx(1.5, abs=1e-4 * (10.0 - 1.5))  # "at a bound" as fit defines it
     assert "at a bound: R.r" in r.status
     assert r.newton_step_over_se[0] == 0.0  # held at its bound, not counted as an unfinished step
-
-
-def test_a_failed_sensitivity_run_is_repeated_tighter_and_counted():
-    """The least-squares oracle repeats a failed (r, J) evaluation with the tighter function
-    the fit builds on demand, and counts it (the fit reports the count in its status)."""
-    from pbc_bond.fit import _LeastSquaresOracle
-
-    calls = {"tight_built": 0}
-
-    def failing(th):
-        raise RuntimeError('CVode returned "CV_ERR_FAILURE"')
-
-    def build_tight():
-        calls["tight_built"] += 1
-        return lambda th: (np.array([th[0] - 1.0]), np.array([[1.0]]))
-
-    o = _LeastSquaresOracle(lambda th: np.array([th[0] - 1.0]), failing, retry=build_tight)
-    r, J = o.rj(np.array([3.0]))
-    assert r.tolist() == [2.0] and J.tolist() == [[1.0]] and o.retried == 1
-    o.rj(np.array([3.0]))  # cached: no second run
-    o.rj(np.array([4.0]))
-    assert o.retried == 2 and calls["tight_built"] == 1  # the tight function is built once
-    bare = _LeastSquaresOracle(lambda th: th, failing)
-    with pytest.raises(RuntimeError):
-        bare.rj(np.array([1.0]))
