@@ -38,7 +38,6 @@ import numpy as np
 
 from ._gc import gc_paused
 from .causality import Causality, assign_causality
-from .domains import _product
 from .element import EFFORT_OUT, FLOW_OUT, Element, EventSpec
 from .errors import BondGraphError, CausalityError, ParameterError
 from .graph import Bond, BondGraph, PortRef
