@@ -26,6 +26,7 @@ VARIANTS = [
     ("e_ceiling=0.1", pp.PrototypeOptions(), {"e_ceiling": 0.1}),
     ("e_ceiling=0.9", pp.PrototypeOptions(), {"e_ceiling": 0.9}),
     ("drive=eq3", pp.PrototypeOptions(drive="eq3"), {}),
+    ("drive=eq18", pp.PrototypeOptions(drive="eq18"), {}),
 ]
 
 

@@ -13,7 +13,10 @@ Parameters the thesis itself calls uncertain, each with physical bounds:
 * ``e_ceiling`` — the ball/ceiling restitution, never measured: [0.05, 1];
 * ``A_inlet`` — the effective area of the inlet valve, "approximated using given manufacturer
   data (... flow coefficients)" (III, parameter sources): App. B takes 0.88 of the Bimba valve's
-  7 mm^2 orifice; bounded by [1, 7] mm^2, the orifice itself being the most it can pass.
+  7 mm^2 orifice; bounded by [1, 7] mm^2, the orifice itself being the most it can pass;
+* ``A_cv_max`` — the check valve's maximum effective area, 6.5 mm^2 from its C_v (App. B), on a
+  valve "modified to minimize dead volume" (III.A): [0.5, 11.82] mm^2, the upper bound the
+  seat's own cross-section pi r_cv^2 (Table 3-2's A_cscv).
 """
 from __future__ import annotations
 
@@ -29,8 +32,9 @@ from pbc_bond.units import psig_to_pa
 from . import pbc_prototype as pp
 from .thesis_data import table_3_3
 
-BOUNDS = {"b": (0.0, 2.0), "A_leak": (0.1e-6, 20e-6), "e_ceiling": (0.05, 1.0), "A_inlet": (1e-6, 7e-6)}
-START = {"b": 0.26, "A_leak": None, "e_ceiling": None, "A_inlet": None}  # None: the model's default value
+BOUNDS = {"b": (0.0, 2.0), "A_leak": (0.1e-6, 20e-6), "e_ceiling": (0.05, 1.0), "A_inlet": (1e-6, 7e-6),
+          "A_cv_max": (0.5e-6, 11.82e-6)}
+START = {"b": 0.26, "A_leak": None, "e_ceiling": None, "A_inlet": None, "A_cv_max": None}  # None: the model's default
 ROWS = ("recommended", "all80", "all")
 T_EVENT = 0.4  # s, one reclamation event from rest (as pbc_prototype.run_event)
 #: integrator step bound for fits and scans.  Without it, one 0.4 s integration at b = 0.23,

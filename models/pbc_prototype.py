@@ -71,6 +71,10 @@ class PrototypeOptions:
         in addition to any dead volume in the valve, tubing, or boost converter": one volume
         under the ball, all at supply pressure ("all volumes initiate at atmospheric pressure
         except for the discharging exhaust volume"), no restriction before the ball.
+        ``"eq18"``: eq 18 read literally, ``m_exhaust = A_exhaust psi(P_exhaust, P1)``: the
+        exhaust chamber feeds V1 through the solenoid's effective area alone; tubing 2 and the
+        bottom dead volumes belong to V1 (eq 3's "dead volume in the valve, tubing"), at
+        atmosphere, and the inlet area of Table 3-2, which no equation uses, is not applied.
     """
 
     cd_on: str = "geometric"
@@ -83,7 +87,7 @@ class PrototypeOptions:
 
 
 # graph-level (symbolic) parameters: can be swept and fitted without recompiling
-SYMBOLIC = ("p_supply", "p_tank0", "L2", "b", "A_leak", "A_vent", "A_sol", "A_inlet", "e_ceiling", "c_d")
+SYMBOLIC = ("p_supply", "p_tank0", "L2", "b", "A_leak", "A_vent", "A_sol", "A_inlet", "A_cv_max", "e_ceiling", "c_d")
 
 
 def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path = PARAMETER_FILE) -> BondGraph:
@@ -91,7 +95,7 @@ def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path =
 
     Graph-level parameters (SI): ``p_supply`` (supply pressure, absolute, also the initial
     exhaust pressure), ``p_tank0`` (initial tank pressure), ``L2``, ``b``, ``A_leak``,
-    ``A_vent``, ``A_sol``, ``A_inlet``, ``e_ceiling``, ``c_d``.
+    ``A_vent``, ``A_sol``, ``A_inlet``, ``A_cv_max``, ``e_ceiling``, ``c_d``.
     """
     P = parameters(parameter_file)
     v = lambda k: P[k].value
@@ -114,6 +118,8 @@ def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path =
     A_vent = g.param("A_vent", v("A_vent"), "m^2", (1e-7, math.pi * D**2 / 4), "total vent area (App. B)")
     A_sol = g.param("A_sol", v("A_sol"), "m^2", (1e-8, 1e-4), "effective solenoid area (from its C_v, eq 13)")
     A_inlet = g.param("A_inlet", v("A_inlet"), "m^2", (1e-8, 1e-4), "effective inlet area (from its C_v, eq 13)")
+    A_cv_max = g.param("A_cv_max", v("A_cv_max"), "m^2", (1e-8, 1e-4),
+                       "check valve's maximum effective area (App. B, from its C_v, eq 13)")
     e_ceiling = g.param("e_ceiling", v("e_ceiling"), "1", (0.01, 1.0), "ball/ceiling restitution")
     c_d = g.param("c_d", v("c_d"), "1", (0.05, 1.0), "discharge coefficient")
     if options.cd_on not in ("geometric", "all", "none"):
@@ -144,10 +150,12 @@ def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path =
     V_exhaust = math.pi / 4 * v("D_piston") ** 2 * v("L_piston") + A_tub * v("L_tubing1")
     V_tank = v("V_tank_vessel") + math.pi / 4 * v("D_adjuster") ** 2 * v("L_adjuster") + A_tub * v("L_tank_tubing")
 
-    if options.drive not in ("orifices", "eq3"):
-        raise ParameterError(f"option drive must be orifices|eq3, not {options.drive!r}")
+    if options.drive not in ("orifices", "eq3", "eq18"):
+        raise ParameterError(f"option drive must be orifices|eq3|eq18, not {options.drive!r}")
     eq3 = options.drive == "eq3"
     V1_0 = v("V_dead_bot") + V_bb + (V_exhaust + A_tub * v("L_tubing2") if eq3 else 0.0)
+    if options.drive == "eq18":  # tubing 2 is dead volume of V1 (eq 3's wording), fed through A_exhaust
+        V1_0 += A_tub * v("L_tubing2")
     k_stop = v("k_ball_stop")
     cell = ball_tube_cell(
         "cell", D=D, m_ball=m_ball, b=b, g_acc=v("g"), L1=v("L1"), h_vent=h, A_vent=A_vent,
@@ -163,7 +171,7 @@ def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path =
     A_cs = math.pi * r_cv**2
     m_cv = math.pi * v("R_disk") ** 2 * v("t_disk") * v("rho_disk")
     k_cv = v("k_cv")
-    x_max = v("A_cv_max") / (2 * math.pi * r_cv)
+    x_max = A_cv_max / (2 * math.pi * r_cv)
     k_cvs = v("k_cv_stop")
     valve = check_valve(
         "cv", r=r_cv, face_area=A_cs, m_disk=m_cv, k=k_cv, preload=v("P_crack") * A_cs,
@@ -174,7 +182,12 @@ def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path =
     )
     dyn = options.check_valve == "dynamic"
     g.add(GasVolume("tank", ("in",), wall=dyn, V0=V_tank, p0=p_tank0, T0=T0, **gas), cell, valve)
-    if not eq3:
+    if options.drive == "eq18":
+        g.add(GasVolume("exhaust", ("out",), V0=V_exhaust, p0=p_supply, T0=T0, **gas),
+              Orifice("solenoid", area=A_sol, cd=cd_eff, **gas))
+        g.connect("exhaust.out", "solenoid.a")
+        g.connect("solenoid.b", "cell.inlet")
+    elif not eq3:
         g.add(GasVolume("exhaust", ("out",), V0=V_exhaust, p0=p_supply, T0=T0, **gas),
               GasVolume("tubing2", ("in", "out"), V0=A_tub * v("L_tubing2"), p0=p_atm, T0=T0, **gas),
               Orifice("solenoid", area=A_sol, cd=cd_eff, **gas),

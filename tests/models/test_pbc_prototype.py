@@ -48,6 +48,20 @@ def test_eq3_drive_is_one_unrestricted_volume_under_the_ball(event):
     assert ev.ledger.relative_closure <= 1e-6
 
 
+def test_eq18_drive_feeds_V1_through_the_solenoid_alone(event):
+    """Option drive="eq18": the exhaust chamber -> A_exhaust -> V1, tubing 2 part of V1 at
+    atmosphere, no inlet orifice.  One restriction instead of two: a harder launch than the
+    default chain, a softer one than eq3; mass and energy balance."""
+    opt = pp.PrototypeOptions(drive="eq18")
+    g = pp.model(opt).graph
+    assert "solenoid" in g.elements and "inlet" not in g.elements and "tubing2" not in g.elements
+    ev = pp.run_event(SUPPLY, 0.09144, options=opt)
+    eq3 = pp.run_event(SUPPLY, 0.09144, options=pp.PrototypeOptions(drive="eq3"))
+    assert ev.result["cell.V1.p"][0] == pytest.approx(101325.0, rel=1e-3)
+    assert event.E_reclaimed < ev.E_reclaimed < eq3.E_reclaimed
+    assert ev.ledger.relative_closure <= 1e-6
+
+
 def test_upstroke_budget_the_drive_does_not_depend_on_L2():
     """The ball reaches the vent with the same energy whatever L2; the gas it must compress
     grows with L2, and at the long end the peak V2 pressure only just passes the supply's."""
