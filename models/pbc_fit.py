@@ -41,6 +41,11 @@ T_EVENT = 0.4  # s, one reclamation event from rest (as pbc_prototype.run_event)
 #: L2 = 104.1 mm ran out of steps (CV_TOO_MUCH_WORK between 0.3 and 0.4 s: the step grown in the
 #: quiet settling phase).  With it, 135 of 135 scan runs pass, and 26 % faster.
 MAX_STEP = 1e-3
+#: integrate each event in 8 segments of 50 ms (``fit(..., segment=)``): one unbroken 0.4 s
+#: integration now and then runs into ~10^5 tiny steps late in the settling phase and fails
+#: (CV_TOO_MUCH_WORK), e.g. at b = 0.25, A_inlet = 7 mm^2, A_cv_max = 3.75 mm^2 on the
+#: 70 psig 91.6 mm row.  Measured: 3 failures in ~2 400 grid integrations without, none with.
+SEGMENT = 0.05
 
 _JIT_MODEL: list[Model] = []
 
@@ -97,7 +102,7 @@ def fit_prototype(params=("b",), rows: str = "all80", jit: bool = True, verbose:
     """
     m = fit_model(jit)
     return fit(m, estimate_spec(m, params), experiments(rows), rtol=1e-7, atol=1e-7, verbose=verbose,
-               progress=progress, max_step=MAX_STEP)
+               progress=progress, max_step=MAX_STEP, segment=SEGMENT)
 
 
 def brute_force_scan(b_values: np.ndarray, rows: str = "all80", fixed: dict | None = None,
@@ -108,7 +113,7 @@ def brute_force_scan(b_values: np.ndarray, rows: str = "all80", fixed: dict | No
     """
     m = fit_model(jit)
     names = ["b", *sorted(fixed or {})]
-    R, _, _ = residual_function(m, names, experiments(rows), max_step=MAX_STEP)
+    R, _, _ = residual_function(m, names, experiments(rows), max_step=MAX_STEP, segment=SEGMENT)
     grid = np.vstack([np.asarray(b_values, float)] + [np.full(len(b_values), fixed[k]) for k in sorted(fixed or {})])
     try:
         res = np.array(R.map(grid.shape[1], "thread", 2)(grid))
@@ -119,7 +124,7 @@ def brute_force_scan(b_values: np.ndarray, rows: str = "all80", fixed: dict | No
             except RuntimeError as exc:
                 raise SolverError(f"brute_force_scan: the event simulations failed at "
                                   f"{dict(zip(names, grid[:, j].tolist()))} (rows {rows!r}; casadi "
-                                  "printed the integrator's reason above); a smaller MAX_STEP "
+                                  "printed the integrator's reason above); a smaller MAX_STEP or SEGMENT "
                                   "or a narrower grid may help") from exc
         raise
     return 0.5 * np.sum(res**2, axis=0)
@@ -235,7 +240,8 @@ def recovery_trials(trials: int = 50, true: dict | None = None, noise: float = 0
             exps.append(Experiment(f"L2_{r.L2_mm:.2f}", {"p_supply": p, "p_tank0": p, "L2": r.L2_mm * 1e-3},
                                    T_EVENT, [Measurement("tank.p", y, noise * dp, "delta")]))
         t0 = time.perf_counter()
-        res = fit(m, spec, exps, rtol=rtol, atol=rtol, sigma_known=True, max_step=MAX_STEP)
+        res = fit(m, spec, exps, rtol=rtol, atol=rtol, sigma_known=True, max_step=MAX_STEP,
+                  segment=SEGMENT)
         walls.append(time.perf_counter() - t0)
         if not res.success:
             failed.append((seed, res.status))

@@ -135,8 +135,12 @@ def _series_index(model: Model, name: str) -> tuple[str, int]:
     raise ParameterError(f"measurement '{name}' is not a state, output or quadrature of the model")
 
 
-def _grid(exp: Experiment) -> np.ndarray:
+def _grid(exp: Experiment, segment: float | None = None) -> np.ndarray:
+    """Output times of one experiment: 0, t_end, its sampling times and, with ``segment``, a
+    point at least every ``segment`` seconds (the integrator restarts at each output point)."""
     ts = [0.0, exp.t_end]
+    if segment:
+        ts.extend(np.linspace(0.0, exp.t_end, int(np.ceil(exp.t_end / segment)) + 1))
     for m in exp.measurements:
         if m.reduce == "series":
             if m.times is None:
@@ -175,9 +179,9 @@ def _reduce(model: Model, exp: Experiment, grid: np.ndarray, X, Z, Q, p) -> cs.M
     return cs.vertcat(*[cs.vec(v) for v in vals])
 
 
-def _shooting_function(model: Model, exp: Experiment, o: SolverOptions) -> cs.Function:
+def _shooting_function(model: Model, exp: Experiment, o: SolverOptions, segment: float | None = None) -> cs.Function:
     """``G(p_full) -> model values`` of one experiment by single shooting."""
-    grid = _grid(exp)
+    grid = _grid(exp, segment)
     quad = any(_series_index(model, m.output)[0] == "q" for m in exp.measurements)
     F = model.integrator(grid, o, quad=quad)
     P = cs.MX.sym("p", model.np_)
@@ -223,7 +227,8 @@ def _multiple_shooting(model: Model, exp: Experiment, o: SolverOptions, P: cs.MX
 
 
 def _single_shooting(model: Model, names: list[str], scale: np.ndarray, theta: cs.MX,
-                     experiments: Sequence[Experiment], o: SolverOptions, parallel: str, workers: int):
+                     experiments: Sequence[Experiment], o: SolverOptions, parallel: str, workers: int,
+                     segment: float | None = None):
     """Model values of all experiments as an MX of ``theta`` (physical = theta * scale).
 
     Experiments with the same sampling structure share one shooting function, mapped over
@@ -234,7 +239,7 @@ def _single_shooting(model: Model, names: list[str], scale: np.ndarray, theta: c
     for e in experiments:
         for m in e.measurements:
             _series_index(model, m.output)
-        key = (tuple(_grid(e)), tuple((m.output, m.reduce, None if m.times is None else tuple(m.times))
+        key = (tuple(_grid(e, segment)), tuple((m.output, m.reduce, None if m.times is None else tuple(m.times))
                                       for m in e.measurements))
         groups.setdefault(key, []).append(e)
 
@@ -246,7 +251,7 @@ def _single_shooting(model: Model, names: list[str], scale: np.ndarray, theta: c
 
     vals, ordered = [], []
     for exps in groups.values():
-        G = _shooting_function(model, exps[0], o)
+        G = _shooting_function(model, exps[0], o, segment)
         Pm = cs.horzcat(*[p_full(e) for e in exps])
         if parallel == "thread" and len(exps) > 1:
             V = G.map(len(exps), "thread", workers)(Pm)
@@ -257,19 +262,30 @@ def _single_shooting(model: Model, names: list[str], scale: np.ndarray, theta: c
     return cs.vertcat(*vals), ordered, p_full
 
 
+def _checked_names(model: Model, names: list[str], caller: str) -> list[str]:
+    if not names:
+        raise ParameterError(f"{caller}: name at least one parameter to estimate")
+    for n in names:
+        if n not in model.p_index:
+            raise ParameterError(f"{caller}: '{n}' is not a parameter of the model; parameters: {model.dae.p_names}")
+    return names
+
+
 def residual_function(model: Model, names: Sequence[str], experiments: Sequence[Experiment],
                       rtol: float = 1e-7, atol: float = 1e-7, parallel: str = "thread",
-                      workers: int = 2, max_step: float | None = None) -> tuple[cs.Function, np.ndarray, np.ndarray]:
+                      workers: int = 2, max_step: float | None = None,
+                      segment: float | None = None) -> tuple[cs.Function, np.ndarray, np.ndarray]:
     """The fit's weighted residuals as a casadi Function of the parameters (SI).
 
     Returns ``(R, data, sigma)`` with ``R(theta) = (model(theta) - data) / sigma``: the very
     objective :func:`fit` minimises, for scans (``R.map(n, "thread", k)``) and checks.
+    ``max_step`` and ``segment`` as in :func:`fit`.
     """
-    names = list(names)
+    names = _checked_names(model, list(names), "residual_function")
     theta = cs.MX.sym("theta", len(names))
     o = SolverOptions(rtol, atol, 200000, max_step, False)
     vals, ordered, _ = _single_shooting(model, names, np.ones(len(names)), theta, experiments, o,
-                                        parallel, workers)
+                                        parallel, workers, segment)
     d = np.concatenate([m.data() for e in ordered for m in e.measurements])
     s = np.concatenate([m.sigmas() for e in ordered for m in e.measurements])
     return cs.Function("residuals", [theta], [(vals - d) / s]), d, s
@@ -280,7 +296,8 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
         method: str = "single_shooting", n_intervals: int = 20, rtol: float = 1e-7, atol: float = 1e-7,
         sigma_known: bool = False, parallel: str = "thread", workers: int = 2,
         ipopt: Mapping[str, object] | None = None, max_iter: int = 100, verbose: bool = False,
-        stop_step_se: float = 0.01, progress=None, max_step: float | None = None) -> FitResult:
+        stop_step_se: float = 0.01, progress=None, max_step: float | None = None,
+        segment: float | None = None) -> FitResult:
     """Estimate parameters by weighted least squares.
 
     Parameters
@@ -305,6 +322,13 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
         quadratures, whose error control otherwise keeps steps short.  On a model with sudden
         events after quiet phases (the PBC's ball crossing its vent), an unbounded step can grow
         in a quiet phase and then fail at the next event (CV_TOO_MUCH_WORK).
+    segment : float, optional
+        Single shooting: integrate each experiment in segments of at most this length (s).
+        The integrator restarts (step size and order) at every output point.  On the PBC, one
+        unbroken 0.4 s integration now and then falls into a run of tiny accepted steps late in
+        the settling phase (470 000 steps where the same run in 8 segments takes 9 500, and
+        CV_TOO_MUCH_WORK at the 200 000-step limit): 3 of ~2 400 event integrations on a
+        parameter grid failed so, none of the same ~2 400 in 8 segments.
     sigma_known : bool
         If True the sigmas are true noise levels (covariance ``(J^T J)^-1``); otherwise they are
         weights and the covariance is scaled by ``RSS / (n - n_par)``.
@@ -317,12 +341,7 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
     FitResult
         ``success`` is False (with IPOPT's status) if IPOPT did not converge.
     """
-    names = list(estimate)
-    if not names:
-        raise ParameterError("fit: name at least one parameter to estimate")
-    for n in names:
-        if n not in model.p_index:
-            raise ParameterError(f"fit: '{n}' is not a parameter of the model; parameters: {model.dae.p_names}")
+    names = _checked_names(model, list(estimate), "fit")
     start = np.array([estimate[n][0] for n in names], float)
     lo = np.array([estimate[n][1] for n in names], float)
     hi = np.array([estimate[n][2] for n in names], float)
@@ -340,7 +359,8 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
         raise ParameterError(f"fit: method must be single_shooting|multiple_shooting, not {method!r}")
     data, sig, vals, w, w0, g = [], [], [], [], [], []
     # single-shooting model values: the objective (single shooting) and the covariance
-    ss, ordered, p_full = _single_shooting(model, names, scale, theta, experiments, o, parallel, workers)
+    ss, ordered, p_full = _single_shooting(model, names, scale, theta, experiments, o, parallel, workers,
+                                           segment)
     ss_vals = [ss]
     if method == "single_shooting":
         vals = ss_vals

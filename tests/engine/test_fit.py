@@ -117,3 +117,19 @@ def test_optimum_on_a_bound_is_reported_as_such():
     assert r.estimate[0] == pytest.approx(1.5, abs=1e-4 * (10.0 - 1.5))  # "at a bound" as fit defines it
     assert "at a bound: R.r" in r.status
     assert r.newton_step_over_se[0] == 0.0  # held at its bound, not counted as an unfinished step
+
+
+def test_segment_adds_restart_points_and_leaves_the_residuals_unchanged():
+    """``segment``: output points at least every ``segment`` seconds (the integrator restarts
+    there); the measured values are the same to the integration tolerance."""
+    from pbc_bond.fit import _grid
+    e = Experiment("e", {}, 10.0, [Measurement("C.q", 0.3, 0.01, "delta")])
+    assert _grid(e).tolist() == [0.0, 10.0]
+    g = _grid(e, segment=3.0)
+    assert g[0] == 0.0 and g[-1] == 10.0 and np.max(np.diff(g)) <= 3.0 + 1e-12
+    m = _rlc()
+    with pytest.raises(ParameterError, match="residual_function: 'R' is not a parameter"):
+        residual_function(m, ["R"], [e])
+    r0, _, _ = residual_function(m, ["R.r"], [e], rtol=1e-10, atol=1e-12)
+    r1, _, _ = residual_function(m, ["R.r"], [e], rtol=1e-10, atol=1e-12, segment=0.5)
+    assert float(r1([2.0])) == pytest.approx(float(r0([2.0])), rel=1e-6)

@@ -76,3 +76,19 @@ def test_the_fit_objective_evaluates_where_an_unbounded_step_ran_out_of_steps(tm
     monkeypatch.chdir(tmp_path)  # (JIT sources)
     f = pf.brute_force_scan(np.array([0.23, 0.26]))
     assert np.all(np.isfinite(f)) and f[0] > 0 and f[1] > 0
+
+
+def test_the_fit_objective_evaluates_where_one_unbroken_integration_ran_out_of_steps(tmp_path, monkeypatch):
+    """b = 0.25, A_inlet = 7 mm^2, A_cv_max = 3.75 mm^2 on the 70 psig, 91.6 mm row: integrated
+    in one piece the event took 470 000 steps (CV_TOO_MUCH_WORK at 200 000); in the fits'
+    50 ms segments it takes ~9 500."""
+    import numpy as np
+
+    from pbc_bond.fit import residual_function
+    from pbc_bond.models import pbc_fit as pf
+
+    monkeypatch.chdir(tmp_path)  # (JIT sources)
+    m = pf.fit_model()
+    e = [x for x in pf.experiments("all") if x.name == "70psig_L2_91.60mm"]
+    R, _, _ = residual_function(m, ["b", "A_inlet", "A_cv_max"], e, max_step=pf.MAX_STEP, segment=pf.SEGMENT)
+    assert np.isfinite(float(R([0.25, 7e-6, 3.75e-6])))
