@@ -403,8 +403,18 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
         # least squares on theta alone: f, its gradient J^T r and the Gauss-Newton Hessian J^T J
         # come from one forward-sensitivity run (an oracle); no adjoint integrations, and no
         # lifted residual constraints for the integrator's noise to spoil
+        def fallback():
+            """The same residuals integrated in other segments (restart points elsewhere)."""
+            alt = 0.4 * (segment or max(e.t_end for e in experiments))
+            ss2, ordered2, _ = _single_shooting(model, names, scale, theta, experiments, o, parallel, workers, alt)
+            if [id(e) for e in ordered2] != [id(e) for e in ordered]:
+                raise SolverError("fit: the fallback segmentation grouped the experiments differently")
+            r2 = (ss2 - d) / s
+            return (cs.Function("r_alt", [theta], [r2]),
+                    cs.Function("rj_alt", [theta], [r2, _fwd_jacobian(r2, theta)], FORWARD))
+
         oracle = _LeastSquaresOracle(r0, cs.Function("rj", [theta], [r_ss, _fwd_jacobian(r_ss, theta)], FORWARD),
-                                     sigma_known, lo / scale, hi / scale)
+                                     sigma_known, lo / scale, hi / scale, fallback)
         keep = oracle.callbacks(len(names))
         if stop_step_se or progress is not None:
             # statistical stopping: once the Gauss-Newton step is below stop_step_se standard
@@ -455,29 +465,33 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
         status = f"Converged: Gauss-Newton step below {stop_step_se:g} standard errors"
         st["success"] = True
     iters = int(st.get("iter_count", -1))
+    log = buf.getvalue()
+    if method == "single_shooting" and oracle.repeated:
+        status += (f"; {len(oracle.repeated)} evaluation(s) failed and were repeated in other "
+                   "integration segments (see the log)")
+        log += "\nrepeated after an integrator failure:\n" + "\n".join(oracle.repeated)
     if sol is None:
         return FitResult(names, start, start, False, status, iters, wall, math.nan, np.zeros(0), np.zeros(0), d,
-                         log=buf.getvalue(), method=method)
+                         log=log, method=method)
     xs = np.array(sol["x"]).ravel()
     est = xs[: len(names)] * scale
     th_s = xs[: len(names)]
-    if method == "single_shooting" and oracle._key is not None and np.array_equal(oracle._key, th_s):
-        # (r, J) at the solution are cached from the last iteration: one plain run for the values
-        rv, J = oracle.rj(th_s)
-        mv = np.array(cs.Function("fval", [theta], [cs.vertcat(*ss_vals)])(th_s))
-    else:
-        fres = cs.Function("fres", [theta], [r_ss, cs.vertcat(*ss_vals), _fwd_jacobian(r_ss, theta)], FORWARD)
-        try:
+    try:
+        if method == "single_shooting":  # (r, J) at the solution, usually cached; values = d + s r
+            rv, J = oracle.rj(th_s)
+            rv = np.asarray(rv).ravel()
+            mv = d + s * rv
+        else:
+            fres = cs.Function("fres", [theta], [r_ss, cs.vertcat(*ss_vals), _fwd_jacobian(r_ss, theta)], FORWARD)
             rv, mv, J = (np.array(a) for a in fres(th_s))
-        except RuntimeError as exc:  # the sensitivities fail at the returned point: say so, no crash
-            return FitResult(names, xs[: len(names)] * scale, start, False,
-                             f"{status}; then the sensitivities failed at the returned point: "
-                             f"{str(exc).splitlines()[-1][:200]}", iters, wall, float(sol["f"]), np.zeros(0),
-                             np.zeros(0), d, log=buf.getvalue(), method=method)
+    except RuntimeError as exc:  # the sensitivities fail at the returned point: say so, no crash
+        return FitResult(names, est, start, False, f"{status}; then the sensitivities failed at the returned "
+                         f"point: {str(exc).splitlines()[-1][:200]}", iters, wall, float(sol["f"]), np.zeros(0),
+                         np.zeros(0), d, log=log, method=method)
     rv, mv = rv.ravel(), mv.ravel()
     success = bool(st.get("success", False))
     res = FitResult(names, est, start, success, status, iters, wall, float(sol["f"]), rv, mv, d,
-                    log=buf.getvalue(), method=method)
+                    log=log, method=method)
     Jp = J / scale[None, :]
     _covariance(res, Jp, sigma_known)
     res.newton_step_over_se = gauss_newton_step_over_se(Jp, rv, est, lo, hi, sigma_known)
@@ -532,12 +546,30 @@ class _LeastSquaresOracle:
     """
 
     def __init__(self, r_fun: cs.Function, rj_fun: cs.Function, sigma_known: bool = False,
-                 lo: np.ndarray | None = None, hi: np.ndarray | None = None) -> None:
+                 lo: np.ndarray | None = None, hi: np.ndarray | None = None, fallback=None) -> None:
         self.r_fun, self.rj_fun = r_fun, rj_fun
         self.sigma_known = sigma_known
         self.lo, self.hi = lo, hi  # bounds in the same (scaled) coordinates as theta
         self._key = None
         self._r = self._J = None
+        # fallback(): (r_fun, rj_fun) integrated in other segments, built on the first failure
+        self._fallback, self._alt = fallback, None
+        self.repeated: list[str] = []  # evaluations that failed and were repeated so
+
+    def _call(self, which: int, th: np.ndarray):
+        """``r_fun`` (0) or ``rj_fun`` (1) at ``th``; an integrator failure is repeated once with
+        the fallback's segmentation (a different step sequence) before it is raised."""
+        try:
+            return (self.r_fun, self.rj_fun)[which](th)
+        except RuntimeError as exc:
+            if self._fallback is None:
+                raise
+            if self._alt is None:
+                self._alt = self._fallback()
+            out = self._alt[which](th)  # raises if this fails too
+            self.repeated.append(f"{('residuals', 'sensitivities')[which]} at theta/scale="
+                                 f"{np.round(th, 6).tolist()}: {str(exc).splitlines()[-1][:120]}")
+            return out
 
     def step_over_se(self, th: np.ndarray) -> float:
         """Largest |Gauss-Newton step| / standard error at ``th`` (inf if singular), over the
@@ -549,11 +581,11 @@ class _LeastSquaresOracle:
     def r(self, th: np.ndarray) -> np.ndarray:
         if self._key is not None and np.array_equal(th, self._key):
             return self._r
-        return np.array(self.r_fun(th)).ravel()
+        return np.array(self._call(0, th)).ravel()
 
     def rj(self, th: np.ndarray):
         if self._key is None or not np.array_equal(th, self._key) or self._J is None:
-            r, J = self.rj_fun(th)
+            r, J = self._call(1, th)
             self._key, self._r, self._J = th.copy(), np.array(r).ravel(), np.array(J)
         return self._r, self._J
 

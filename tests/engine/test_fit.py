@@ -133,3 +133,25 @@ def test_segment_adds_restart_points_and_leaves_the_residuals_unchanged():
     r0, _, _ = residual_function(m, ["R.r"], [e], rtol=1e-10, atol=1e-12)
     r1, _, _ = residual_function(m, ["R.r"], [e], rtol=1e-10, atol=1e-12, segment=0.5)
     assert float(r1([2.0])) == pytest.approx(float(r0([2.0])), rel=1e-6)
+
+
+def test_an_integrator_failure_is_repeated_once_in_other_segments_and_recorded():
+    """The least-squares oracle repeats a failed evaluation with its fallback (the same
+    residuals integrated in other segments) and records it; a second failure is raised."""
+    from pbc_bond.fit import _LeastSquaresOracle
+
+    def failing(th):
+        raise RuntimeError("CVode returned \"CV_ERR_FAILURE\"")
+
+    r = lambda th: np.array([1.0, 2.0]) * th[0]
+    rj = lambda th: (r(th), np.array([[1.0], [2.0]]))
+    o = _LeastSquaresOracle(failing, failing, fallback=lambda: (r, rj))
+    assert o.r(np.array([2.0])).tolist() == [2.0, 4.0]
+    rr, J = o.rj(np.array([3.0]))
+    assert rr.tolist() == [3.0, 6.0] and J.shape == (2, 1)
+    assert len(o.repeated) == 2 and "CV_ERR_FAILURE" in o.repeated[0] and o.repeated[1].startswith("sensitivities")
+    both = _LeastSquaresOracle(failing, failing, fallback=lambda: (failing, failing))
+    with pytest.raises(RuntimeError):
+        both.r(np.array([1.0]))
+    with pytest.raises(RuntimeError):
+        _LeastSquaresOracle(failing, failing).rj(np.array([1.0]))
