@@ -12,6 +12,8 @@ def register_cli(sub) -> None:
     f.add_argument("--params", default="b", help="comma list from: " + ",".join(sorted(pf.BOUNDS)))
     f.add_argument("--rows", default="all80", choices=pf.ROWS, help="Table 3-3 rows to fit (default all80)")
     f.add_argument("--no-jit", action="store_true", help="do not compile the model with gcc")
+    f.add_argument("--max-wall-s", type=float, default=600.0,
+                   help="IPOPT's wall-time budget in s (default 600); past it the fit is reported as not converged")
     f.add_argument("--plot", default=None, help="data vs fitted model and residuals, written to this file")
     f.add_argument("--json", action="store_true")
     f.add_argument("--quiet", action="store_true")
@@ -31,7 +33,8 @@ def main(args) -> int:
             vals = ", ".join(f"{n} = {v:.5g}" for n, v in values.items())
             print(f"  iteration {k:2d}: {vals}, objective {obj:.6g}, Gauss-Newton step {ratio:.3g} SE",
                   file=sys.stderr, flush=True)
-    out = pf.fit_report(params, args.rows, jit=not args.no_jit, progress=progress, plot=args.plot)
+    out = pf.fit_report(params, args.rows, jit=not args.no_jit, progress=progress, plot=args.plot,
+                        max_wall_s=args.max_wall_s)
     if args.json:
         print(json.dumps(out, indent=2))
         return 0 if out["success"] else 1

@@ -95,14 +95,15 @@ def estimate_spec(model: Model, params=("b",)) -> dict:
 
 
 def fit_prototype(params=("b",), rows: str = "all80", jit: bool = True, verbose: bool = False,
-                  progress=None) -> FitResult:
+                  progress=None, max_wall_s: float | None = None) -> FitResult:
     """Fit ``params`` to the Table 3-3 experimental means of ``rows``.
 
-    ``progress(iteration, values, objective, step_over_se)`` is called after each iteration.
+    ``progress(iteration, values, objective, step_over_se)`` is called after each iteration;
+    ``max_wall_s`` bounds IPOPT's wall time (the fit is then reported as not converged).
     """
     m = fit_model(jit)
     return fit(m, estimate_spec(m, params), experiments(rows), rtol=1e-7, atol=1e-7, verbose=verbose,
-               progress=progress, max_step=MAX_STEP, segment=SEGMENT)
+               progress=progress, max_step=MAX_STEP, segment=SEGMENT, max_wall_s=max_wall_s)
 
 
 def brute_force_scan(b_values: np.ndarray, rows: str = "all80", fixed: dict | None = None,
@@ -140,10 +141,10 @@ def errors_after_fit(estimate: dict) -> dict:
 
 
 def fit_report(params=("b",), rows: str = "all80", jit: bool = True, progress=None,
-               plot: str | None = None) -> dict:
+               plot: str | None = None, max_wall_s: float | None = None) -> dict:
     """What ``pbc-bond fit --json`` prints (and, with ``plot``, :func:`fit_figure` to that file)."""
     t0 = time.perf_counter()
-    res = fit_prototype(params, rows, jit, progress=progress)
+    res = fit_prototype(params, rows, jit, progress=progress, max_wall_s=max_wall_s)
     wall = time.perf_counter() - t0
     if plot and len(res.model_values):
         fit_figure(res, rows, path=plot)

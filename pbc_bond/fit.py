@@ -297,7 +297,7 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
         sigma_known: bool = False, parallel: str = "thread", workers: int = 2,
         ipopt: Mapping[str, object] | None = None, max_iter: int = 100, verbose: bool = False,
         stop_step_se: float = 0.01, progress=None, max_step: float | None = None,
-        segment: float | None = None) -> FitResult:
+        segment: float | None = None, max_wall_s: float | None = None) -> FitResult:
     """Estimate parameters by weighted least squares.
 
     Parameters
@@ -329,6 +329,9 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
         the settling phase (470 000 steps where the same run in 8 segments takes 9 500, and
         CV_TOO_MUCH_WORK at the 200 000-step limit): 3 of ~2 400 event integrations on a
         parameter grid failed so, none of the same ~2 400 in 8 segments.
+    max_wall_s : float, optional
+        Wall-time budget of the IPOPT run (``ipopt.max_wall_time``); past it the fit stops and is
+        reported as not converged (``Maximum_WallTime_Exceeded``).
     sigma_known : bool
         If True the sigmas are true noise levels (covariance ``(J^T J)^-1``); otherwise they are
         weights and the covariance is scaled by ``RSS / (n - n_par)``.
@@ -398,6 +401,8 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
             "ipopt.acceptable_tol": 1e10, "ipopt.acceptable_constr_viol_tol": 1e-3,
             "ipopt.acceptable_obj_change_tol": 1e-7, "ipopt.acceptable_iter": 2,
             "ipopt.print_level": 5 if verbose else 4, "print_time": False}
+    if max_wall_s is not None:
+        opts["ipopt.max_wall_time"] = float(max_wall_s)
     opts.update(ipopt or {})
     if method == "single_shooting":
         # least squares on theta alone: f, its gradient J^T r and the Gauss-Newton Hessian J^T J

@@ -79,6 +79,8 @@ def test_non_convergence_is_reported_not_returned_as_estimate():
     assert not r.success and "Maximum_Iterations" in r.status
     with pytest.raises(SolverError, match="did not converge"):
         r.require_success()
+    late = fit(m, {"R.r": (5.0, 0.1, 10.0)}, exps, max_wall_s=1e-9)
+    assert not late.success and "WallTime" in late.status
 
 
 def test_fit_rejects_unknown_parameter_and_bad_bounds():
