@@ -44,7 +44,7 @@ MAX_STEP = 1e-3
 #: integrate each event in 8 segments of 50 ms (``fit(..., segment=)``): one unbroken 0.4 s
 #: integration now and then runs into ~10^5 tiny steps late in the settling phase and fails
 #: (CV_TOO_MUCH_WORK), e.g. at b = 0.25, A_inlet = 7 mm^2, A_cv_max = 3.75 mm^2 on the
-#: 70 psig 91.6 mm row.  Measured: 3 failures in ~2 400 grid integrations without, none with.
+#: 70 psig 91.6 mm row.  Measured: 3 failures in ~4 200 grid integrations without, none in ~6 000 with.
 SEGMENT = 0.05
 
 _JIT_MODEL: list[Model] = []

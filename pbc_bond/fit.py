@@ -327,8 +327,8 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
         The integrator restarts (step size and order) at every output point.  On the PBC, one
         unbroken 0.4 s integration now and then falls into a run of tiny accepted steps late in
         the settling phase (470 000 steps where the same run in 8 segments takes 9 500, and
-        CV_TOO_MUCH_WORK at the 200 000-step limit): 3 of ~2 400 event integrations on a
-        parameter grid failed so, none of the same ~2 400 in 8 segments.
+        CV_TOO_MUCH_WORK at the 200 000-step limit): on random parameter grids 3 of ~4 200
+        event integrations failed so, none of ~6 000 in 8 segments.
     max_wall_s : float, optional
         Wall-time budget of the IPOPT run (``ipopt.max_wall_time``); past it the fit stops and is
         reported as not converged (``Maximum_WallTime_Exceeded``).
