@@ -41,10 +41,13 @@ T_EVENT = 0.4  # s, one reclamation event from rest (as pbc_prototype.run_event)
 #: L2 = 104.1 mm ran out of steps (CV_TOO_MUCH_WORK between 0.3 and 0.4 s: the step grown in the
 #: quiet settling phase).  With it, 135 of 135 scan runs pass, and 26 % faster.
 MAX_STEP = 1e-3
-#: integrate each event in 8 segments of 50 ms (``fit(..., segment=)``): one unbroken 0.4 s
-#: integration now and then runs into ~10^5 tiny steps late in the settling phase and fails
-#: (CV_TOO_MUCH_WORK), e.g. at b = 0.25, A_inlet = 7 mm^2, A_cv_max = 3.75 mm^2 on the
-#: 70 psig 91.6 mm row.  Measured: 3 failures in ~4 200 grid integrations without, none in ~6 000 with.
+#: scans integrate each event in 8 restarted segments of 50 ms (``residual_function(...,
+#: segment=)``): one unbroken 0.4 s integration now and then runs into ~10^5 tiny steps late in
+#: the settling phase and fails (CV_TOO_MUCH_WORK), e.g. at b = 0.25, A_inlet = 7 mm^2,
+#: A_cv_max = 3.75 mm^2 on the 70 psig 91.6 mm row.  Measured on random grids: 3 failures in
+#: ~4 200 integrations unbroken, none in ~6 000 in 50 ms segments, 2 in 3 600 in 100 ms ones.
+#: Fits integrate unbroken (segments cost the b fit 10-15 %) and repeat the rare failed
+#: evaluation in 50 ms segments (``fit(..., retry_segment=)``).
 SEGMENT = 0.05
 
 _JIT_MODEL: list[Model] = []
@@ -103,7 +106,7 @@ def fit_prototype(params=("b",), rows: str = "all80", jit: bool = True, verbose:
     """
     m = fit_model(jit)
     return fit(m, estimate_spec(m, params), experiments(rows), rtol=1e-7, atol=1e-7, verbose=verbose,
-               progress=progress, max_step=MAX_STEP, segment=SEGMENT, max_wall_s=max_wall_s)
+               progress=progress, max_step=MAX_STEP, retry_segment=SEGMENT, max_wall_s=max_wall_s)
 
 
 def brute_force_scan(b_values: np.ndarray, rows: str = "all80", fixed: dict | None = None,
@@ -242,7 +245,7 @@ def recovery_trials(trials: int = 50, true: dict | None = None, noise: float = 0
                                    T_EVENT, [Measurement("tank.p", y, noise * dp, "delta")]))
         t0 = time.perf_counter()
         res = fit(m, spec, exps, rtol=rtol, atol=rtol, sigma_known=True, max_step=MAX_STEP,
-                  segment=SEGMENT)
+                  retry_segment=SEGMENT)
         walls.append(time.perf_counter() - t0)
         if not res.success:
             failed.append((seed, res.status))

@@ -297,7 +297,8 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
         sigma_known: bool = False, parallel: str = "thread", workers: int = 2,
         ipopt: Mapping[str, object] | None = None, max_iter: int = 100, verbose: bool = False,
         stop_step_se: float = 0.01, progress=None, max_step: float | None = None,
-        segment: float | None = None, max_wall_s: float | None = None) -> FitResult:
+        segment: float | None = None, retry_segment: float | None = None,
+        max_wall_s: float | None = None) -> FitResult:
     """Estimate parameters by weighted least squares.
 
     Parameters
@@ -329,6 +330,11 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
         the settling phase (470 000 steps where the same run in 8 segments takes 9 500, and
         CV_TOO_MUCH_WORK at the 200 000-step limit): on random parameter grids 3 of ~4 200
         event integrations failed so, none of ~6 000 in 8 segments.
+    retry_segment : float, optional
+        Single shooting: a residual or sensitivity evaluation whose integration fails is
+        repeated once in segments of this length (default: 0.4 ``segment``, or an eighth of the
+        longest experiment without ``segment``), i.e. with another step sequence; the status and
+        log say which were repeated.
     max_wall_s : float, optional
         Wall-time budget of the IPOPT run (``ipopt.max_wall_time``); past it the fit stops and is
         reported as not converged (``Maximum_WallTime_Exceeded``).
@@ -410,7 +416,7 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
         # lifted residual constraints for the integrator's noise to spoil
         def fallback():
             """The same residuals integrated in other segments (restart points elsewhere)."""
-            alt = 0.4 * (segment or max(e.t_end for e in experiments))
+            alt = retry_segment or (0.4 * segment if segment else max(e.t_end for e in experiments) / 8)
             ss2, ordered2, _ = _single_shooting(model, names, scale, theta, experiments, o, parallel, workers, alt)
             if [id(e) for e in ordered2] != [id(e) for e in ordered]:
                 raise SolverError("fit: the fallback segmentation grouped the experiments differently")
