@@ -182,20 +182,18 @@ def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path =
     )
     dyn = options.check_valve == "dynamic"
     g.add(GasVolume("tank", ("in",), wall=dyn, V0=V_tank, p0=p_tank0, T0=T0, **gas), cell, valve)
-    if options.drive == "eq18":
+    if not eq3:  # exhaust chamber -> solenoid -> (eq18: V1 | orifices: tubing 2 -> inlet -> V1)
         g.add(GasVolume("exhaust", ("out",), V0=V_exhaust, p0=p_supply, T0=T0, **gas),
               Orifice("solenoid", area=A_sol, cd=cd_eff, **gas))
         g.connect("exhaust.out", "solenoid.a")
-        g.connect("solenoid.b", "cell.inlet")
-    elif not eq3:
-        g.add(GasVolume("exhaust", ("out",), V0=V_exhaust, p0=p_supply, T0=T0, **gas),
-              GasVolume("tubing2", ("in", "out"), V0=A_tub * v("L_tubing2"), p0=p_atm, T0=T0, **gas),
-              Orifice("solenoid", area=A_sol, cd=cd_eff, **gas),
-              Orifice("inlet", area=A_inlet, cd=cd_eff, **gas))
-        g.connect("exhaust.out", "solenoid.a")
-        g.connect("solenoid.b", "tubing2.in")
-        g.connect("tubing2.out", "inlet.a")
-        g.connect("inlet.b", "cell.inlet")
+        if options.drive == "eq18":
+            g.connect("solenoid.b", "cell.inlet")
+        else:
+            g.add(GasVolume("tubing2", ("in", "out"), V0=A_tub * v("L_tubing2"), p0=p_atm, T0=T0, **gas),
+                  Orifice("inlet", area=A_inlet, cd=cd_eff, **gas))
+            g.connect("solenoid.b", "tubing2.in")
+            g.connect("tubing2.out", "inlet.a")
+            g.connect("inlet.b", "cell.inlet")
     g.connect("cell.outlet", "cv.inlet")
     g.connect("cv.outlet", "tank.in")
     if dyn:
