@@ -2,3 +2,6 @@
 
 #: modules that add sub-commands to the ``pbc-bond`` command line
 CLI_MODULES = ("prototype_cli", "chapter2_cli", "fit_cli", "catalog_cli")
+
+#: modules that register models in :data:`pbc_bond.registry.REGISTRY`
+MODEL_MODULES = ("catalog",)

@@ -1,20 +1,42 @@
 """Parameter files: TOML tables of values with units, converted to SI at load time.
 
 Each entry is ``name = { value = 19.05, unit = "mm", doc = "...", source = "Table 3-2" }``;
-a bare number is taken as SI.  Units are converted by :func:`pbc_bond.units.to_si` only here.
+a bare number is taken as SI.  Sections (``[geometry]``) only group entries, except in a file
+of alternative parameter *sets* (:func:`load_parameter_sets`).  Units are converted by
+:func:`pbc_bond.units.to_si` only here and at the command line.
+
+Every error names the file and the entry, and says what to do.
 """
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Iterable, Mapping
 
 from .errors import ParameterError
-from .units import to_si
+from .units import UnitError, to_si
+
+_ENTRY_KEYS = {"value", "unit", "doc", "source"}
 
 
 @dataclass(frozen=True)
 class ParamEntry:
+    """One entry of a parameter file.
+
+    Attributes
+    ----------
+    name : str
+    value : float
+        SI value.
+    raw : float
+        The value as written in the file.
+    unit : str
+        The unit it was written in (``"SI"`` for a bare number).
+    doc, source : str
+    """
+
     name: str
     value: float  # SI
     raw: float
@@ -23,37 +45,90 @@ class ParamEntry:
     source: str = ""
 
 
-def load_parameters(path: str | Path) -> dict[str, ParamEntry]:
-    """Load a parameter file; values are returned in SI (sections only group entries)."""
-    data = tomllib.loads(Path(path).read_text())
+def _read(path: str | Path) -> dict:
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except FileNotFoundError:
+        raise ParameterError(f"parameter file {p} does not exist: give the path of a .toml file") from None
+    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
+        raise ParameterError(f"parameter file {p} cannot be read ({type(exc).__name__}): give a readable "
+                             ".toml file") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"parameter file {p}: not valid TOML ({exc})") from None
+
+
+def load_parameters(path: str | Path, expect: Mapping[str, str] | None = None) -> dict[str, ParamEntry]:
+    """Load a parameter file; values are returned in SI.
+
+    Parameters
+    ----------
+    path : str or Path
+    expect : mapping, optional
+        ``{name: SI unit}`` of the entries the reader knows: an entry of another dimension is an
+        error naming it, and so is an entry not in ``expect`` (a typo would otherwise be ignored).
+    """
+    data = _read(path)
     out: dict[str, ParamEntry] = {}
     for section, table in data.items():
         items = table.items() if isinstance(table, dict) and not _is_entry(table) else [(section, table)]
-        out.update(_convert(path, items))
+        out.update(_convert(path, items, expect))
     return out
 
 
 def load_parameter_sets(path: str | Path) -> dict[str, dict[str, ParamEntry]]:
     """Load a file whose sections are alternative parameter *sets* (``{set: {name: entry}}``)."""
-    data = tomllib.loads(Path(path).read_text())
+    data = _read(path)
+    for section, table in data.items():
+        if not isinstance(table, dict):
+            raise ParameterError(f"parameter file {path}: '{section}' must be a [section] of entries")
     return {section: _convert(path, table.items()) for section, table in data.items()}
 
 
-def _convert(path, items) -> dict[str, ParamEntry]:
+def _convert(path, items: Iterable, expect: Mapping[str, str] | None = None) -> dict[str, ParamEntry]:
     out: dict[str, ParamEntry] = {}
     for name, entry in items:
-        if isinstance(entry, (int, float)):
+        where = f"parameter file {path}: entry '{name}'"
+        if expect is not None and name not in expect:
+            from difflib import get_close_matches
+            near = get_close_matches(name, list(expect), n=1)
+            hint = f" (did you mean '{near[0]}'?)" if near else ""
+            raise ParameterError(f"{where} is not a parameter of this model{hint}; known: {', '.join(expect)}")
+        if isinstance(entry, bool) or not isinstance(entry, (int, float, dict)):
+            raise ParameterError(f"{where} must be a number (SI) or {{ value = ..., unit = \"...\" }}, "
+                                 f"not {entry!r}")
+        if isinstance(entry, dict):
+            out[name] = _entry(where, name, entry, None if expect is None else expect[name])
+        else:
+            _finite(where, entry)
             out[name] = ParamEntry(name, float(entry), float(entry), "SI")
-            continue
-        if not _is_entry(entry):
-            raise ParameterError(f"{path}: entry '{name}' needs 'value' and 'unit'")
-        try:
-            si = to_si(float(entry["value"]), entry["unit"])
-        except KeyError as exc:
-            raise ParameterError(f"{path}: parameter '{name}': {exc}") from None
-        out[name] = ParamEntry(name, si, float(entry["value"]), entry["unit"],
-                               entry.get("doc", ""), entry.get("source", ""))
     return out
+
+
+def _entry(where: str, name: str, entry: dict, si_unit: str | None) -> ParamEntry:
+    missing = {"value", "unit"} - set(entry)
+    if missing:
+        raise ParameterError(f"{where} needs 'value' and 'unit' (missing: {', '.join(sorted(missing))})")
+    extra = set(entry) - _ENTRY_KEYS
+    if extra:
+        raise ParameterError(f"{where} has unknown keys {sorted(extra)}; an entry takes {sorted(_ENTRY_KEYS)}")
+    raw = entry["value"]
+    if isinstance(raw, bool) or not isinstance(raw, (int, float)):
+        raise ParameterError(f"{where}: value {raw!r} is not a number")
+    _finite(where, raw)
+    try:
+        si = to_si(float(raw), str(entry["unit"]), expect=si_unit)
+    except UnitError as exc:
+        raise ParameterError(f"{where}: {exc}") from None
+    return ParamEntry(name, si, float(raw), str(entry["unit"]), str(entry.get("doc", "")),
+                      str(entry.get("source", "")))
+
+
+def _finite(where: str, x: float) -> None:
+    if not math.isfinite(x):
+        raise ParameterError(f"{where}: value {x} is not finite")
 
 
 def _is_entry(x) -> bool:

@@ -1,0 +1,247 @@
+"""The model catalogue contract: what a shipped model declares so that every tool can use it.
+
+A model registers one :class:`ModelEntry`: its name, a one-line doc, its parameters
+(:class:`ModelParameter`: name, default, SI unit, bounds, doc, or a set of choices), a builder
+``build(values) -> BondGraph``, a runner ``run(values) -> ModelRun`` (one signature for every
+model: ``values`` holds every declared parameter, SI, defaults filled in), the series a reader
+wants to see (:attr:`ModelEntry.quantities`) and the derived quantities its summary reports.
+The command line (``list-models``, ``params``, ``run``, ``draw``, ``analogue``, ``export``,
+``sweep``...) iterates :data:`REGISTRY` and never names a model.
+
+User values are validated here, once: unknown names get a did-you-mean among the model's own
+parameters, a value is a number with an optional unit (:func:`pbc_bond.units.parse_quantity`)
+or one of the declared choices, and it must lie in the declared bounds.
+"""
+from __future__ import annotations
+
+import importlib
+import math
+from dataclasses import dataclass, field
+from difflib import get_close_matches
+from typing import Callable, Iterator, Mapping
+
+from .errors import ParameterError
+from .units import UnitError, parse_quantity
+
+Value = float | str | None
+
+
+class UnknownModelError(ParameterError):
+    """A model name that is not in the catalogue."""
+
+
+@dataclass(frozen=True)
+class ModelParameter:
+    """One parameter a model accepts.
+
+    Attributes
+    ----------
+    name : str
+    default : float, str or callable
+        SI value, a choice, or ``f(values) -> value`` when the default follows other parameters
+        (say which in ``doc``).
+    unit : str
+        SI unit of a numeric parameter (``"1"`` dimensionless); ignored for choices.
+    bounds : (float, float)
+        Allowed range, SI.
+    open_bounds : (bool, bool)
+        Whether each end is excluded (a capacitance of 0 is impossible: ``(True, False)``).
+    doc : str
+    choices : tuple of str
+        Non-empty for an option that takes one of these words.
+    """
+
+    name: str
+    default: Value | Callable[[dict], Value]
+    unit: str = "1"
+    bounds: tuple[float, float] = (-math.inf, math.inf)
+    open_bounds: tuple[bool, bool] = (False, False)
+    doc: str = ""
+    choices: tuple[str, ...] = ()
+
+    def parse(self, text: str | float, model: str) -> Value:
+        """A user's value (a string from the command line or a file, or a number), checked."""
+        where = f"model '{model}': parameter '{self.name}'"
+        unit = "" if self.unit == "1" else f" ({self.unit})"
+        if self.choices:
+            if str(text) not in self.choices:
+                raise ParameterError(f"{where} must be one of {', '.join(self.choices)}, not {text!r}")
+            return str(text)
+        if isinstance(text, (int, float)) and not isinstance(text, bool):
+            value = float(text)
+        else:
+            try:
+                value = parse_quantity(str(text), self.unit)
+            except UnitError as exc:
+                raise ParameterError(f"{where}{unit}: {exc}") from None
+        self.check(value, model)
+        return value
+
+    def check(self, value: float, model: str) -> None:
+        """Raise a :class:`ParameterError` naming the parameter if ``value`` is out of bounds."""
+        lo, hi = self.bounds
+        (lo_open, hi_open) = self.open_bounds
+        bad = (not math.isfinite(value) or value < lo or value > hi
+               or (lo_open and value == lo) or (hi_open and value == hi))
+        if bad:
+            unit = "" if self.unit == "1" else f" {self.unit}"
+            raise ParameterError(f"model '{model}': parameter '{self.name}' = {value:g}{unit} is outside "
+                                 f"its allowed range {self.interval()}")
+
+    def interval(self) -> str:
+        """The bounds as an interval, e.g. ``(0, inf) F`` or ``[0, 1]``."""
+        lo, hi = self.bounds
+        left = "(" if self.open_bounds[0] or lo == -math.inf else "["
+        right = ")" if self.open_bounds[1] or hi == math.inf else "]"
+        unit = "" if self.unit == "1" else f" {self.unit}"
+        return f"{left}{lo:g}, {hi:g}{right}{unit}"
+
+    def as_dict(self, value: Value) -> dict:
+        """For ``pbc-bond params MODEL --json`` (``value``: the default, evaluated)."""
+        if self.choices:
+            return {"name": self.name, "value": value, "choices": list(self.choices), "doc": self.doc}
+        lo, hi = self.bounds
+        return {"name": self.name, "value": value, "unit": self.unit,
+                "bounds": [None if math.isinf(lo) else lo, None if math.isinf(hi) else hi],
+                "open_bounds": list(self.open_bounds), "doc": self.doc}
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """A series a reader of a run wants to see: the Result name, a label, and its SI unit."""
+
+    series: str
+    label: str
+    unit: str
+
+
+@dataclass
+class ModelRun:
+    """What :meth:`ModelEntry.run` returns.
+
+    Attributes
+    ----------
+    result : Result
+        The simulation (or the main simulation of a multi-run model).
+    summary : dict
+        The derived quantities (name -> SI float or text), as declared by the entry.
+    conditions : str
+        The operating conditions in words, for titles.
+    """
+
+    result: object
+    summary: dict
+    conditions: str = ""
+
+
+@dataclass(frozen=True)
+class ModelEntry:
+    """One shipped model.
+
+    Attributes
+    ----------
+    name, doc : str
+    parameters : callable
+        ``() -> tuple[ModelParameter, ...]`` (called once, on first use: some models read their
+        parameter file or build their graph to know them).
+    builder : callable
+        ``(values) -> BondGraph``.
+    runner : callable
+        ``(values) -> ModelRun``.
+    quantities : tuple of Quantity
+        The series plotted (and exported) by default.
+    derived : mapping
+        ``{summary key: doc with unit}`` of what the runner's summary reports.
+    """
+
+    name: str
+    doc: str
+    parameters_of: Callable[[], tuple[ModelParameter, ...]]
+    builder: Callable[[dict], object]
+    runner: Callable[[dict], ModelRun]
+    quantities: tuple[Quantity, ...] = ()
+    derived: Mapping[str, str] = field(default_factory=dict)
+
+    @property
+    def parameters(self) -> dict[str, ModelParameter]:
+        return _parameters(self)
+
+    def parameter(self, name: str) -> ModelParameter:
+        """The declared parameter ``name``; a did-you-mean error among this model's own otherwise."""
+        params = self.parameters
+        if name not in params:
+            near = get_close_matches(name, list(params), n=1)
+            hint = f"did you mean '{near[0]}'? " if near else ""
+            raise ParameterError(f"model '{self.name}' has no parameter '{name}'; {hint}"
+                                 f"its parameters: {', '.join(params) or '(none)'} (pbc-bond params {self.name})")
+        return params[name]
+
+    def values(self, given: Mapping[str, str | float] | None = None) -> dict[str, Value]:
+        """Every parameter's value: ``given`` (parsed and checked), the others' defaults (a default
+        that follows other parameters is evaluated from their final values)."""
+        parsed = {name: self.parameter(name).parse(text, self.name) for name, text in (given or {}).items()}
+        params = self.parameters
+        out: dict[str, Value] = {n: p.default for n, p in params.items() if not callable(p.default)}
+        out.update(parsed)
+        for n, p in params.items():
+            if n not in parsed and callable(p.default):
+                out[n] = p.default(out)
+        return out
+
+    def build(self, given: Mapping[str, str | float] | None = None):
+        return self.builder(self.values(given))
+
+    def run(self, given: Mapping[str, str | float] | None = None) -> ModelRun:
+        return self.runner(self.values(given))
+
+
+_PARAMS: dict[str, dict[str, ModelParameter]] = {}
+
+
+def _parameters(entry: ModelEntry) -> dict[str, ModelParameter]:
+    if entry.name not in _PARAMS:
+        _PARAMS[entry.name] = {p.name: p for p in entry.parameters_of()}
+    return _PARAMS[entry.name]
+
+
+class ModelRegistry:
+    """The catalogue of models, in registration order."""
+
+    def __init__(self) -> None:
+        self._entries: dict[str, ModelEntry] = {}
+
+    def register(self, entry: ModelEntry) -> ModelEntry:
+        if entry.name in self._entries:
+            raise ValueError(f"model '{entry.name}' is registered twice")
+        self._entries[entry.name] = entry
+        return entry
+
+    def get(self, name: str) -> ModelEntry:
+        """The entry ``name``; an :class:`UnknownModelError` listing the known ones otherwise."""
+        if name not in self._entries:
+            near = get_close_matches(name, list(self._entries), n=1)
+            hint = f"did you mean '{near[0]}'? " if near else ""
+            raise UnknownModelError(f"unknown model '{name}'; {hint}known models: {', '.join(self._entries)} "
+                                    "(pbc-bond list-models)")
+        return self._entries[name]
+
+    def names(self) -> list[str]:
+        return list(self._entries)
+
+    def __iter__(self) -> Iterator[ModelEntry]:
+        return iter(self._entries.values())
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._entries
+
+
+#: the catalogue every tool reads; filled by the modules named in ``pbc_bond.models.MODEL_MODULES``
+REGISTRY = ModelRegistry()
+
+
+def catalog() -> ModelRegistry:
+    """:data:`REGISTRY` with every shipped model registered."""
+    models = importlib.import_module("pbc_bond.models")
+    for name in models.MODEL_MODULES:
+        importlib.import_module(f"pbc_bond.models.{name}")
+    return REGISTRY
