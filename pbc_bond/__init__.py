@@ -8,14 +8,15 @@ build_dae               the casadi DAE of a graph
 draw                    render a graph as a bond graph (matplotlib)
 Model, simulate         compile once, simulate with cvodes/idas; Result with a Ledger
 domains, smooth, units  energy domains, smooth regularisations, unit helpers at the edges
+io                      the one writer of every output file (atomic), provenance
 """
-from . import domains, smooth, units
+from . import domains, io, smooth, units
 from .causality import Causality, assign_causality
 from .draw import Drawing, draw
 from .element import EFFORT_OUT, FLOW_OUT, Element, Parameter, Port
 from .equations import DAE, build_dae
-from .errors import (BondConnectionError, BondGraphError, CausalityError, ParameterError,
-                     SolverError)
+from .errors import (BondConnectionError, BondGraphError, CausalityError, OutputPathError,
+                     ParameterError, SolverError)
 from .graph import BondGraph, PortRef, new
 from .result import Ledger, Result
 from .simulate import Model, simulate
@@ -23,7 +24,8 @@ from .simulate import Model, simulate
 __all__ = [
     "BondGraph", "new", "PortRef", "Element", "Parameter", "Port", "EFFORT_OUT", "FLOW_OUT",
     "assign_causality", "Causality", "build_dae", "DAE", "Model", "simulate", "Result", "Ledger",
-    "BondGraphError", "BondConnectionError", "CausalityError", "ParameterError", "SolverError",
-    "draw", "Drawing", "domains", "smooth", "units",
+    "BondGraphError", "BondConnectionError", "CausalityError", "OutputPathError", "ParameterError",
+    "SolverError",
+    "draw", "Drawing", "domains", "io", "smooth", "units",
 ]
 __version__ = "0.1.0"

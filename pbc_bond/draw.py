@@ -58,7 +58,8 @@ class Drawing:
     layout: str = ""
 
     def save(self, path: str, dpi: int = 130) -> str:
-        self.fig.savefig(path, dpi=dpi, bbox_inches="tight")
+        from .io import save_figure
+        save_figure(self.fig, path, close=False, dpi=dpi, bbox_inches="tight")
         return path
 
 

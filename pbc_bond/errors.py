@@ -27,3 +27,8 @@ class SolverError(BondGraphError):
 
 # public alias that does not shadow the builtin when imported with *
 BondConnectionError = ConnectionError_
+
+
+class OutputPathError(BondGraphError):
+    """An output file cannot be written: a missing or read-only directory, a bad suffix, a device,
+    or a failed write (the previous file is then left unchanged)."""

@@ -41,10 +41,11 @@ def traces(ax, t: np.ndarray, series: Mapping[str, np.ndarray], ylabel: str, xla
         ax.legend(fontsize=8)
 
 
-def save(fig, path: str, dpi: int = 120) -> str:
+def save(fig, path: str, dpi: int = 120, what: str = "--plot") -> str:
+    """Lay out and save ``fig`` atomically (:func:`pbc_bond.io.save_figure`), close it, return ``path``."""
+    from .io import save_figure
     fig.tight_layout()
-    fig.savefig(path, dpi=dpi)
-    pyplot().close(fig)
+    save_figure(fig, path, what=what, dpi=dpi)
     return path
 
 

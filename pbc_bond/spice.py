@@ -69,8 +69,8 @@ class Netlist:
     t_end: float = 0.0
 
     def write(self, path: str) -> None:
-        with open(path, "w") as fh:
-            fh.write(self.text)
+        from .io import write_text
+        write_text(path, self.text, what="--netlist")
 
 
 class SpiceContext:
