@@ -1,183 +1,200 @@
-"""``pbc-bond list-models`` and ``pbc-bond run MODEL [--param name=value ...] [--plot FILE] [--json]``."""
+"""Commands over the model catalogue: ``list-models``, ``params``, ``run``, ``draw``, ``analogue``.
+
+Each iterates :func:`pbc_bond.registry.catalog`; none names a model except ``analogue``'s
+side-by-side comparison, which exists for the lossless PBC alone.
+"""
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 
+from pbc_bond.cli import UsageError, add_model_params, model_values, output_option
+from pbc_bond.io import FIGURE_SUFFIXES, provenance
+from pbc_bond.registry import catalog
 
-def _boost(params):
-    from . import boost_converter as bc
-    r = bc.run(str(params.pop("set", "thesis")), **params)
-    return r.result, r.summary()
-
-
-def _lossless(params):
-    from . import pbc_lossless as pl
-    r = pl.run(params or None)
-    return r.result, {"E_exhaust_J": r.E_exhaust, "E_reclaimed_J": r.E_reclaimed, "efficiency_pct": r.efficiency_pct}
+#: file types of a SPICE deck
+NETLIST_SUFFIXES = (".cir", ".sp", ".spice", ".net", ".txt")
 
 
-def _prototype(params):
-    from . import pbc_prototype as pp
-    from pbc_bond.units import psig_to_pa
-    supply = psig_to_pa(params.pop("supply_psig", 80.0))
-    options = pp.PrototypeOptions(body=str(params.pop("body", "ball")))
-    ev = pp.run_event(supply, params.pop("L2", 0.09144), params.pop("b", 0.26), extra=params or None,
-                      options=options)
-    return ev.result, {"dP_kPa": ev.dP_tank / 1e3, "E_reclaimed_J": ev.E_reclaimed, "eta_pct": 100 * ev.efficiency}
-
-
-def _vacuum(topology):
-    def run(params):
-        from . import pneumatic_converters as pc
-        r = pc.run(topology=topology, **params)
-        return r.result, r.summary()
-    return run
-
-
-def _hydraulic(name):
-    def run(params):
-        from . import pneumatic_converters as pc
-        p_in = float(params.pop("p_in_gauge", 50e3))
-        _, s = pc.hydraulic_analogue(name, p_in, **params)
-        return s.pop("result"), s
-    return run
-
-
-def _converter(name):
-    def run(params):
-        from . import converters as cv
-        s = cv.steady_output(name, **params)
-        return s.pop("result"), {k: v for k, v in s.items() if k != "graph"}
-    return run
-
-
-MODELS = {
-    "pbc_prototype": ("Chapter III prototype: one reclamation event (params supply_psig, L2 [m], b, A_leak, body=ball|slug ...)", _prototype),
-    "pbc_lossless": ("Chapter II lossless PBC (params L1, L2, A_vent, A_check, p_exhaust, p_supply; SI)", _lossless),
-    "boost": ("Chapter II electrical boost converter, thesis values (params: any of the set, SI)", _boost),
-    "buck_boost": ("electrical buck-boost converter, PWM (params duty, period, L, C, R ...; SI)", _converter("buck_boost")),
-    "cuk": ("electrical Cuk converter, PWM (params duty, period, L, C, C1, R ...; SI)", _converter("cuk")),
-    "pneumatic_buck_boost": ("pneumatic buck-boost from the PBC's parts: draws a vacuum (params duty, period, V_load, A_use ...; SI)", _vacuum("buck_boost")),
-    "pneumatic_cuk": ("pneumatic Cuk from the PBC's parts + a coupling piston: draws a vacuum (params d_piston, k_piston, V_load ...; SI)", _vacuum("cuk")),
-    "buck_boost_volume_flow": ("buck-boost mapped to the volume-flow domain by analogue() (params p_in_gauge [Pa], duty ...)", _hydraulic("buck_boost")),
-    "cuk_volume_flow": ("Cuk mapped to the volume-flow domain by analogue() (params p_in_gauge [Pa], duty ...)", _hydraulic("cuk")),
-}
-
-
-def _graph(name):
-    if name == "boost":
-        from . import boost_converter as bc
-        return bc.build("thesis")
-    if name in ("buck_boost", "cuk"):
-        from . import converters as cv
-        return cv.BUILDERS[name]()
-    if name == "pbc_lossless":
-        from . import pbc_lossless as pl
-        return pl.build()
-    if name in ("pneumatic_buck_boost", "pneumatic_cuk"):
-        from . import pneumatic_converters as pc
-        return pc.TOPOLOGIES[name[len("pneumatic_"):]]()
-    if name.endswith("_volume_flow"):
-        from pbc_bond.analogue import analogue
-        from . import converters as cv
-        return analogue(cv.BUILDERS[name[: -len("_volume_flow")]](), "volume_flow")
-    from . import pbc_prototype as pp
-    return pp.build()
+def _model_argument(parser) -> None:
+    names = catalog().names()
+    parser.add_argument("model", metavar="MODEL", help="one of: " + ", ".join(names))
 
 
 def register_cli(sub) -> None:
-    an = sub.add_parser("analogue", help="emit a model's analogue graph in another domain (and its netlist)")
-    an.add_argument("model", choices=sorted(MODELS))
-    an.add_argument("--to", default="electrical", help="target domain: electrical, mechanical_translation, volume_flow")
-    an.add_argument("--netlist", default=None, help="write the SPICE netlist of the (electrical) analogue here")
-    an.add_argument("--spice", action="store_true", help="pbc_lossless: run the analogue's netlist in ngspice too")
-    an.add_argument("--plot", default=None, help="pbc_lossless: PBC vs analogue (and boost) in natural units")
-    an.set_defaults(func=analogue_main)
-    dr = sub.add_parser("draw", help="draw a model's bond graph (half-arrows, causal strokes): pbc-bond draw MODEL --out FILE.png")
-    dr.add_argument("model", choices=sorted(MODELS))
-    dr.add_argument("--out", required=True, help="image file to write (png, svg, pdf)")
-    dr.add_argument("--layout", default="auto", choices=("auto", "graphviz", "networkx"))
-    dr.add_argument("--params", type=int, default=2, help="parameter values shown per element")
-    dr.set_defaults(func=draw_main)
     ls = sub.add_parser("list-models", help="list the assembled models")
+    ls.add_argument("--json", action="store_true", help="print one JSON object")
     ls.set_defaults(func=list_main)
-    r = sub.add_parser("run", help="run a model: pbc-bond run MODEL [--param name=value ...]")
-    r.add_argument("model", choices=sorted(MODELS))
-    r.add_argument("--param", action="append", default=[], help="name=value (SI), repeatable")
-    r.add_argument("--plot", default=None, help="plot the model's states to this file")
-    r.add_argument("--json", action="store_true")
+
+    pa = sub.add_parser("params", help="list a model's parameters: name, value, unit, bounds, doc")
+    _model_argument(pa)
+    pa.add_argument("--json", action="store_true", help="print one JSON object")
+    pa.set_defaults(func=params_main)
+
+    r = sub.add_parser("run", help="run a model: pbc-bond run MODEL [--param NAME=VALUE ...]")
+    _model_argument(r)
+    add_model_params(r)
+    output_option(r, "--plot", FIGURE_SUFFIXES, "plot the model's quantities of interest (or --vars) to this file")
+    r.add_argument("--vars", default=None, metavar="A,B,...", help="series to plot instead of the model's quantities "
+                                                                   "of interest (names as in the CSV header)")
+    r.add_argument("--json", action="store_true", help="print one JSON object (summary and provenance)")
     r.set_defaults(func=run_main)
+
+    dr = sub.add_parser("draw", help="draw a model's bond graph (half-arrows, causal strokes): pbc-bond draw MODEL --out FILE.png")
+    _model_argument(dr)
+    add_model_params(dr)
+    output_option(dr, "--out", (".png", ".svg", ".pdf"), "image file to write (png, svg, pdf)", required=True)
+    dr.add_argument("--layout", default="auto", choices=("auto", "graphviz", "networkx"),
+                    help="graphviz needs the 'dot' program (Debian package graphviz)")
+    dr.add_argument("--params", type=_non_negative_int, default=2, help="parameter values shown per element")
+    dr.set_defaults(func=draw_main)
+
+    an = sub.add_parser("analogue", help="emit a model's analogue graph in another domain (and its netlist)")
+    _model_argument(an)
+    add_model_params(an)
+    an.add_argument("--to", default="electrical", choices=("electrical", "mechanical_translation", "volume_flow"),
+                    help="target domain")
+    output_option(an, "--netlist", NETLIST_SUFFIXES, "write the SPICE netlist of the (electrical) analogue here")
+    an.add_argument("--spice", action="store_true", help="pbc_lossless: run the analogue's netlist in ngspice too")
+    output_option(an, "--plot", FIGURE_SUFFIXES, "pbc_lossless: PBC vs analogue (and boost) in natural units")
+    an.set_defaults(func=analogue_main)
+
+
+def _non_negative_int(text: str) -> int:
+    import argparse
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"{n} is negative: give 0 or more")
+    return n
 
 
 def list_main(args) -> int:
-    for name, (doc, _) in MODELS.items():
-        print(f"{name:24s} {doc}")
+    entries = list(catalog())
+    if args.json:
+        print(json.dumps({"models": [{"name": e.name, "doc": e.doc} for e in entries]}, indent=2))
+        return 0
+    for e in entries:
+        print(f"{e.name:24s} {e.doc}")
+    print("\n`pbc-bond params MODEL` lists a model's parameters; give them to `run` as --param NAME=VALUE "
+          "(bare numbers SI, or with a unit: L2=91.4mm, p_supply=80psig).")
     return 0
+
+
+def params_main(args) -> int:
+    entry = catalog().get(args.model)
+    values = entry.values()
+    rows = [p.as_dict(values[p.name]) for p in entry.parameters.values()]
+    if args.json:
+        print(json.dumps({"model": entry.name, "parameters": rows}, indent=2))
+        return 0
+    print(f"{entry.name}: {entry.doc}")
+    for p in entry.parameters.values():
+        v = values[p.name]
+        if p.choices:
+            print(f"  {p.name:16s} {v!s:>14s}  {'|'.join(p.choices):28s} {p.doc}")
+        else:
+            print(f"  {p.name:16s} {v:14.6g}  {p.unit:8s} {p.interval():19s} {p.doc}")
+    return 0
+
+
+def _json_value(v):
+    if isinstance(v, (np.floating, np.integer)):
+        v = v.item()
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
 
 
 def run_main(args) -> int:
-    params = {}
-    for item in args.param:
-        if "=" not in item:
-            raise SystemExit(f"pbc-bond run: --param needs name=value, got {item!r}")
-        k, v = item.split("=", 1)
-        try:
-            params[k] = float(v)
-        except ValueError:
-            params[k] = v
-    res, summary = MODELS[args.model][1](params)
+    entry = catalog().get(args.model)
+    values = model_values(entry, args)
+    names = _plot_names(entry, args.vars)
+    run = entry.run(values)
     if args.plot:
-        from pbc_bond.plotting import panels, save, traces
-        states = [n for n in res.names if n.endswith((".q", ".p", ".z", ".v"))][:6]
-        fig, ax = panels(max(len(states), 1), f"pbc-bond run {args.model}")
-        for a, n in zip(ax, states):
-            traces(a, res.t, {n: res[n]}, n)
-        save(fig, args.plot)
+        _plot_run(entry, run, names, args.plot)
     if args.json:
-        print(json.dumps({k: (float(v) if isinstance(v, (np.floating, float, int)) else v) for k, v in summary.items()},
-                         indent=2))
+        out = {k: _json_value(v) for k, v in run.summary.items()}
+        out["provenance"] = provenance(entry.name, {}, values)
+        print(json.dumps(out, indent=2))
     else:
-        for k, v in summary.items():
-            print(f"{k:32s} {v}")
+        print(f"{entry.name}: {run.conditions}")
+        for k, v in run.summary.items():
+            print(f"  {k:32s} {v:.6g}" if isinstance(v, float) else f"  {k:32s} {v}")
+    if args.plot and not args.json:
+        print(f"plot written to {args.plot}")
     return 0
+
+
+def _plot_names(entry, vars_flag: str | None) -> list[tuple[str, str, str]]:
+    """``[(series, label, unit)]`` to plot: ``--vars`` or the model's quantities of interest."""
+    if vars_flag is None:
+        return [(q.series, q.label, q.unit) for q in entry.quantities]
+    names = [v.strip() for v in vars_flag.split(",") if v.strip()]
+    if not names:
+        raise UsageError("--vars needs at least one series name (e.g. --vars tank.p,cell.ball.z)")
+    return [(n, n, "") for n in names]
+
+
+def _plot_run(entry, run, names, path: str) -> None:
+    from pbc_bond.plotting import panels, save, time_axis, traces
+    res = run.result
+    missing = [n for n, _, _ in names if n not in res]
+    if missing:
+        raise UsageError(f"--vars: model '{entry.name}' has no series {', '.join(missing)}; "
+                         f"its series include {', '.join(list(res.names)[:12])} ...")
+    scale, t_label = time_axis(res.t)
+    fig, axes = panels(len(names), f"{entry.name}: {run.conditions}")
+    for ax, (n, label, unit) in zip(axes, names):
+        traces(ax, res.t * scale, {n: res[n]}, f"{label} ({unit})" if unit else label, xlabel=t_label)
+    save(fig, path)
 
 
 def analogue_main(args) -> int:
     from pbc_bond.analogue import analogue
     from pbc_bond.spice import netlist
+    entry = catalog().get(args.model)
+    values = model_values(entry, args)
+    if args.netlist and args.to != "electrical":
+        raise UsageError("analogue: --netlist needs --to electrical")
+    if (args.spice or args.plot) and (args.model != "pbc_lossless" or args.to != "electrical"):
+        raise UsageError("analogue: --spice/--plot compare pbc_lossless with its electrical analogue")
     if args.model == "pbc_lossless" and args.to == "electrical":
         from . import pbc_lossless as pl
-        g = pl.electrical_analogue()  # with the operating points the model documents
+        g = pl.electrical_analogue(values["geometry"])  # with the operating points the model documents
     else:
-        g = analogue(_graph(args.model), args.to)
+        g = analogue(entry.build(values), args.to)
     print(f"{g.name}: {len(g.elements)} elements, {len(g.bonds)} bonds in domain '{args.to}'")
     if args.netlist:
-        if args.to != "electrical":
-            raise SystemExit("pbc-bond analogue: --netlist needs --to electrical")
         netlist(g).write(args.netlist)
         print(f"netlist written to {args.netlist}")
     if args.spice or args.plot:
-        if args.model != "pbc_lossless" or args.to != "electrical":
-            raise SystemExit("pbc-bond analogue: --spice/--plot compare pbc_lossless with its electrical analogue")
-        from . import analogue_comparison as ac
-        from . import boost_converter as bc
-        cmp = ac.compare(spice=args.spice)
-        rec = ac.reclaimed(cmp)
-        print(f"first exchange cycle ({cmp.t[-1] * 1e3:.0f} ms): gas delivered to the supply "
-              f"{rec['pneumatic_kg'] * 1e6:.3f} mg (PBC), {rec['analogue_kg'] * 1e6:.3f} mg (analogue)")
-        for k, d in cmp.deviation_pct.items():
-            print(f"ngspice vs pbc-bond on the analogue, {k}: {d:.3f} % of range")
-        if args.plot:
-            ac.figure(cmp, bc.run("thesis"), args.plot)
-            print(f"plot written to {args.plot}")
+        _lossless_comparison(args)
     return 0
+
+
+def _lossless_comparison(args) -> None:
+    from . import analogue_comparison as ac
+    from . import boost_converter as bc
+    cmp = ac.compare(spice=args.spice)
+    rec = ac.reclaimed(cmp)
+    print(f"first exchange cycle ({cmp.t[-1] * 1e3:.0f} ms): gas delivered to the supply "
+          f"{rec['pneumatic_kg'] * 1e6:.3f} mg (PBC), {rec['analogue_kg'] * 1e6:.3f} mg (analogue)")
+    for k, d in cmp.deviation_pct.items():
+        print(f"ngspice vs pbc-bond on the analogue, {k}: {d:.3f} % of range")
+    if args.plot:
+        ac.figure(cmp, bc.run("thesis"), args.plot)
+        print(f"plot written to {args.plot}")
 
 
 def draw_main(args) -> int:
     from pbc_bond.draw import draw
-    g = _graph(args.model)
+    entry = catalog().get(args.model)
+    g = entry.build(model_values(entry, args))
     d = draw(g, layout=args.layout, params=args.params, title=f"{args.model} ({g.name})")
     d.save(args.out)
     print(f"{args.out}: {len(g.elements)} elements, {len(g.bonds)} bonds, layout {d.layout}")

@@ -6,6 +6,8 @@ import sys
 
 import numpy as np
 
+from pbc_bond.cli import output_option
+from pbc_bond.io import FIGURE_SUFFIXES, provenance
 from pbc_bond.spice import netlist, run_ngspice
 
 from . import boost_converter as bc
@@ -15,8 +17,8 @@ from . import pbc_lossless as pl
 def register_cli(sub) -> None:
     lo = sub.add_parser("lossless", help="the lossless PBC of Chapter II: exhaust, reclaimed energy, efficiency")
     lo.add_argument("--json", action="store_true", help="print one JSON object")
-    lo.add_argument("--plot", default=None, help="Fig 2-7/2-8/2-10/2-11 plot file")
-    lo.add_argument("--map", default=None, help="also run the Fig 2-9 L1 x L2 sweep and plot it to this file")
+    output_option(lo, "--plot", FIGURE_SUFFIXES, "Fig 2-7/2-8/2-10/2-11 plot file")
+    output_option(lo, "--map", FIGURE_SUFFIXES, "also run the Fig 2-9 L1 x L2 sweep and plot it to this file")
     lo.add_argument("--geometry", default="eq10", choices=pl.GEOMETRIES, help="V2 geometry (default eq10)")
     lo.add_argument("--quiet", action="store_true")
     lo.set_defaults(func=lossless_main)
@@ -24,7 +26,7 @@ def register_cli(sub) -> None:
     b = sub.add_parser("boost", help="the electrical boost converter of Chapter II (Fig 2-2..2-5)")
     b.add_argument("--set", default="thesis", choices=sorted(bc.parameter_sets()), help="parameter set")
     b.add_argument("--spice", action="store_true", help="also run the emitted netlist in ngspice and compare")
-    b.add_argument("--plot", default=None, help="Fig 2-2..2-5 plot file")
+    output_option(b, "--plot", FIGURE_SUFFIXES, "Fig 2-2..2-5 plot file")
     b.add_argument("--json", action="store_true")
     b.set_defaults(func=boost_main)
 
@@ -57,6 +59,9 @@ def lossless_main(args) -> int:
                       "speedup": rs.wall_s / rt.wall_s}
         sweep_figure(L1, L2, E, args.map)
     if args.json:
+        out["provenance"] = provenance("pbc_lossless", {"geometry": args.geometry},
+                                       dict(zip(pl.model(args.geometry).dae.p_names,
+                                                pl.model(args.geometry).parameters())))
         print(json.dumps(out, indent=2))
         return 0
     print(f"exhaust energy (eq 14):        {run.E_exhaust:.3f} J")
@@ -87,6 +92,7 @@ def boost_main(args) -> int:
         from .chapter2_figures import boost_figures
         boost_figures(run, args.plot, sr)
     if args.json:
+        s["provenance"] = provenance("boost", {"set": args.set}, run.graph.meta)
         print(json.dumps(s, indent=2))
         return 0
     print(f"boost converter, parameter set '{args.set}'")

@@ -60,7 +60,8 @@ def _read(path: str | Path) -> dict:
         raise ParameterError(f"parameter file {p}: not valid TOML ({exc})") from None
 
 
-def load_parameters(path: str | Path, expect: Mapping[str, str] | None = None) -> dict[str, ParamEntry]:
+def load_parameters(path: str | Path, expect: Mapping[str, str] | None = None,
+                    words: Mapping[str, tuple[str, ...]] | None = None) -> dict[str, ParamEntry | str]:
     """Load a parameter file; values are returned in SI.
 
     Parameters
@@ -68,14 +69,30 @@ def load_parameters(path: str | Path, expect: Mapping[str, str] | None = None) -
     path : str or Path
     expect : mapping, optional
         ``{name: SI unit}`` of the entries the reader knows: an entry of another dimension is an
-        error naming it, and so is an entry not in ``expect`` (a typo would otherwise be ignored).
+        error naming it, and so is an entry not in ``expect`` or ``words`` (a typo would otherwise
+        be ignored).
+    words : mapping, optional
+        ``{name: choices}`` of entries that take a word (``body = "slug"``); returned as strings.
     """
     data = _read(path)
-    out: dict[str, ParamEntry] = {}
+    words = dict(words or {})
+    known = None if expect is None else {**expect, **dict.fromkeys(words, "1")}
+    out: dict[str, ParamEntry | str] = {}
     for section, table in data.items():
         items = table.items() if isinstance(table, dict) and not _is_entry(table) else [(section, table)]
-        out.update(_convert(path, items, expect))
+        items = list(items)
+        for name, entry in items:
+            if name in words:
+                out[name] = _word(path, name, entry, words[name])
+        out.update(_convert(path, [(n, e) for n, e in items if n not in words], known))
     return out
+
+
+def _word(path, name: str, entry, choices: tuple[str, ...]) -> str:
+    if entry not in choices:
+        raise ParameterError(f"parameter file {path}: entry '{name}' must be one of {', '.join(choices)}, "
+                             f"not {entry!r}")
+    return entry
 
 
 def load_parameter_sets(path: str | Path) -> dict[str, dict[str, ParamEntry]]:

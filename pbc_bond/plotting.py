@@ -41,6 +41,15 @@ def traces(ax, t: np.ndarray, series: Mapping[str, np.ndarray], ylabel: str, xla
         ax.legend(fontsize=8)
 
 
+def time_axis(t: np.ndarray) -> tuple[float, str]:
+    """``(scale, label)`` for a time axis in the unit that reads best: s, ms or us by the span."""
+    span = float(np.max(t) - np.min(t)) if len(t) else 0.0
+    for scale, unit in ((1.0, "s"), (1e3, "ms"), (1e6, "us")):
+        if span * scale >= 1.0:
+            return scale, f"time ({unit})"
+    return 1e6, "time (us)"
+
+
 def save(fig, path: str, dpi: int = 120, what: str = "--plot") -> str:
     """Lay out and save ``fig`` atomically (:func:`pbc_bond.io.save_figure`), close it, return ``path``."""
     from .io import save_figure

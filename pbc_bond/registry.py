@@ -188,6 +188,22 @@ class ModelEntry:
                 out[n] = p.default(out)
         return out
 
+    def file_values(self, path) -> dict[str, float | str]:
+        """The values of a user parameter file (the format of ``models/parameters/*.toml``):
+        units converted and dimension-checked, unknown entries rejected by name, bounds checked."""
+        from .params import load_parameters
+        params = self.parameters
+        numeric = {n: p.unit for n, p in params.items() if not p.choices}
+        words = {n: p.choices for n, p in params.items() if p.choices}
+        out: dict[str, float | str] = {}
+        for name, entry in load_parameters(path, expect=numeric, words=words).items():
+            value = entry if isinstance(entry, str) else entry.value
+            try:
+                out[name] = params[name].parse(value, self.name)
+            except ParameterError as exc:
+                raise ParameterError(f"parameter file {path}: entry '{name}': {exc}") from None
+        return out
+
     def build(self, given: Mapping[str, str | float] | None = None):
         return self.builder(self.values(given))
 

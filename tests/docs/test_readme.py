@@ -18,4 +18,7 @@ def test_readme_starts_with_the_two_commands():
     lines = README.read_text().splitlines()
     block = lines[lines.index("```bash") + 1: lines.index("```bash") + 3]
     assert "pbc-bond table33" in block[0] and "pip install" in block[0]
-    assert block[1].startswith("python3 -m pytest")
+    assert block[1].startswith("bash .ci/test")
+    script = (README.parent / ".ci" / "test").read_text()
+    assert "apt-get install" in script and "ngspice" in script and "python3 -m pytest" in script
+    assert "bash .ci/test" in (README.parent / ".ci" / "run").read_text()  # CI runs exactly the README's command
