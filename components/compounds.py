@@ -11,10 +11,12 @@ from typing import Mapping
 import casadi as cs
 
 from pbc_bond.domains import TRANSLATION, VOLUME_FLOW
+from pbc_bond.errors import ParameterError
 from pbc_bond.graph import BondGraph
 from pbc_bond.smooth import clamp01, ramp
 
 from .generic import TF, C, One, Zero
+from .groups import Ambient, Ball, GasProperties, Leak, Stops, TubeGeometry
 from .mechanical import Damper, EndStop, Mass
 from .pneumatic import GasVolume, Orifice, PressureSource
 
@@ -144,12 +146,32 @@ def check_valve(name: str, *, r: object, face_area: object, m_disk: object, k: o
     return g
 
 
-def ball_tube_cell(name: str, *, D: object, m_ball: object, b: object, g_acc: object, L1: object,
-                   h_vent: object, A_vent: object, z_ceiling: object, V1_0: object, V2_0: object,
-                   p_atm: object, T0: object, A_leak: object, cd: object, gas: Gas, k_stop: object,
-                   c_floor: object, c_ceiling: object, vent: str = "slot", face: bool = True,
-                   stop_width: float = 1e-5, reg: float = 1e-4, p1_0: object = None,
-                   inlet: bool = True, slug_length: object = None) -> BondGraph:
+#: the cell's values that a caller may give directly, replacing what the groups derive
+CELL_VALUES = ("D", "m_ball", "b", "g_acc", "L1", "h_vent", "A_vent", "z_ceiling", "V1_0", "V2_0", "p_atm", "T0",
+               "A_leak", "cd", "k_stop", "c_floor", "c_ceiling", "stop_width")
+
+
+def _cell_values(tube: TubeGeometry, ball: Ball, stops: Stops, ambient: Ambient, leak: Leak,
+                 explicit: Mapping[str, object], name: str) -> dict:
+    """The cell's low-level values: derived from the groups, replaced one by one by ``explicit``."""
+    unknown = sorted(set(explicit) - set(CELL_VALUES))
+    if unknown:
+        raise ParameterError(f"ball_tube_cell '{name}': unknown argument(s) {unknown}; give groups (tube=, ball=, "
+                             f"stops=, gas=, ambient=, leak=) or any of {', '.join(CELL_VALUES)}")
+    m = explicit.get("m_ball", ball.mass(explicit.get("D", tube.D)))
+    v = {"D": tube.D, "m_ball": m, "b": ball.b, "g_acc": ball.g, "L1": tube.L1, "h_vent": tube.h_vent,
+         "A_vent": tube.A_vent, "z_ceiling": tube.z_ceiling, "V1_0": tube.V1_0, "V2_0": tube.V2_0,
+         "p_atm": ambient.p_atm, "T0": ambient.T0, "A_leak": leak.A_leak, "cd": leak.cd, "k_stop": stops.k,
+         "c_floor": stops.damping(stops.e_floor, m), "c_ceiling": stops.damping(stops.e_ceiling, m),
+         "stop_width": stops.width}
+    v.update(explicit)
+    return v
+
+
+def ball_tube_cell(name: str, *, tube: TubeGeometry = TubeGeometry(), ball: Ball = Ball(), stops: Stops = Stops(),
+                   gas: Gas | GasProperties = GasProperties(), ambient: Ambient = Ambient(), leak: Leak = Leak(),
+                   vent: str = "slot", face: bool = True, reg: float = 1e-4, p1_0: object = None,
+                   inlet: bool = True, slug_length: object = None, **explicit: object) -> BondGraph:
     """The ball-in-tube "inertance + vent" cell: the PBC's inductor and switch.
 
     A ball (mass ``m_ball``, damping ``b``, gravity; thesis eq 1-2) divides a tube of area
@@ -168,10 +190,27 @@ def ball_tube_cell(name: str, *, D: object, m_ball: object, b: object, g_acc: ob
     covered while the slug passes, and vents V1 once the bottom face has passed (the slot
     laws of eq 20-22 applied to the two faces instead of the ball's equator).
 
+    Parameters
+    ----------
+    name : str
+    tube, ball, stops, gas, ambient, leak : parameter groups (:mod:`pbc_bond.components.groups`)
+        Defaults: the Chapter III prototype's, so ``ball_tube_cell("cell")`` is its cell; change
+        only what differs, e.g. ``tube=TubeGeometry(L2=0.12)``.  ``gas`` may also be a mapping
+        ``{"gamma", "R", "cp"}``.
+    **explicit
+        Any of :data:`CELL_VALUES` (SI floats or casadi expressions of the parent graph's
+        parameters), replacing the value the groups give: ``z_ceiling``, ``V1_0`` and ``V2_0``
+        for another geometry, ``c_floor``/``c_ceiling`` as damping coefficients, ``b`` as a
+        graph parameter...
+
     Exposed ports: ``inlet`` (V1, fluid; omitted with ``inlet=False``, when V1 itself holds the
     exhaust gas as in Chapter II), ``outlet`` (V2, fluid) and, if ``face``, ``face`` (V2's wall,
     for a check-valve disk).
     """
+    v = _cell_values(tube, ball, stops, ambient, leak, explicit, name)
+    gas = gas.as_kwargs() if isinstance(gas, GasProperties) else gas
+    D, L1, h_vent, A_vent, p_atm, T0, cd = (v[k] for k in ("D", "L1", "h_vent", "A_vent", "p_atm", "T0", "cd"))
+    k_stop, stop_width = v["k_stop"], v["stop_width"]
     A = cs.pi * D**2 / 4
     g = BondGraph(name)
     if vent not in ("slot", "step"):
@@ -190,15 +229,15 @@ def ball_tube_cell(name: str, *, D: object, m_ball: object, b: object, g_acc: ob
         to_v2 = lambda v: 1 - opened(slug_length)(v)  # above its top face: V2
     v2wall = Zero("V2wall", VOLUME_FLOW)
     _add_sliding_body(
-        g, Mass("ball", m=m_ball, g=g_acc), b, A, "area1", "area2",
-        parts=(EndStop("floor", gap=0.0, k=k_stop, c=c_floor, width=stop_width, direction=-1.0),
-               EndStop("ceiling", gap=z_ceiling, k=k_stop, c=c_ceiling, width=stop_width, direction=1.0)))
+        g, Mass("ball", m=v["m_ball"], g=v["g_acc"]), v["b"], A, "area1", "area2",
+        parts=(EndStop("floor", gap=0.0, k=k_stop, c=v["c_floor"], width=stop_width, direction=-1.0),
+               EndStop("ceiling", gap=v["z_ceiling"], k=k_stop, c=v["c_ceiling"], width=stop_width, direction=1.0)))
     g.add(
         v2wall,
-        GasVolume("V1", ("inlet", "vent", "leak") if inlet else ("vent", "leak"), wall=True, V0=V1_0,
+        GasVolume("V1", ("inlet", "vent", "leak") if inlet else ("vent", "leak"), wall=True, V0=v["V1_0"],
                   p0=p_atm if p1_0 is None else p1_0, T0=T0, **gas),
-        GasVolume("V2", ("vent", "leak", "outlet"), wall=True, V0=V2_0, p0=p_atm, T0=T0, **gas),
-        Orifice("leak", area=A_leak, cd=cd, reg=reg, **gas),
+        GasVolume("V2", ("vent", "leak", "outlet"), wall=True, V0=v["V2_0"], p0=p_atm, T0=T0, **gas),
+        Orifice("leak", area=v["A_leak"], cd=cd, reg=reg, **gas),
         Orifice("vent1", area_law=lambda v: A_vent * to_v1(v), cd=cd, reg=reg, **gas),
         Orifice("vent2", area_law=lambda v: A_vent * to_v2(v), cd=cd, reg=reg, **gas),
         PressureSource("atm1", p=p_atm, T=T0),

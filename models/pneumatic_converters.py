@@ -34,6 +34,7 @@ import numpy as np
 
 from pbc_bond import BondGraph, simulate
 from pbc_bond.components.compounds import ball_tube_cell, check_valve, coupling_piston, switched_valve
+from pbc_bond.components.groups import Ambient, Ball, Leak, Stops, TubeGeometry
 from pbc_bond.components.mechanical import restitution_damping
 from pbc_bond.components.pneumatic import GasColumn, GasVolume, Orifice, PressureSource
 from pbc_bond.components.signals import pwm
@@ -79,20 +80,14 @@ def _add_ball_drive(g: BondGraph, v: dict, node_ports: tuple[str, ...], face: bo
     ``reset`` and ``node_ports``), and the reset valve that lets the gas under the ball out so
     that it falls back for the next stroke.  The tube's top (``cell.outlet``) is closed."""
     gas = _gas(v)
-    T0, p_atm, D = v["T_room"], v["P_atm"], v["D"]
-    A = math.pi * D**2 / 4
-    m_ball = v["rho_steel"] * math.pi / 6 * D**3
-    h = v["h_vent"]
-    L_total = v["L1"] + v["L2"] + h
-    V_ball = math.pi / 6 * D**3
-    V_bb = V_ball / 4
-    k_stop = v["k_ball_stop"]
+    T0, p_atm = v["T_room"], v["P_atm"]
+    tube = TubeGeometry(D=v["D"], L1=v["L1"], L2=v["L2"], h_vent=v["h_vent"], A_vent=v["A_vent"],
+                        V_dead_top=v["V_dead_top"], V_dead_bot=v["V_dead_bot"])
     cell = ball_tube_cell(
-        "cell", D=D, m_ball=m_ball, b=v["b"], g_acc=v["g"], L1=v["L1"], h_vent=h, A_vent=v["A_vent"],
-        z_ceiling=L_total - D, V1_0=v["V_dead_bot"] + V_bb, V2_0=A * L_total + v["V_dead_top"] - V_ball - V_bb,
-        p_atm=p_atm, T0=T0, A_leak=v["A_leak"], cd=v["c_d"], gas=gas, k_stop=k_stop,
-        c_floor=restitution_damping(v["e_floor"], k_stop, m_ball),
-        c_ceiling=restitution_damping(v["e_ceiling"], k_stop, m_ball), vent="slot", face=face)
+        "cell", tube=tube, ball=Ball(rho=v["rho_steel"], b=v["b"], g=v["g"]),
+        stops=Stops(k=v["k_ball_stop"], e_floor=v["e_floor"], e_ceiling=v["e_ceiling"]),
+        ambient=Ambient(p_atm=p_atm, T0=T0), leak=Leak(A_leak=v["A_leak"], cd=v["c_d"]), gas=gas,
+        vent="slot", face=face)
     clock = pwm(v["period"], v["duty"], v["edge"])
     sw = switched_valve("sw", a_max=v["A_sol"], control=clock, cd=1.0, gas=gas)
     reset = switched_valve("reset", a_max=v["A_sol"], cd=1.0, gas=gas,
