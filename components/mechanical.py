@@ -44,6 +44,8 @@ class Mass(Element):
     """
 
     kind = "mass"
+    #: units of the states and outputs (see :mod:`pbc_bond.catalog`)
+    SERIES_UNITS = {"p": "kg m/s", "z": "m", "v": "m/s"}
     role = "storage"
     PARAMS = (
         Parameter("m", None, "kg", (0.0, math.inf), "mass"),
@@ -147,6 +149,7 @@ class EndStop(Element):
     """
 
     kind = "end stop"
+    SERIES_UNITS = {"q": "m", "penetration": "m", "force": "N"}
     role = "storage"
     PARAMS = (
         Parameter("gap", 0.0, "m", doc="distance to contact at t=0"),

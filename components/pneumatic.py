@@ -126,6 +126,8 @@ class GasVolume(Element):
     """
 
     kind = "gas volume"
+    #: units of the states and outputs (see :mod:`pbc_bond.catalog`)
+    SERIES_UNITS = {"m": "kg", "U": "J", "V": "m^3", "p": "Pa", "T": "K"}
     role = "storage"
     PARAMS = (Parameter("V0", None, "m^3", (1e-15, math.inf), "initial volume"),
               Parameter("p0", 101325.0, "Pa", (1e-3, math.inf), "initial pressure"),
@@ -249,6 +251,7 @@ class Orifice(_FluidTwoPort):
     """
 
     kind = "orifice"
+    SERIES_UNITS = {"mdot": "kg/s", "area": "m^2", "m_passed": "kg", "H_passed": "J"}
     role = "dissipator"
     PARAMS = (Parameter("area", 0.0, "m^2", POS, "orifice area"),
               Parameter("cd", 1.0, "1", (0.0, 1.0), "discharge coefficient"),
@@ -321,6 +324,7 @@ class GasColumn(_FluidTwoPort):
     """
 
     kind = "gas column"
+    SERIES_UNITS = {"mdot": "kg/s", "m_passed": "kg"}
     role = "storage"
     PARAMS = (Parameter("length", None, "m", (1e-6, math.inf), "pipe length"),
               Parameter("area", None, "m^2", (1e-12, math.inf), "bore area"),
@@ -360,6 +364,7 @@ class PressureSource(Element):
     """
 
     kind = "pressure source"
+    SERIES_UNITS = {"m_delivered": "kg"}
     role = "source"
     PARAMS = (Parameter("p", 101325.0, "Pa", (0.0, math.inf), "pressure"),
               Parameter("T", 293.0, "K", (0.0, math.inf), "temperature"))

@@ -65,6 +65,7 @@ class Relay(Element):
     """
 
     kind = "relay"
+    SERIES_UNITS = {"s": "1", "state": "1"}
     role = "conserving"
     PARAMS = (Parameter("low", 0.0, "1", doc="on below this"), Parameter("high", 1.0, "1", doc="off above this"),
               Parameter("s0", 1.0, "1", (0.0, 1.0), "initial state"))

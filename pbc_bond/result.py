@@ -1,7 +1,7 @@
 """Simulation results: named time series and the energy ledger."""
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -117,21 +117,57 @@ class Result:
     ledger_spec: dict = field(default_factory=dict)
     event_log: list = field(default_factory=list)
     graph: object = None
+    #: what produced this result (:func:`pbc_bond.io.provenance`); written on top of
+    #: :meth:`to_csv`.  Attach it with :meth:`attach_provenance` or by assignment.
+    provenance: dict | None = None
 
     def __getitem__(self, name: str) -> np.ndarray:
         try:
             return self.series[name]
         except KeyError:
-            import difflib
-            close = difflib.get_close_matches(name, list(self.series), n=5)
-            raise KeyError(f"no series '{name}' in this result; close names: {close}") from None
+            pass
+        alias = self.catalog().get(name)
+        if alias is not None and alias.compute is not None:
+            return alias.compute(self)
+        import difflib
+        close = difflib.get_close_matches(name, self.names, n=5)
+        raise KeyError(f"no series '{name}' in this result; close names: {close}") from None
 
     def __contains__(self, name: str) -> bool:
-        return name in self.series
+        return name in self.series or name in self.catalog()
 
     @property
     def names(self) -> list[str]:
-        return list(self.series)
+        """Every series name: the bond-level and element series, then the aliases
+        (``C1.v``, ``L1.i``, ``v(out)``; see :mod:`pbc_bond.catalog`)."""
+        return list(self.catalog())
+
+    def __getstate__(self) -> dict:  # the catalog holds closures: rebuilt after unpickling
+        state = dict(self.__dict__)
+        state.pop("_catalog", None)
+        return state
+
+    def catalog(self) -> dict:
+        """``{name: SeriesInfo(name, unit, description, compute)}`` for every series and alias."""
+        cached = self.__dict__.get("_catalog")
+        if cached is None or cached[0] != len(self.series):
+            from .catalog import catalog
+            cached = (len(self.series), catalog(self.graph, list(self.series)))
+            self.__dict__["_catalog"] = cached
+        return cached[1]
+
+    def unit(self, name: str) -> str:
+        """SI unit of a series or alias (``"?"`` where no element declares it)."""
+        if name == "t":
+            return "s"
+        if name not in self.catalog():
+            self[name]  # raises the KeyError with close names
+        return self.catalog()[name].unit
+
+    @property
+    def units(self) -> dict[str, str]:
+        """``{name: unit}`` for every name of :attr:`names`."""
+        return {n: i.unit for n, i in self.catalog().items()}
 
     def _port_series(self, element: str, port: str, var: str, index: int | None) -> np.ndarray:
         from .graph import PortRef
@@ -173,3 +209,87 @@ class Result:
             if key in self.series:
                 jp = max(jp, float(np.max(np.abs(self.series[key]))))
         return Ledger(supplied, dissipated, stored, total, scale, jp)
+
+    # ------------------------------------------------------------------ trajectories out
+    def attach_provenance(self, model_name: str, options: Mapping | None = None,
+                          parameters: Mapping | None = None) -> "Result":
+        """Set :attr:`provenance` (:func:`pbc_bond.io.provenance`) and return ``self``.
+
+        ``parameters`` are the SI values the simulation used; without them, the simulated
+        graph's stored parameter values (``graph.parameter_table()``) are recorded, which are
+        the values used unless ``simulate(..., params=...)`` overrode some: pass those.
+        """
+        from .io import provenance
+        if parameters is None and self.graph is not None:
+            parameters = {k: v for k, (v, _) in self.graph.parameter_table().items() if v is not None}
+        self.provenance = provenance(model_name, options, parameters)
+        return self
+
+    def _columns(self, names: Sequence[str] | None) -> list[str]:
+        chosen = self.names if names is None else list(names)
+        for n in chosen:
+            if n not in self:
+                self[n]  # raises the KeyError with close names
+        return chosen
+
+    def column_header(self, name: str) -> str:
+        """``"name [unit]"``, the CSV/DataFrame column label of a series (``"t [s]"`` for time)."""
+        return f"{name} [{self.unit(name)}]"
+
+    def to_csv(self, path, names: Sequence[str] | None = None, provenance: bool = True) -> str:
+        """Write the trajectories as CSV, atomically; returns ``path``.
+
+        The first column is ``t [s]``, then one column ``name [unit]`` per series (all of
+        :attr:`names` by default).  If :attr:`provenance` is set and ``provenance`` is true,
+        the first line is ``# provenance: {json}``: read the file with
+        ``pandas.read_csv(path, comment="#")`` or ``numpy.genfromtxt(..., names=True)``.
+        Values are SI, printed with 17 significant digits (round-trip exact).
+        """
+        import csv
+        import io as _io
+        import json
+        from .io import check_output_path, write_text
+        check_output_path(path, (".csv", ".txt"), what="to_csv(path)")
+        cols = self._columns(names)
+        data = np.column_stack([self.t] + [np.broadcast_to(np.asarray(self[n], float), self.t.shape)
+                                           for n in cols])
+        buf = _io.StringIO()
+        if provenance and self.provenance:
+            buf.write("# provenance: " + json.dumps(self.provenance, separators=(",", ":")) + "\n")
+        writer = csv.writer(buf, lineterminator="\n")
+        writer.writerow([self.column_header("t")] + [self.column_header(n) for n in cols])
+        writer.writerows([[repr(float(v)) for v in row] for row in data])
+        write_text(path, buf.getvalue(), what="to_csv(path)")
+        return path
+
+    def to_dataframe(self, names: Sequence[str] | None = None, units_in_columns: bool = False):
+        """A pandas DataFrame indexed by ``t`` (s), one column per series (the optional extra
+        ``pbc-bond[data]``).  Column labels are the names, or ``name [unit]`` with
+        ``units_in_columns``; ``df.attrs["units"]`` maps names to units and
+        ``df.attrs["provenance"]`` carries :attr:`provenance`."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("Result.to_dataframe needs pandas: pip install 'pbc-bond[data]'") from None
+        cols = self._columns(names)
+        label = self.column_header if units_in_columns else (lambda n: n)
+        df = pd.DataFrame({label(n): np.asarray(self[n], float) for n in cols},
+                          index=pd.Index(np.asarray(self.t, float), name="t"))
+        df.attrs["units"] = {"t": "s", **{n: self.unit(n) for n in cols}}
+        if self.provenance:
+            df.attrs["provenance"] = self.provenance
+        return df
+
+    def to_xarray(self, names: Sequence[str] | None = None):
+        """An xarray Dataset on coordinate ``t`` with a ``units`` attribute per variable."""
+        try:
+            import xarray as xr
+        except ImportError:
+            raise ImportError("Result.to_xarray needs xarray: pip install xarray") from None
+        cols = self._columns(names)
+        ds = xr.Dataset({n: ("t", np.asarray(self[n], float), {"units": self.unit(n)}) for n in cols},
+                        coords={"t": ("t", np.asarray(self.t, float), {"units": "s"})})
+        if self.provenance:
+            import json
+            ds.attrs["provenance"] = json.dumps(self.provenance)
+        return ds
