@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from pbc_bond import BondGraph, Model, simulate
-from pbc_bond.components.compounds import ball_tube_cell, check_valve
+from pbc_bond.components.compounds import ball_tube_cell, check_valve, one_way_orifice
 from pbc_bond.components.mechanical import restitution_damping
 from pbc_bond.components.pneumatic import (GasVolume, Orifice, adiabatic_compression_work,
                                            adiabatic_expansion_energy)
@@ -55,7 +55,10 @@ class PrototypeOptions:
         ``"slot"`` (area shared across the 3.175 mm slot as the equator passes) or ``"step"``
         (eq 20-22 switch at z_vent = L1 - D/2).
     check_valve : str
-        ``"dynamic"`` (eq 25-26 disk dynamics) or ``"quasi_static"``.
+        ``"dynamic"`` (eq 25-26 disk dynamics), ``"quasi_static"`` (the disk's static
+        equilibrium), or ``"ideal"``: a diagnostic valve, not the rig's, that opens fully
+        (``A_cv_max``) within 100 Pa above the cracking pressure (the idealisation of
+        :mod:`pbc_bond.models.bound`).
     cp_law : str
         ``"cp"``: eq 7 with (gamma-1) c_p, c_p = 1012 J/(kg K) (thesis); ``"gamma_R"``:
         c_p = gamma R/(gamma-1), thermodynamically consistent with the ideal gas.
@@ -85,6 +88,9 @@ class PrototypeOptions:
     body: str = "ball"
     drive: str = "orifices"
 
+
+#: the ideal check valve's full opening, Pa above the cracking pressure
+IDEAL_VALVE_DP = 100.0
 
 # graph-level (symbolic) parameters: can be swept and fitted without recompiling
 SYMBOLIC = ("p_supply", "p_tank0", "L2", "b", "A_leak", "A_vent", "A_sol", "A_inlet", "A_cv_max", "e_ceiling", "c_d")
@@ -173,7 +179,10 @@ def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path =
     k_cv = v("k_cv")
     x_max = A_cv_max / (2 * math.pi * r_cv)
     k_cvs = v("k_cv_stop")
-    valve = check_valve(
+    if options.check_valve not in ("dynamic", "quasi_static", "ideal"):
+        raise ParameterError(f"option check_valve must be dynamic|quasi_static|ideal, not {options.check_valve!r}")
+    valve = one_way_orifice("cv", a_max=A_cv_max, p_crack=v("P_crack"), dp_full=IDEAL_VALVE_DP, cd=cd_geo,
+                            gas=gas) if options.check_valve == "ideal" else check_valve(
         "cv", r=r_cv, face_area=A_cs, m_disk=m_cv, k=k_cv, preload=v("P_crack") * A_cs,
         b=2 * v("zeta_cv") * math.sqrt(k_cv * m_cv), x_max=x_max, k_stop=k_cvs,
         c_stop=restitution_damping(v("e_cv_stop"), k_cvs, m_cv), cd=cd_geo, gas=gas,

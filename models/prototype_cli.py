@@ -8,7 +8,7 @@ import sys
 from pbc_bond.units import pa_to_psig, psig_to_pa
 
 from . import pbc_prototype as pp
-from . import table33
+from . import bound, table33
 
 
 def register_cli(sub) -> None:
@@ -18,6 +18,13 @@ def register_cli(sub) -> None:
     t.add_argument("--json", action="store_true", help="print one JSON object")
     t.add_argument("--quiet", action="store_true", help="no progress on stderr")
     t.set_defaults(func=table33.main)
+
+    e = sub.add_parser("bound", help="the ball's energy at sealing vs the least each Table 3-3 row needs "
+                       "(no leak, perfect check valve)")
+    e.add_argument("--b", type=float, default=None,
+                   help="ball damping for the damper's lower limit, N s/m (default: the parameter file's)")
+    e.add_argument("--json", action="store_true", help="print one JSON object")
+    e.set_defaults(func=bound.main)
 
     s = sub.add_parser("simulate", help="simulate reclamation events of the prototype")
     s.add_argument("--supply-psig", type=float, default=80.0, help="supply pressure, psig")

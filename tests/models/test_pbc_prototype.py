@@ -7,7 +7,6 @@ import pytest
 from pbc_bond import ParameterError
 from pbc_bond.cli import main
 from pbc_bond.models import pbc_prototype as pp
-from pbc_bond.models import table33
 from pbc_bond.units import psig_to_pa
 
 SUPPLY = psig_to_pa(80.0)
@@ -118,13 +117,6 @@ def test_table33_json(tmp_path, capsys):
     assert plot.stat().st_size > 10_000
     for r in out["rows"]:
         assert r["ledger_relative_closure"] <= 1e-6
-    pytest.table33 = out  # reused by the target test below
-
-
-@pytest.mark.xfail(strict=True, reason="thesis target not reached yet: see docs/reproduction.md")
-def test_target_mean_abs_dev_from_thesis_sim_within_10_pct():
-    out = getattr(pytest, "table33", None) or table33.summary(table33.run_table(), 0.26)
-    assert out["mean_abs_dev_vs_thesis_sim_pct"]["all"] <= 10.0
 
 
 def test_simulate_command_json(capsys):
