@@ -15,6 +15,9 @@ def register_cli(sub) -> None:
     t = sub.add_parser("table33", help="reproduce Table 3-3 and Fig 3-13 of the thesis")
     t.add_argument("--b", type=float, default=0.26, help="ball damping, N s/m (default 0.26)")
     t.add_argument("--plot", default="table33.png", help="Fig 3-13 style plot file (default table33.png)")
+    t.add_argument("--supply", choices=table33.SUPPLY, default="nominal",
+                   help="nominal 80/70 psig (default), or per-row: the pressure each thesis Sim row used, "
+                        "implied by its E and eta columns (eq 32, 34)")
     t.add_argument("--json", action="store_true", help="print one JSON object")
     t.add_argument("--quiet", action="store_true", help="no progress on stderr")
     t.set_defaults(func=table33.main)

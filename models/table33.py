@@ -1,6 +1,14 @@
 """Reproduce the thesis's Table 3-3 and Fig 3-13 with the prototype bond graph.
 
-Error definition as in the thesis: ``(Exp - Sim) / Sim`` with Sim our model's value.
+Error definition as in the thesis: ``(Exp - Sim) / Sim`` with Sim our model's value.  Where
+our Sim is below the tank sensor's resolution (0.01 psi = 68.9 Pa, ``SENSOR_RESOLUTION_PA``)
+that ratio is not meaningful (it reaches 1e11 %); such rows are marked, and every row also
+carries ``|Exp - Sim| / Exp``, which stays finite.
+
+Supply pressure: ``"nominal"`` (80 or 70 psig, as Table 3-3 is labelled) or ``"per-row"``,
+the pressure each Sim row actually used, implied by its E and eta columns: eta = E_rec/E_exh
+(eq 34) gives E_exh = E / eta, and eq 32 with the model's exhaust volume gives the supply
+pressure (:func:`implied_supply_pa`).
 """
 from __future__ import annotations
 
@@ -10,10 +18,47 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pbc_bond.units import psig_to_pa
+from pbc_bond.units import pa_to_psig, psig_to_pa
 
 from . import pbc_prototype as pp
 from .thesis_data import Table33Row, exp_trials_80psig, table_3_3
+
+
+#: the tank sensor's resolution, 0.01 psi (the measured rises are quantised in these steps)
+SENSOR_RESOLUTION_PA = 68.9476
+SUPPLY = ("nominal", "per-row")
+
+
+def implied_supply_pa(row: Table33Row, options: pp.PrototypeOptions = pp.PrototypeOptions()) -> float:
+    """The supply pressure (Pa abs) a Sim row used: eq 32 solved for p with E_exh = E_sim / eta_sim.
+
+    Bisection on the monotone eq 32 with the model's exhaust volume; the Exp columns give the
+    same pressure to 0.03 psi.
+    """
+    meta = pp.model(options).graph.meta
+    E_exh = row.E_sim_J / (row.eta_sim_pct / 100)
+    f = lambda p: pp.exhaust_energy(p, meta["V_exhaust"], meta["P_atm"], meta["gamma"]) - E_exh
+    lo, hi = meta["P_atm"] * 1.0001, 5e6
+    if not f(lo) < 0 < f(hi):
+        raise ValueError(f"implied_supply_pa: row {row.supply_psig:.0f} psig, L2 = {row.L2_mm} mm: E/eta = "
+                         f"{E_exh:.4g} J is outside eq 32's range for a supply up to 5 MPa")
+    while hi - lo > 1e-3:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if f(mid) < 0 else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def row_supply_pa(row: Table33Row, supply: str = "nominal",
+                  options: pp.PrototypeOptions = pp.PrototypeOptions()) -> float:
+    """The supply pressure (Pa abs) a row is simulated at: nominal, or implied by the thesis's columns."""
+    if supply not in SUPPLY:
+        raise ValueError(f"supply must be one of {SUPPLY}, not {supply!r}")
+    return psig_to_pa(row.supply_psig) if supply == "nominal" else implied_supply_pa(row, options)
+
+
+def thesis_error(exp: float, sim: float) -> float | None:
+    """The thesis's error (Exp - Sim)/Sim in %, or None where Sim is below the sensor's resolution."""
+    return 100 * (exp - sim) / sim if abs(sim) * 1e3 >= SENSOR_RESOLUTION_PA else None
 
 
 @dataclass
@@ -23,25 +68,31 @@ class RowResult:
     E_J: float
     eta_pct: float
     ledger_closure: float
+    supply_pa: float = 0.0
 
     def as_dict(self) -> dict:
+        err = thesis_error(self.row.dP_exp_kPa, self.dP_kPa)
         return {
             "supply_psig": self.row.supply_psig, "L2_mm": self.row.L2_mm,
+            "supply_psig_used": pa_to_psig(self.supply_pa),
             "dP_kPa": self.dP_kPa, "E_J": self.E_J, "eta_pct": self.eta_pct,
             "thesis_sim_kPa": self.row.dP_sim_kPa, "exp_kPa": self.row.dP_exp_kPa,
+            "err_pct": err, "err_meaningful": err is not None,
+            "abs_err_rel_exp_pct": 100 * abs(self.row.dP_exp_kPa - self.dP_kPa) / self.row.dP_exp_kPa,
             "ledger_relative_closure": self.ledger_closure,
         }
 
 
 def run_table(b: float = 0.26, options: pp.PrototypeOptions = pp.PrototypeOptions(),
-              quiet: bool = True, extra: dict | None = None) -> list[RowResult]:
-    """Simulate all 12 rows (one reclamation event from rest each)."""
+              quiet: bool = True, extra: dict | None = None, supply: str = "nominal") -> list[RowResult]:
+    """Simulate all 12 rows (one reclamation event from rest each), at ``supply`` (see module doc)."""
     out = []
     rows = table_3_3()
     for i, row in enumerate(rows):
-        ev = pp.run_event(psig_to_pa(row.supply_psig), row.L2_mm * 1e-3, b, options=options, extra=extra)
+        p = row_supply_pa(row, supply, options)
+        ev = pp.run_event(p, row.L2_mm * 1e-3, b, options=options, extra=extra)
         out.append(RowResult(row, ev.dP_tank / 1e3, ev.E_reclaimed, 100 * ev.efficiency,
-                             ev.ledger.relative_closure))
+                             ev.ledger.relative_closure, p))
         if not quiet:
             print(f"  [{i + 1:2d}/{len(rows)}] {row.supply_psig:.0f} psig, L2 = {row.L2_mm:5.1f} mm: "
                   f"dP = {ev.dP_tank / 1e3:.3f} kPa", file=sys.stderr, flush=True)
@@ -52,7 +103,7 @@ def _mean_abs(values) -> float:
     return float(np.mean(np.abs(values))) if len(values) else float("nan")
 
 
-def summary(results: list[RowResult], b: float) -> dict:
+def summary(results: list[RowResult], b: float, supply: str = "nominal") -> dict:
     """The JSON object of ``pbc-bond table33 --json``."""
     def errs(sel, ref):
         return [100 * ref(r) for r in results if sel(r)]
@@ -60,34 +111,46 @@ def summary(results: list[RowResult], b: float) -> dict:
     every = lambda r: True
     exp_err = lambda r: (r.row.dP_exp_kPa - r.dP_kPa) / r.dP_kPa if r.dP_kPa != 0 else float("inf")
     dev = lambda r: (r.dP_kPa - r.row.dP_sim_kPa) / r.row.dP_sim_kPa
+    rel_exp = lambda r: abs(r.row.dP_exp_kPa - r.dP_kPa) / r.row.dP_exp_kPa
     return {
         "rows": [r.as_dict() for r in results],
         "mean_abs_dev_vs_thesis_sim_pct": {"recommended": _mean_abs(errs(rec, dev)), "all": _mean_abs(errs(every, dev))},
         "mean_abs_err_vs_exp_pct": {"recommended": _mean_abs(errs(rec, exp_err)), "all": _mean_abs(errs(every, exp_err))},
+        "mean_abs_err_rel_exp_pct": {"recommended": _mean_abs(errs(rec, rel_exp)), "all": _mean_abs(errs(every, rel_exp))},
+        "rows_err_not_meaningful": sum(thesis_error(r.row.dP_exp_kPa, r.dP_kPa) is None for r in results),
         "b": b,
+        "supply": supply,
     }
 
 
 def format_table(results: list[RowResult], s: dict) -> str:
     lines = [
-        f"Table 3-3 reproduced with the pbc-bond prototype graph (b = {s['b']} N s/m)",
+        f"Table 3-3 reproduced with the pbc-bond prototype graph (b = {s['b']} N s/m, supply {s['supply']})",
         f"{'supply':>7} {'L2':>6} | {'dP ours':>8} {'thesis':>7} {'exp':>6} | {'E ours':>7} {'thesis':>7} "
         f"{'exp':>6} | {'eta ours':>8} {'thesis':>7} {'exp':>6} | {'dev':>7} {'err':>7}",
         f"{'psig':>7} {'mm':>6} | {'kPa':>8} {'kPa':>7} {'kPa':>6} | {'J':>7} {'J':>7} {'J':>6} | "
-        f"{'%':>8} {'%':>7} {'%':>6} | {'%':>7} {'%':>7}",
+        f"{'%':>8} {'%':>7} {'%':>6} | {'%':>7} {'%':>9} {'%':>7}",
     ]
     for r in results:
         w = r.row
         dev = 100 * (r.dP_kPa - w.dP_sim_kPa) / w.dP_sim_kPa
-        err = 100 * (w.dP_exp_kPa - r.dP_kPa) / r.dP_kPa if r.dP_kPa else float("inf")
+        err = thesis_error(w.dP_exp_kPa, r.dP_kPa)
+        err_s = f"{err:9.2f}" if err is not None else f"{'n/m':>9}"
+        rel = 100 * abs(w.dP_exp_kPa - r.dP_kPa) / w.dP_exp_kPa
         lines.append(
-            f"{w.supply_psig:7.0f} {w.L2_mm:6.1f} | {r.dP_kPa:8.3f} {w.dP_sim_kPa:7.3f} {w.dP_exp_kPa:6.3f} | "
+            f"{pa_to_psig(r.supply_pa) if s['supply'] == 'per-row' else w.supply_psig:7.{2 if s['supply'] == 'per-row' else 0}f} {w.L2_mm:6.1f} | {r.dP_kPa:8.3f} {w.dP_sim_kPa:7.3f} {w.dP_exp_kPa:6.3f} | "
             f"{r.E_J:7.3f} {w.E_sim_J:7.3f} {w.E_exp_J:6.3f} | {r.eta_pct:8.3f} {w.eta_sim_pct:7.3f} "
-            f"{w.eta_exp_pct:6.3f} | {dev:7.2f} {err:7.2f}")
+            f"{w.eta_exp_pct:6.3f} | {dev:7.2f} {err_s} {rel:7.2f}")
     d, e = s["mean_abs_dev_vs_thesis_sim_pct"], s["mean_abs_err_vs_exp_pct"]
+    q = s["mean_abs_err_rel_exp_pct"]
     lines.append(f"mean |dev| from thesis Sim: recommended {d['recommended']:.2f} %, all {d['all']:.2f} %")
     lines.append(f"mean |err| vs Exp ((Exp-Sim)/Sim): recommended {e['recommended']:.2f} % "
                  f"(thesis 4.04 %), all {e['all']:.2f} % (thesis 12.05 %)")
+    if s["rows_err_not_meaningful"]:
+        lines.append(f"n/m: {s['rows_err_not_meaningful']} row(s) with our Sim below the sensor's resolution "
+                     f"({SENSOR_RESOLUTION_PA:.1f} Pa), where (Exp-Sim)/Sim is not meaningful (the means above "
+                     "still include them)")
+    lines.append(f"mean |Exp-Sim|/Exp: recommended {q['recommended']:.2f} %, all {q['all']:.2f} %")
     return "\n".join(lines)
 
 
@@ -129,8 +192,9 @@ def plot(results: list[RowResult], path: str | None = None):
 
 
 def main(args) -> int:
-    results = run_table(args.b, quiet=args.quiet or args.json)
-    s = summary(results, args.b)
+    supply = getattr(args, "supply", "nominal")
+    results = run_table(args.b, quiet=args.quiet or args.json, supply=supply)
+    s = summary(results, args.b, supply)
     if args.plot:
         plot(results, args.plot)
     if args.json:

@@ -7,6 +7,7 @@ import pytest
 from pbc_bond import ParameterError
 from pbc_bond.cli import main
 from pbc_bond.models import pbc_prototype as pp
+from pbc_bond.models import table33
 from pbc_bond.units import psig_to_pa
 
 SUPPLY = psig_to_pa(80.0)
@@ -129,3 +130,36 @@ def test_simulate_command_json(capsys):
 def test_simulate_command_reports_bad_input(capsys):
     assert main(["simulate", "--L2", "5"]) == 2
     assert "L2 = 5 mm is too short" in capsys.readouterr().err
+
+
+def test_per_row_supply_is_implied_by_the_thesis_E_and_eta_columns():
+    """eta = E/E_exh (eq 34) and eq 32 give each Sim row's supply; the Exp columns agree."""
+    from pbc_bond.models.thesis_data import Table33Row, table_3_3
+    from pbc_bond.units import pa_to_psig
+    for row in table_3_3():
+        p = table33.implied_supply_pa(row)
+        assert abs(pa_to_psig(p) - row.supply_psig) < 2.0
+        as_exp = Table33Row(row.supply_psig, row.L2_mm, row.dP_exp_kPa, row.dP_exp_kPa, row.E_exp_J, row.E_exp_J,
+                            row.eta_exp_pct, row.eta_exp_pct, row.err_pct)
+        assert pa_to_psig(table33.implied_supply_pa(as_exp)) == pytest.approx(pa_to_psig(p), abs=0.05)
+    assert table33.row_supply_pa(table_3_3()[0], "nominal") == SUPPLY
+    with pytest.raises(ValueError, match="supply must be one of"):
+        table33.row_supply_pa(table_3_3()[0], "measured")
+
+
+def test_thesis_error_is_not_meaningful_below_the_sensor_resolution():
+    assert table33.thesis_error(2.735, 1e-12) is None
+    assert table33.thesis_error(2.735, 0.05) is None  # 50 Pa < 68.9 Pa
+    assert table33.thesis_error(2.735, 2.0) == pytest.approx(36.75)
+
+
+def test_table33_per_row_supply_json(capsys):
+    assert main(["table33", "--json", "--supply", "per-row", "--plot", "", "--quiet"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["supply"] == "per-row"
+    used = [r["supply_psig_used"] for r in out["rows"]]
+    assert len(set(round(u, 3) for u in used)) > 6 and all(abs(u - r["supply_psig"]) < 2 for u, r in zip(used, out["rows"]))
+    for r in out["rows"]:
+        assert r["err_meaningful"] == (r["err_pct"] is not None)
+        assert r["abs_err_rel_exp_pct"] == pytest.approx(100 * abs(r["exp_kPa"] - r["dP_kPa"]) / r["exp_kPa"])
+    assert set(out["mean_abs_err_rel_exp_pct"]) == {"recommended", "all"}
