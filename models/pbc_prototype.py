@@ -20,9 +20,11 @@ import numpy as np
 
 from pbc_bond import BondGraph, Model, simulate
 from pbc_bond.components.compounds import ball_tube_cell, check_valve, one_way_orifice
-from pbc_bond.components.mechanical import restitution_damping
-from pbc_bond.components.pneumatic import (GasVolume, Orifice, adiabatic_compression_work,
+from pbc_bond.components.generic import TF, One
+from pbc_bond.components.mechanical import Damper, EndStop, Mass, restitution_damping
+from pbc_bond.components.pneumatic import (GasVolume, Orifice, PressureSource, adiabatic_compression_work,
                                            adiabatic_expansion_energy)
+from pbc_bond.domains import TRANSLATION, VOLUME_FLOW
 from pbc_bond.errors import ParameterError
 from pbc_bond.params import load_parameters
 from pbc_bond.units import psig_to_pa
@@ -78,6 +80,19 @@ class PrototypeOptions:
         exhaust chamber feeds V1 through the solenoid's effective area alone; tubing 2 and the
         bottom dead volumes belong to V1 (eq 3's "dead volume in the valve, tubing"), at
         atmosphere, and the inlet area of Table 3-2, which no equation uses, is not applied.
+    exhaust : str
+        ``"fixed"`` (default): the exhausting chamber is a fixed volume (piston chamber + tubing
+        1) at supply pressure that empties through the solenoid, as eq 3/15/32 treat it.
+        ``"piston"``: the rig's actuator.  "A 4-way solenoid valve ... controls the actuation of
+        a 2-way pneumatic cylinder ... and routes the exhaust to the pneumatic boost converter"
+        (III.A): the same valve that opens the exhaust path feeds the supply to the cylinder's
+        other chamber, and the piston (mass ``m_piston``, viscous seal friction ``b_piston``,
+        graph parameters) sweeps the exhausting chamber while it drains, so the exhaust
+        pressure is held up for as long as the piston moves.  The drive chamber starts at
+        atmosphere (``V_drive_dead``: the valve-to-cylinder tubing, as long as tubing 1) and
+        fills through an orifice of the solenoid's area; the piston stops at the end of its
+        152.4 mm stroke.  Eq 32's exhaust energy, the thesis's efficiency reference, is not
+        changed: it counts the chamber's gas only.
     """
 
     cd_on: str = "geometric"
@@ -87,13 +102,15 @@ class PrototypeOptions:
     cp_law: str = "cp"
     body: str = "ball"
     drive: str = "orifices"
+    exhaust: str = "fixed"
 
 
 #: the ideal check valve's full opening, Pa above the cracking pressure
 IDEAL_VALVE_DP = 100.0
 
 # graph-level (symbolic) parameters: can be swept and fitted without recompiling
-SYMBOLIC = ("p_supply", "p_tank0", "L2", "b", "A_leak", "A_vent", "A_sol", "A_inlet", "A_cv_max", "e_ceiling", "c_d")
+SYMBOLIC = ("p_supply", "p_tank0", "L2", "b", "A_leak", "A_vent", "A_sol", "A_inlet", "A_cv_max", "e_ceiling", "c_d",
+            "m_piston", "b_piston")
 
 
 def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path = PARAMETER_FILE) -> BondGraph:
@@ -191,9 +208,16 @@ def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path =
     )
     dyn = options.check_valve == "dynamic"
     g.add(GasVolume("tank", ("in",), wall=dyn, V0=V_tank, p0=p_tank0, T0=T0, **gas), cell, valve)
+    if options.exhaust not in ("fixed", "piston"):
+        raise ParameterError(f"option exhaust must be fixed|piston, not {options.exhaust!r}")
+    if eq3 and options.exhaust == "piston":
+        raise ParameterError("option exhaust='piston' needs a solenoid path: use drive='orifices' or 'eq18'")
     if not eq3:  # exhaust chamber -> solenoid -> (eq18: V1 | orifices: tubing 2 -> inlet -> V1)
-        g.add(GasVolume("exhaust", ("out",), V0=V_exhaust, p0=p_supply, T0=T0, **gas),
+        piston = options.exhaust == "piston"
+        g.add(GasVolume("exhaust", ("out",), wall=piston, V0=V_exhaust, p0=p_supply, T0=T0, **gas),
               Orifice("solenoid", area=A_sol, cd=cd_eff, **gas))
+        if piston:
+            _add_actuator(g, P, p_supply, A_sol * cd_eff, gas)
         g.connect("exhaust.out", "solenoid.a")
         if options.drive == "eq18":
             g.connect("solenoid.b", "cell.inlet")
@@ -211,6 +235,37 @@ def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path =
     g.meta = {"V_tank": V_tank, "V_exhaust": V_exhaust, "gamma": gam, "P_atm": p_atm, "A": A,
               "m_ball": m_ball, "options": asdict(options)}
     return g
+
+
+def _add_actuator(g: BondGraph, P, p_supply, a_valve, gas: dict) -> None:
+    """The exhausting cylinder's piston and drive chamber (option ``exhaust="piston"``).
+
+    supply -> valve (area ``a_valve``) -> drive chamber | piston | exhaust chamber: the piston
+    (graph parameters ``m_piston``, ``b_piston``) on a 1-junction with its seal friction and
+    two area transformers (bore ``D_piston``), stopped at z = 0 and at the end of its stroke.
+    """
+    v = lambda k: P[k].value
+    A_p = math.pi / 4 * v("D_piston") ** 2
+    m_p = g.param("m_piston", v("m_piston"), "kg", (1e-3, 10.0), "actuator piston and rod mass")
+    b_p = g.param("b_piston", v("b_piston"), "N s/m", (0.0, 1e3), "actuator seal friction, viscous")
+    k = v("k_ball_stop")
+    T0, p_atm = v("T_room"), v("P_atm")
+    V_drive = math.pi * v("R_tubing") ** 2 * v("L_tubing1")
+    g.add(PressureSource("supply", p=p_supply, T=T0), Orifice("valve_p", area=a_valve, **gas),
+          GasVolume("drive", ("in",), wall=True, V0=V_drive, p0=p_atm, T0=T0, **gas),
+          One("piston_j", TRANSLATION), Mass("piston", m=m_p, g=0.0), Damper("piston_seal", b_p),
+          EndStop("piston_start", gap=0.0, k=k, c=restitution_damping(0.3, k, v("m_piston")), width=1e-5, direction=-1.0),
+          EndStop("piston_end", gap=v("L_piston") * 0.98, k=k, c=restitution_damping(0.3, k, v("m_piston")), width=1e-5,
+                  direction=1.0),
+          TF("piston_drive", TRANSLATION, VOLUME_FLOW, m=A_p), TF("piston_exhaust", TRANSLATION, VOLUME_FLOW, m=A_p))
+    g.connect("supply", "valve_p.a")
+    g.connect("valve_p.b", "drive.in")
+    for el in ("piston", "piston_seal", "piston_start", "piston_end"):
+        g.connect("piston_j", el)
+    g.connect("drive.wall", "piston_drive.p2")
+    g.connect("piston_drive.p1", "piston_j")
+    g.connect("piston_j", "piston_exhaust.p1")
+    g.connect("piston_exhaust.p2", "exhaust.wall")
 
 
 # ------------------------------------------------------------------------ model cache & outputs
