@@ -8,16 +8,26 @@ import sys
 from pbc_bond.units import pa_to_psig, psig_to_pa
 
 from . import pbc_prototype as pp
-from . import table33
+from . import bound, table33
 
 
 def register_cli(sub) -> None:
     t = sub.add_parser("table33", help="reproduce Table 3-3 and Fig 3-13 of the thesis")
     t.add_argument("--b", type=float, default=0.26, help="ball damping, N s/m (default 0.26)")
     t.add_argument("--plot", default="table33.png", help="Fig 3-13 style plot file (default table33.png)")
+    t.add_argument("--supply", choices=table33.SUPPLY, default="nominal",
+                   help="nominal 80/70 psig (default), or per-row: the pressure each thesis Sim row used, "
+                        "implied by its E and eta columns (eq 32, 34)")
     t.add_argument("--json", action="store_true", help="print one JSON object")
     t.add_argument("--quiet", action="store_true", help="no progress on stderr")
     t.set_defaults(func=table33.main)
+
+    e = sub.add_parser("bound", help="the ball's energy at sealing vs the least each Table 3-3 row needs "
+                       "(no leak, perfect check valve)")
+    e.add_argument("--b", type=float, default=None,
+                   help="ball damping for the damper's lower limit, N s/m (default: the parameter file's)")
+    e.add_argument("--json", action="store_true", help="print one JSON object")
+    e.set_defaults(func=bound.main)
 
     s = sub.add_parser("simulate", help="simulate reclamation events of the prototype")
     s.add_argument("--supply-psig", type=float, default=80.0, help="supply pressure, psig")
