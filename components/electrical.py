@@ -3,7 +3,7 @@
 The linear parts are the generic elements in the electrical domain.  The switching parts
 are resistors with a law:
 
-* :class:`Diode` — smooth piecewise-linear diode, eq :func:`diode_current`; its ideal
+* :class:`Diode` — passive C1 piecewise-linear diode, eq :func:`diode_current`; its ideal
   limit is ``g_on -> inf, g_off -> 0, width -> 0``;
 * :class:`Switch` — a conductance moved between ``1/r_off`` and ``1/r_on`` by a control
   signal ``s in [0, 1]`` that is any expression of the graph (:func:`pwm` for a clocked
@@ -24,7 +24,7 @@ import casadi as cs
 from pbc_bond.domains import ELECTRICAL
 from pbc_bond.element import Element, Modulus, Parameter
 from pbc_bond.graph import BondGraph
-from pbc_bond.smooth import smooth_pos, smooth_step
+from pbc_bond.smooth import ramp
 
 from .generic import C, I, One, R, Se, Sf, Zero
 from .signals import pwm  # noqa: F401  (re-exported: the switch clock)
@@ -34,13 +34,26 @@ GROUND = "0"
 
 # ---------------------------------------------------------------------------- laws
 def diode_current(v, g_on, g_off, v_f, width):
-    """Smooth piecewise-linear diode ``i = g_off v + (g_on - g_off) pos(v - v_f)``.
+    """Passive smooth diode ``i = g_off v + (g_on - g_off) ramp(v - v_on, width)``.
 
-    ``pos`` is :func:`pbc_bond.smooth.smooth_pos` with transition ``width`` (V): C-infinity, so
-    the Jacobian is exact; with ``width -> 0`` it is the ideal-switch diode of the thesis's
-    eq (1)-(4) regime change (conducting when the switch opens).
+    ``ramp`` is :func:`pbc_bond.smooth.ramp` (exactly 0 below 0, ``x^2/(2 width)`` across the
+    knee, ``x - width/2`` beyond: C1 with exact piecewise derivatives).  The knee starts at
+    ``v_on = max(v_f - width/2, 0)``:
+
+    * ``v_f >= width/2``: the ramp is centred on the knee, so above ``v_f + width/2`` the
+      current is exactly the ideal asymptote ``g_off v + (g_on - g_off)(v - v_f)`` and the slope
+      at ``v_f`` is ``(g_on + g_off)/2``;
+    * ``v_f < width/2`` (the ideal ``v_f = 0`` diode): conduction cannot start below 0 V, so
+      the knee begins at 0 and the asymptote is that of a knee voltage ``width/2``.
+
+    Passive for every ``v`` (``i v >= 0``, ``i(0) = 0``): the forward term is exactly zero for
+    ``v <= v_on`` with ``v_on >= 0``, the reverse current is ``g_off v``.  With ``width -> 0`` it
+    is the ideal-switch diode of the thesis's eq (1)-(4) regime change (conducting when the
+    switch opens).  A centred knee of a C-infinity ``max`` (``(x + sqrt(x^2 + w^2))/2``) is not
+    passive: it conducts ``g_on w/2`` at 0 V and forward current at negative voltages.
     """
-    return g_off * v + (g_on - g_off) * smooth_pos(v - v_f, width)
+    v_on = cs.fmax(v_f - width / 2, 0.0)
+    return g_off * v + (g_on - g_off) * ramp(v - v_on, width)
 
 
 def switch_conductance(s, g_on, g_off):
@@ -72,7 +85,7 @@ class Diode(R):
     kind = "D"
     PARAMS = (Parameter("g_on", 1e3, "S", (0.0, math.inf), "on conductance"),
               Parameter("g_off", 1e-6, "S", (0.0, math.inf), "off conductance"),
-              Parameter("v_f", 0.0, "V", (-math.inf, math.inf), "knee voltage"),
+              Parameter("v_f", 0.0, "V", (0.0, math.inf), "knee voltage (>= 0: a passive diode)"),
               Parameter("width", 1e-3, "V", (0.0, math.inf), "knee width"))
 
     def __init__(self, name: str, **params) -> None:

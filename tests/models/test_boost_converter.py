@@ -44,7 +44,12 @@ def test_boost_matches_ngspice_within_one_percent_of_range(name, thesis, steady)
     run = {"thesis": thesis, "steady": steady}[name]
     v = run.graph.meta
     T = float(run.t[-1])
-    sr = run_ngspice(netlist(run.graph), T, T / 4000, max_step=v["period"] * min(v["duty"], 1 - v["duty"]) / 20)
+    # steady set: reltol 1e-4 as for the inverting converters; the passive diode conducts exactly
+    # g_off below 0 V, so its Jacobian is ~0 where the switch node starts each switch-off, and
+    # ngspice's Newton at reltol 1e-6 gives up there ("timestep too small" at the
+    # first edge).  The thesis set (one slow pulse) keeps reltol 1e-6
+    sr = run_ngspice(netlist(run.graph), T, T / 4000, max_step=v["period"] * min(v["duty"], 1 - v["duty"]) / 20,
+                     reltol=1e-4 if name == "steady" else 1e-6)
     for ours, theirs in ((run.v_out, sr.effort("C_load", "p")), (run.i_L, sr.flow("L", "p"))):
         assert np.max(np.abs(np.interp(run.t, sr.t, theirs) - ours)) / np.ptp(ours) < 0.01
 

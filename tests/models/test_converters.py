@@ -12,8 +12,8 @@ from pbc_bond.models import converters as cv
 def test_inverting_converters_reach_the_ideal_ratio(name, duty):
     s = cv.steady_output(name, duty=duty)
     assert s["v_out_mean_V"] < 0
-    # within 3 % of the ideal conversion ratio (measured +1.8/+2.1 % at D = 0.3, +0.1 % at 0.5,
-    # -2.3/-2.6 % at 0.8, where the conduction losses pull it down)
+    # within 3 % of the ideal conversion ratio (measured +1.0/+1.0 % at D = 0.3, -0.05/-0.02 %
+    # at 0.5, -2.4/-2.6 % at 0.8, where the conduction losses pull it down)
     assert s["v_out_mean_V"] == pytest.approx(s["ideal_V"], rel=0.03)
 
 
@@ -22,9 +22,19 @@ def test_inverting_converters_reach_the_ideal_ratio(name, duty):
 def test_conduction_loss_model_predicts_the_output(name, duty):
     # the averaged model with switch and diode resistance (ideal inductors, no switch-node
     # capacitance): within 1 % where the 10 nF switch node's transition time is a small part of
-    # the period (measured 0.3 %)
+    # the period (measured +0.17/+0.20 % at D = 0.5, -0.35/-0.63 % at 0.8)
     s = cv.steady_output(name, duty=duty)
     assert s["v_out_mean_V"] == pytest.approx(cv.loss_model_output(name, duty=duty), rel=0.01)
+
+
+@pytest.mark.parametrize("name", ["buck_boost", "cuk"])
+def test_the_diode_dissipates(name):
+    """A passive diode books a positive loss: its conduction loss ``~ I^2 / g_on`` over the run
+    (a diode conducting at 0 V, as a centred smooth knee does, booked a negative one)."""
+    s = cv.steady_output(name, t_end=2e-3)
+    ledger = s["result"].ledger()
+    assert ledger.dissipated["D"] > 0
+    assert min(ledger.dissipated.values()) >= 0
 
 
 def test_list_models_names_every_model(capsys):
