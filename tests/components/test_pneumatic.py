@@ -162,3 +162,23 @@ def test_adiabatic_compression_work_is_the_closed_form_and_the_expansion_energy_
     V1 = V0 * (p0 / p1) ** (1 / g)
     assert W == pytest.approx((p1 * V1 - p0 * V0) / (g - 1), rel=1e-13)  # the change of p V/(gamma-1)
     assert adiabatic_expansion_energy(p1, V1, p0, g) == pytest.approx(W, rel=1e-13)
+
+
+def test_a_check_valve_that_does_not_crack_passes_no_gas():
+    """60 psig, L2 = 120 mm: the ball never lifts the prototype's check-valve disk off its seat.
+
+    The tank's pressure still moves (by -6.9e-4 Pa): the disk face is part of the tank's wall,
+    and the disk settles a few nm deeper into its compliant seat as the cell's pressure changes.
+    That is the adiabatic compression law of the tank's volume change, not a reverse leak: the
+    tank's gas mass is unchanged to the last bit and the valve passed exactly nothing."""
+    from pbc_bond.models import pbc_prototype as pp
+    from pbc_bond.units import psig_to_pa
+    ev = pp.run_event(psig_to_pa(60.0), 0.120)
+    r = ev.result
+    assert r["cv.orifice.m_passed"][-1] == 0.0 and np.all(r["cv.orifice.mdot"] == 0.0)
+    assert r["tank.m"][-1] == r["tank.m"][0]
+    p, V, gam = r["tank.p"], r["tank.V"], pp.model().graph.meta["gamma"]
+    assert ev.dP_tank != 0.0
+    # p V^gamma = const (measured to 7e-6 of the 6.9e-4 Pa; the tolerance is the integrator's
+    # rtol 1e-9 on the ~5e5 Pa tank pressure, ~1e-3 of the change)
+    assert ev.dP_tank == pytest.approx(p[0] * ((V[0] / V[-1]) ** gam - 1), rel=1e-3)
