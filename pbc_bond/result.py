@@ -76,6 +76,9 @@ class Ledger:
         The largest energy flow in the ledger, against which ``closure`` is relative.
     junction_power : float
         Largest instantaneous |power in| of any junction/TF/GY on the output grid (W).
+    peak_swing : float
+        Largest excursion ``max_t |E(t) - E(t0)|`` of any one storage's energy on the output
+        grid (J): the energy that moved through the system even if it came back.
     """
 
     supplied: dict[str, float]
@@ -84,10 +87,22 @@ class Ledger:
     closure: float
     scale: float
     junction_power: float
+    peak_swing: float = 0.0
 
     @property
     def relative_closure(self) -> float:
-        return abs(self.closure) / self.scale if self.scale > 0 else abs(self.closure)
+        """``|closure|`` over the energy that moved: ``max(scale, peak_swing)``.
+
+        The largest net entry alone (``scale``) is no measure for a run that returns to its
+        start: a lossless oscillator's net entries are all ~0, so its integration error (4e-6
+        of the energy it exchanged) read as a closure of 1.7.  The peak stored-energy swing is
+        a lower bound of the throughput ``sum int |P| dt`` (each joule that swings through a
+        storage passes its port) that needs no extra quadrature, so adding it changes no
+        integration; with ``scale`` it covers runs where energy goes straight from a source
+        to a resistor and nothing is stored.
+        """
+        ref = max(self.scale, self.peak_swing)
+        return abs(self.closure) / ref if ref > 0 else abs(self.closure)
 
     def table(self) -> str:
         """A printable table of the ledger."""
@@ -160,10 +175,11 @@ class Result:
         dissipated = {n: float(self.series[f"{n}.dissipated"][-1]) for n in spec.get("dissipator", [])}
         for name, loss in spec.get("event_losses", {}).items():
             dissipated[name] = loss
-        stored = {}
+        stored, swing = {}, 0.0
         for n, key in spec.get("energy", {}).items():
             e = self.series[key]
             stored[n] = float(e[-1] - e[0])
+            swing = max(swing, float(np.max(np.abs(e - e[0]))))
         total = sum(supplied.values()) - sum(dissipated.values()) - sum(stored.values())
         mags = [abs(v) for v in (*supplied.values(), *dissipated.values(), *stored.values())]
         scale = max(mags) if mags else 0.0
@@ -172,4 +188,4 @@ class Result:
             key = f"{n}.P_in"
             if key in self.series:
                 jp = max(jp, float(np.max(np.abs(self.series[key]))))
-        return Ledger(supplied, dissipated, stored, total, scale, jp)
+        return Ledger(supplied, dissipated, stored, total, scale, jp, swing)
