@@ -49,8 +49,8 @@ def _choices(name: str, default: str, choices: tuple[str, ...], doc: str) -> Mod
 # ---------------------------------------------------------------------------------- prototype
 _PROTOTYPE_CHOICES = {
     "cd_on": ("geometric", "all", "none"), "leak_area": ("appendix", "gap_inch", "gap_mm"),
-    "vent": ("slot", "step"), "check_valve": ("dynamic", "quasi_static"), "cp_law": ("cp", "gamma_R"),
-    "body": ("ball", "slug"), "drive": ("orifices", "eq3", "eq18"),
+    "vent": ("slot", "step"), "check_valve": ("dynamic", "quasi_static", "ideal"), "cp_law": ("cp", "gamma_R"),
+    "body": ("ball", "slug"), "drive": ("orifices", "eq3", "eq18"), "exhaust": ("fixed", "piston"),
 }
 
 
@@ -63,6 +63,8 @@ def _prototype_parameters() -> tuple[ModelParameter, ...]:
     from . import pbc_prototype as pp
     graph = pp.build()
     out = _graph_parameters(graph, skip=("p_tank0",))
+    # parameters that only some options declare (the exhaust piston's)
+    out += _graph_parameters(pp.build(pp.PrototypeOptions(exhaust="piston")), skip=(*graph.params, "p_tank0"))
     p_tank0 = graph.params["p_tank0"]
     out.append(ModelParameter("p_tank0", lambda v: v["p_supply"], "Pa", p_tank0.spec.bounds,
                               doc="initial tank pressure, absolute (default: p_supply)"))
@@ -80,9 +82,11 @@ def _prototype_build(values: Mapping):
 
 def _prototype_run(values: Mapping) -> ModelRun:
     from . import pbc_prototype as pp
-    graph_params = {n: values[n] for n in pp.SYMBOLIC if n not in ("p_supply", "L2", "b", "p_tank0")}
+    options = _prototype_options(values)
+    declared = pp.model(options).graph.params  # compiled once per option set
+    graph_params = {n: values[n] for n in declared if n in values and n not in ("p_supply", "L2", "b", "p_tank0")}
     ev = pp.run_event(values["p_supply"], values["L2"], values["b"], p_tank0=values["p_tank0"],
-                      options=_prototype_options(values), t_end=values["t_end"], extra=graph_params)
+                      options=options, t_end=values["t_end"], extra=graph_params)
     summary = {"dP_kPa": ev.dP_tank / 1e3, "E_reclaimed_J": ev.E_reclaimed, "E_exhaust_J": ev.E_exhaust,
                "H_check_valve_J": ev.H_check_valve, "eta_pct": 100 * ev.efficiency,
                "ledger_relative_closure": ev.ledger.relative_closure}
@@ -93,9 +97,9 @@ def _prototype_run(values: Mapping) -> ModelRun:
 REGISTRY.register(ModelEntry(
     "pbc_prototype", "Chapter III prototype: one reclamation event from rest (Table 3-2, App. B)",
     _prototype_parameters, _prototype_build, _prototype_run,
-    quantities=(Quantity("tank.p", "tank pressure", "Pa"), Quantity("cell.ball.z", "ball position", "m"),
-                Quantity("cell.V1.p", "pressure under the ball", "Pa"),
-                Quantity("cell.V2.p", "pressure above the ball", "Pa")),
+    quantities=(Quantity("tank.p", "tank pressure", "Pa", "kPa"), Quantity("cell.ball.z", "ball position", "m", "mm"),
+                Quantity("cell.V1.p", "pressure under the ball", "Pa", "kPa"),
+                Quantity("cell.V2.p", "pressure above the ball", "Pa", "kPa")),
     derived={"dP_kPa": "tank pressure rise (kPa)", "E_reclaimed_J": "reclaimed energy, eq 29 (J)",
              "E_exhaust_J": "exhaust energy, eq 32 (J)", "H_check_valve_J": "enthalpy through the check valve (J)",
              "eta_pct": "efficiency, eq 34 (%)", "ledger_relative_closure": "energy ledger closure (1)"}))
@@ -128,8 +132,9 @@ def _lossless_run(values: Mapping) -> ModelRun:
 REGISTRY.register(ModelEntry(
     "pbc_lossless", "Chapter II lossless PBC: exhaust energy (eq 14), reclaimed enthalpy (eq 17), efficiency",
     _lossless_parameters, _lossless_build, _lossless_run,
-    quantities=(Quantity("cell.ball.z", "ball position", "m"), Quantity("cell.V1.p", "pressure under the ball", "Pa"),
-                Quantity("cell.V2.p", "pressure above the ball", "Pa"),
+    quantities=(Quantity("cell.ball.z", "ball position", "m", "mm"),
+                Quantity("cell.V1.p", "pressure under the ball", "Pa", "kPa"),
+                Quantity("cell.V2.p", "pressure above the ball", "Pa", "kPa"),
                 Quantity("cv.orifice.H_passed", "reclaimed enthalpy", "J")),
     derived={"E_exhaust_J": "exhaust energy, eq 14 (J)", "E_reclaimed_J": "reclaimed enthalpy, eq 17 (J)",
              "efficiency_pct": "efficiency (%)", "ledger_relative_closure": "energy ledger closure (1)"}))
@@ -247,7 +252,7 @@ def _pneumatic(topology: str, doc: str) -> None:
 
     REGISTRY.register(ModelEntry(
         f"pneumatic_{topology}", doc, lambda: _pneumatic_parameters(topology), build, run,
-        quantities=(Quantity("load.p", "load pressure", "Pa"), Quantity("cell.ball.z", "ball position", "m")),
+        quantities=(Quantity("load.p", "load pressure", "Pa", "kPa"), Quantity("cell.ball.z", "ball position", "m", "mm")),
         derived={"vacuum_kPa": "final load pressure below atmosphere (kPa)", "efficiency_pct":
                  "vacuum exergy / supply exergy (%)", "ledger_relative_closure": "energy ledger closure (1)"}))
 
@@ -276,7 +281,7 @@ def _volume_flow(name: str) -> None:
 
     REGISTRY.register(ModelEntry(
         f"{name}_volume_flow", f"{name.replace('_', '-')} mapped to the volume-flow domain by analogue()",
-        parameters, build, run, quantities=(Quantity("C_out.v", "output gauge pressure", "Pa"),),
+        parameters, build, run, quantities=(Quantity("C_out.p", "output gauge pressure", "Pa", "kPa"),),
         derived={"p_out_gauge_Pa": "mean output gauge pressure (Pa)", "ideal_gauge_Pa": "ideal output (Pa)",
                  "efficiency": "load power / supply power (1)", "ledger_relative_closure": "energy ledger closure (1)"}))
 

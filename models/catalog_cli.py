@@ -12,7 +12,7 @@ import numpy as np
 
 from pbc_bond.cli import UsageError, add_model_params, model_values, output_option
 from pbc_bond.io import FIGURE_SUFFIXES, provenance
-from pbc_bond.registry import catalog
+from pbc_bond.registry import Quantity, catalog
 
 #: file types of a SPICE deck
 NETLIST_SUFFIXES = (".cir", ".sp", ".spice", ".net", ".txt")
@@ -37,8 +37,10 @@ def register_cli(sub) -> None:
     _model_argument(r)
     add_model_params(r)
     output_option(r, "--plot", FIGURE_SUFFIXES, "plot the model's quantities of interest (or --vars) to this file")
-    r.add_argument("--vars", default=None, metavar="A,B,...", help="series to plot instead of the model's quantities "
-                                                                   "of interest (names as in the CSV header)")
+    r.add_argument("--vars", default=None, metavar="A,B,...", help="series to plot (and write to --csv) instead of the "
+                                                                   "model's quantities of interest (all series for --csv)")
+    output_option(r, "--csv", (".csv",), "write the trajectories here: first column 't [s]', then 'name [unit]' "
+                                         "(all series, or --vars), a provenance comment line on top")
     r.add_argument("--json", action="store_true", help="print one JSON object (summary and provenance)")
     r.set_defaults(func=run_main)
 
@@ -115,6 +117,10 @@ def run_main(args) -> int:
     values = model_values(entry, args)
     names = _plot_names(entry, args.vars)
     run = entry.run(values)
+    run.result.attach_provenance(entry.name, {}, values)
+    _check_series(entry, run.result, names)
+    if args.csv:
+        run.result.to_csv(args.csv, names=None if args.vars is None else [q.series for q in names])
     if args.plot:
         _plot_run(entry, run, names, args.plot)
     if args.json:
@@ -125,32 +131,38 @@ def run_main(args) -> int:
         print(f"{entry.name}: {run.conditions}")
         for k, v in run.summary.items():
             print(f"  {k:32s} {v:.6g}" if isinstance(v, float) else f"  {k:32s} {v}")
-    if args.plot and not args.json:
-        print(f"plot written to {args.plot}")
+    if not args.json:
+        for flag, path in (("plot", args.plot), ("csv", args.csv)):
+            if path:
+                print(f"{flag} written to {path}")
     return 0
 
 
-def _plot_names(entry, vars_flag: str | None) -> list[tuple[str, str, str]]:
-    """``[(series, label, unit)]`` to plot: ``--vars`` or the model's quantities of interest."""
+def _plot_names(entry, vars_flag: str | None) -> list:
+    """The :class:`Quantity` list to plot: ``--vars`` or the model's quantities of interest."""
     if vars_flag is None:
-        return [(q.series, q.label, q.unit) for q in entry.quantities]
+        return list(entry.quantities)
     names = [v.strip() for v in vars_flag.split(",") if v.strip()]
     if not names:
         raise UsageError("--vars needs at least one series name (e.g. --vars tank.p,cell.ball.z)")
-    return [(n, n, "") for n in names]
+    return [Quantity(n, n, "") for n in names]
+
+
+def _check_series(entry, res, names) -> None:
+    missing = [q.series for q in names if q.series not in res]
+    if missing:
+        raise UsageError(f"--vars: model '{entry.name}' has no series {', '.join(missing)}; "
+                         f"its series include {', '.join(list(res.names)[:12])} ... (all: --csv)")
 
 
 def _plot_run(entry, run, names, path: str) -> None:
     from pbc_bond.plotting import panels, save, time_axis, traces
     res = run.result
-    missing = [n for n, _, _ in names if n not in res]
-    if missing:
-        raise UsageError(f"--vars: model '{entry.name}' has no series {', '.join(missing)}; "
-                         f"its series include {', '.join(list(res.names)[:12])} ...")
     scale, t_label = time_axis(res.t)
     fig, axes = panels(len(names), f"{entry.name}: {run.conditions}")
-    for ax, (n, label, unit) in zip(axes, names):
-        traces(ax, res.t * scale, {n: res[n]}, f"{label} ({unit})" if unit else label, xlabel=t_label)
+    for ax, q in zip(axes, names):
+        y, unit = q.scaled(res[q.series]) if q.unit else (res[q.series], res.unit(q.series))
+        traces(ax, res.t * scale, {q.series: y}, f"{q.label} ({unit})", xlabel=t_label)
     save(fig, path)
 
 

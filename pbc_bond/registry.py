@@ -108,11 +108,19 @@ class ModelParameter:
 
 @dataclass(frozen=True)
 class Quantity:
-    """A series a reader of a run wants to see: the Result name, a label, and its SI unit."""
+    """A series a reader of a run wants to see: the Result name, a label, its SI unit and the
+    unit it reads best in (``display``, e.g. ``"kPa"`` for a pressure; default the SI unit)."""
 
     series: str
     label: str
     unit: str
+    display: str = ""
+
+    def scaled(self, values):
+        """``values`` (SI) in :attr:`display` units, and that unit."""
+        from .units import to_si
+        unit = self.display or self.unit
+        return values / to_si(1.0, unit, expect=self.unit), unit
 
 
 @dataclass

@@ -152,3 +152,14 @@ def test_units_refuse_with_the_reason(text, unit, named):
 def test_units_convert_suffixes_to_si(text, unit, si):
     from pbc_bond.units import parse_quantity
     assert math.isclose(parse_quantity(text, unit), si, rel_tol=1e-12)
+
+
+def test_every_prototype_option_is_declared_with_its_choices():
+    """A new PrototypeOptions field must be declared in the catalogue (or the CLI cannot set it)."""
+    from dataclasses import fields
+
+    from pbc_bond.models import pbc_prototype as pp
+    from pbc_bond.registry import catalog
+    params = catalog().get("pbc_prototype").parameters
+    for f in fields(pp.PrototypeOptions):
+        assert params[f.name].choices and getattr(pp.PrototypeOptions(), f.name) in params[f.name].choices
