@@ -19,6 +19,7 @@ def register_cli(sub) -> None:
     lo.add_argument("--json", action="store_true", help="print one JSON object")
     output_option(lo, "--plot", FIGURE_SUFFIXES, "Fig 2-7/2-8/2-10/2-11 plot file")
     output_option(lo, "--map", FIGURE_SUFFIXES, "also run the Fig 2-9 L1 x L2 sweep and plot it to this file")
+    output_option(lo, "--csv", (".csv",), "write the event's trajectories (t [s], name [unit], provenance line)")
     lo.add_argument("--geometry", default="eq10", choices=pl.GEOMETRIES, help="V2 geometry (default eq10)")
     lo.add_argument("--quiet", action="store_true")
     lo.set_defaults(func=lossless_main)
@@ -27,6 +28,7 @@ def register_cli(sub) -> None:
     b.add_argument("--set", default="thesis", choices=sorted(bc.parameter_sets()), help="parameter set")
     b.add_argument("--spice", action="store_true", help="also run the emitted netlist in ngspice and compare")
     output_option(b, "--plot", FIGURE_SUFFIXES, "Fig 2-2..2-5 plot file")
+    output_option(b, "--csv", (".csv",), "write the trajectories (t [s], name [unit], provenance line)")
     b.add_argument("--json", action="store_true")
     b.set_defaults(func=boost_main)
 
@@ -44,6 +46,8 @@ def lossless_main(args) -> int:
     run = pl.run(geometry=args.geometry)
     out = {"E_exhaust_J": run.E_exhaust, "E_reclaimed_J": run.E_reclaimed, "efficiency_pct": run.efficiency_pct,
            "ledger_relative_closure": run.result.ledger().relative_closure, "geometry": args.geometry}
+    if args.csv:
+        run.result.attach_provenance("pbc_lossless", {"geometry": args.geometry}).to_csv(args.csv)
     if args.plot:
         from .chapter2_figures import lossless_figures
         lossless_figures(run, args.plot)
@@ -88,6 +92,8 @@ def boost_main(args) -> int:
                                   ("i_L", run.i_L, sr.flow("L", "p"))):
             dev = np.max(np.abs(np.interp(run.t, sr.t, theirs) - ours)) / np.ptp(ours)
             s[f"spice_max_dev_{key}_pct_of_range"] = 100 * dev
+    if args.csv:
+        run.result.attach_provenance("boost", {"set": args.set}, run.graph.meta).to_csv(args.csv)
     if args.plot:
         from .chapter2_figures import boost_figures
         boost_figures(run, args.plot, sr)

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from pbc_bond import BondGraph, Model, Result, simulate
+from pbc_bond.cache import compiled
 from pbc_bond.components.compounds import ball_tube_cell, one_way_orifice
 from pbc_bond.components.pneumatic import PressureSource, adiabatic_expansion_energy
 from pbc_bond.params import load_parameters
@@ -111,14 +112,9 @@ def electrical_analogue(geometry: str = "eq10", capacitance: str = "isentropic")
                     volumes={"cell.V2": V2_op})
 
 
-_MODELS: dict[str, Model] = {}
-
-
 def model(geometry: str = "eq10") -> Model:
-    """The compiled lossless PBC (cached per geometry)."""
-    if geometry not in _MODELS:
-        _MODELS[geometry] = Model(build(geometry))
-    return _MODELS[geometry]
+    """The compiled lossless PBC (one per geometry, in :mod:`pbc_bond.cache`)."""
+    return compiled(("pbc_lossless", geometry), lambda: Model(build(geometry)))
 
 
 @dataclass
