@@ -81,8 +81,8 @@ def switched_valve(name: str, *, a_max: object, control, cd: object, gas: Gas, r
     Exposed: ``inlet``, ``outlet``.
     """
     g = BondGraph(name)
-    valve = Orifice("orifice", area_law=lambda v: a_max * control(v), cd=cd, reg=reg, **gas)
-    valve.max_step_hint = getattr(control, "max_step", None)
+    valve = Orifice("orifice", area_law=lambda v: a_max * control(v), cd=cd, reg=reg,
+                    max_step=getattr(control, "max_step", None), **gas)
     g.add(valve)
     g.expose("orifice.a", "inlet")
     g.expose("orifice.b", "outlet")

@@ -70,6 +70,7 @@ class Diode(R):
     """
 
     kind = "D"
+    label_units = True
     PARAMS = (Parameter("g_on", 1e3, "S", (0.0, math.inf), "on conductance"),
               Parameter("g_off", 1e-6, "S", (0.0, math.inf), "off conductance"),
               Parameter("v_f", 0.0, "V", (-math.inf, math.inf), "knee voltage"),
@@ -94,6 +95,7 @@ class Switch(R):
     """
 
     kind = "SW"
+    label_units = True
     PARAMS = (Parameter("r_on", 1e-2, "ohm", (0.0, math.inf), "closed resistance"),
               Parameter("r_off", 1e6, "ohm", (0.0, math.inf), "open resistance"))
 

@@ -14,13 +14,16 @@ from typing import Callable
 import casadi as cs
 
 from pbc_bond.domains import GENERIC, Domain
-from pbc_bond.element import (EFFORT_OUT, FLOW_OUT, Element, Modulus, Parameter, Port, exactly_one,
-                              paired, port)
+from pbc_bond.element import (EFFORT_OUT, FLOW_OUT, Element, Family, Modulus, Parameter, Port, Role,
+                              exactly_one, paired, port)
 
 POS = (0.0, math.inf)
 
 
 class _OnePort(Element):
+    DOMAIN_ATTRIBUTES = ("domain",)
+    label_units = False  # (generic: units depend on the domain)
+
     def __init__(self, name: str, domain: Domain = GENERIC, **params) -> None:
         self.domain = domain
         super().__init__(name, **params)
@@ -42,7 +45,7 @@ class Se(_OnePort):
     """
 
     kind = "Se"
-    role = "source"
+    role = Role.SOURCE
     PARAMS = (Parameter("e", 0.0, "effort", doc="imposed effort"),)
 
     def __init__(self, name: str, domain: Domain = GENERIC, law: Modulus | None = None, **params) -> None:
@@ -52,9 +55,12 @@ class Se(_OnePort):
     def fixed_causality(self):
         return {"p": EFFORT_OUT}
 
+    def drawn_law(self):
+        return "e" if self.modulus is not None else None
+
     def reflected(self, modulus, domain):
         """Seen through ``e1 = A e2``: the effort ``e/A`` (a force becomes a pressure)."""
-        new = self._copy_in(domain, e=self.value_of("e") / modulus)
+        new = self.copy(domain=domain, values={"e": self.value_of("e") / modulus})
         if self.modulus is not None:
             new.modulus = lambda v: self.modulus(v) / modulus
         return new
@@ -80,7 +86,7 @@ class Sf(_OnePort):
     """Flow source ``f_out = f0`` (flow delivered out of the source), or ``law(v)``: an MSf."""
 
     kind = "Sf"
-    role = "source"
+    role = Role.SOURCE
     PARAMS = (Parameter("f", 0.0, "flow", doc="imposed flow, out of the source"),)
 
     def __init__(self, name: str, domain: Domain = GENERIC, law: Modulus | None = None, **params) -> None:
@@ -90,9 +96,12 @@ class Sf(_OnePort):
     def fixed_causality(self):
         return {"p": FLOW_OUT}
 
+    def drawn_law(self):
+        return "f" if self.modulus is not None else None
+
     def reflected(self, modulus, domain):
         """Seen through ``e1 = A e2``: the flow ``A f`` (a velocity becomes a volume flow)."""
-        new = self._copy_in(domain, f=self.value_of("f") * modulus)
+        new = self.copy(domain=domain, values={"f": self.value_of("f") * modulus})
         if self.modulus is not None:
             new.modulus = lambda v: self.modulus(v) * modulus
         return new
@@ -139,7 +148,7 @@ class C(_OnePort):
     """
 
     kind = "C"
-    role = "storage"
+    role = Role.STORAGE
     PARAMS = (Parameter("c", 1.0, "F", (0.0, math.inf), "capacitance"),
               Parameter("q0", 0.0, "C", doc="initial displacement"))
 
@@ -159,7 +168,8 @@ class C(_OnePort):
         """Seen through ``e1 = A e2``: ``c A^2``, displacement ``A q`` (a spring becomes a volume compliance)."""
         if self.nl_law is not None:
             return super().reflected(modulus, domain)
-        return self._copy_in(domain, c=self.value_of("c") * modulus**2, q0=self.value_of("q0") * modulus)
+        return self.copy(domain=domain, values={"c": self.value_of("c") * modulus**2,
+                                                 "q0": self.value_of("q0") * modulus})
 
     def batch_signature(self):
         return None if self.nl_law is not None else ()
@@ -212,7 +222,7 @@ class I(_OnePort):
     """
 
     kind = "I"
-    role = "storage"
+    role = Role.STORAGE
     PARAMS = (Parameter("m", 1.0, "kg", (0.0, math.inf), "inertance"),
               Parameter("p0", 0.0, "N s", doc="initial momentum"))
 
@@ -224,7 +234,8 @@ class I(_OnePort):
 
     def reflected(self, modulus, domain):
         """Seen through ``e1 = A e2``: inertance ``m/A^2``, momentum ``p/A``."""
-        return self._copy_in(domain, m=self.value_of("m") / modulus**2, p0=self.value_of("p0") / modulus)
+        return self.copy(domain=domain, values={"m": self.value_of("m") / modulus**2,
+                                                 "p0": self.value_of("p0") / modulus})
 
     def batch_signature(self):
         return ()
@@ -266,7 +277,7 @@ class R(_OnePort):
     """
 
     kind = "R"
-    role = "dissipator"
+    role = Role.DISSIPATOR
     PARAMS = (Parameter("r", 1.0, "ohm", (0.0, math.inf), "resistance"),)
 
     def __init__(self, name: str, domain: Domain = GENERIC, flow_law=None, effort_law=None, **params) -> None:
@@ -283,11 +294,16 @@ class R(_OnePort):
     def arbitrary_causality(self):
         return {"p": FLOW_OUT}
 
+    def drawn_law(self):
+        if self.flow_law is None and self.effort_law is None:
+            return None
+        return self.PARAMS[0].name if self.PARAMS else "*"
+
     def reflected(self, modulus, domain):
         """Seen through ``e1 = A e2``: ``r/A^2`` (a damper ``b`` becomes a flow resistance ``b/A^2``)."""
         if self.flow_law is not None or self.effort_law is not None:
             return super().reflected(modulus, domain)
-        return self._copy_in(domain, r=self.value_of("r") / modulus**2)
+        return self.copy(domain=domain, values={"r": self.value_of("r") / modulus**2})
 
     def batch_signature(self):
         return None if self.flow_law or self.effort_law else ()
@@ -321,6 +337,9 @@ def MR(name: str, modulus: Modulus, domain: Domain = GENERIC) -> R:
 
 # ---------------------------------------------------------------------------- two-ports
 class _TwoPort(Element):
+    DOMAIN_ATTRIBUTES = ("d1", "d2")
+    label_units = False
+
     def __init__(self, name: str, domain1: Domain = GENERIC, domain2: Domain | None = None, **params) -> None:
         self.d1, self.d2 = domain1, domain2 or domain1
         super().__init__(name, **params)
@@ -337,6 +356,7 @@ class TF(_TwoPort):
     """
 
     kind = "TF"
+    family = Family.TRANSFORMER
     PARAMS = (Parameter("m", 1.0, "ratio", doc="modulus: e1 = m e2"),)
 
     def __init__(self, name: str, domain1: Domain = GENERIC, domain2: Domain | None = None,
@@ -346,6 +366,9 @@ class TF(_TwoPort):
 
     def propagate(self, assigned):
         return paired("p1", "p2", assigned, False, self.name)
+
+    def drawn_law(self):
+        return "m" if self.modulus is not None else None
 
     def batch_signature(self):
         return None if self.modulus else ()
@@ -380,6 +403,7 @@ class GY(_TwoPort):
     """
 
     kind = "GY"
+    family = Family.GYRATOR
     PARAMS = (Parameter("r", 1.0, "ratio", doc="gyrator modulus"),)
 
     def __init__(self, name: str, domain1: Domain = GENERIC, domain2: Domain | None = None,
@@ -389,6 +413,9 @@ class GY(_TwoPort):
 
     def propagate(self, assigned):
         return paired("p1", "p2", assigned, True, self.name)
+
+    def drawn_law(self):
+        return "r" if self.modulus is not None else None
 
     def batch_signature(self):
         return None if self.modulus else ()
@@ -420,6 +447,8 @@ def MGY(name: str, modulus: Modulus, domain1: Domain = GENERIC, domain2: Domain 
 class _Junction(Element):
     """A junction grows a port each time it is connected without a port name."""
 
+    DOMAIN_ATTRIBUTES = ("domain",)
+
     def __init__(self, name: str, domain: Domain = GENERIC) -> None:
         self.domain = domain
         self._ports: list[str] = []
@@ -427,7 +456,7 @@ class _Junction(Element):
 
     def reflected(self, modulus, domain):
         """A junction keeps its structure in the other domain."""
-        return self._copy_in(domain)
+        return self.copy(domain=domain)
 
     def grow_port(self) -> str:
         n = f"p{len(self._ports) + 1}"
@@ -443,6 +472,7 @@ class Zero(_Junction):
     """0-junction: common effort, flows (power-in) sum to zero.  Works on multibonds."""
 
     kind = "0"
+    family = Family.ZERO
 
     def spice_wiring(self):
         return "parallel"
@@ -468,6 +498,7 @@ class One(_Junction):
     """1-junction: common flow (bond direction), efforts (power-in) sum to zero."""
 
     kind = "1"
+    family = Family.ONE
 
     def spice_wiring(self):
         return "series"
@@ -495,7 +526,7 @@ class One(_Junction):
 class _StorageField(Element):
     """Multiport storage field: states integrate the port inputs, outputs are the gradient of H."""
 
-    role = "storage"
+    role = Role.STORAGE
     _out = EFFORT_OUT  # causality of every port in integral form
     _prefix = "q"
 
@@ -558,7 +589,7 @@ class RField(Element):
     """
 
     kind = "R-field"
-    role = "dissipator"
+    role = Role.DISSIPATOR
 
     def __init__(self, name: str, ports, law: Callable, params: tuple[Parameter, ...] = (), **values):
         self._plist = [Port(n, d) for n, d in ports]

@@ -9,7 +9,7 @@ import math
 import casadi as cs
 
 from pbc_bond.domains import TRANSLATION
-from pbc_bond.element import EFFORT_OUT, FLOW_OUT, Element, Parameter, Port
+from pbc_bond.element import EFFORT_OUT, FLOW_OUT, Element, Parameter, Port, Role
 from pbc_bond.smooth import ramp, ramp_integral, ramp_slope
 
 from .generic import R
@@ -44,7 +44,7 @@ class Mass(Element):
     """
 
     kind = "mass"
-    role = "storage"
+    role = Role.STORAGE
     PARAMS = (
         Parameter("m", None, "kg", (0.0, math.inf), "mass"),
         Parameter("g", G0, "m/s^2", (0.0, math.inf), "gravity, towards -z"),
@@ -57,6 +57,7 @@ class Mass(Element):
     #: port domain and reflection modulus A: with A != 1 the port carries pressure and volume
     #: flow A*v (the body seen through its piston area, see :meth:`reflected`)
     domain = TRANSLATION
+    DOMAIN_ATTRIBUTES = ("domain",)
     area: object = 1.0
 
     def __init__(self, name: str, event_floor: bool = False, **params) -> None:
@@ -73,7 +74,7 @@ class Mass(Element):
         """The body seen through its piston area ``A`` (``e1 = A e2``): an inertance ``m/A^2``
         in series with the weight's pressure ``m g/A``; states, position and velocity stay
         physical, so laws that use ``z`` (a position-switched vent) need no change."""
-        new = self._copy_in(domain)
+        new = self.copy(domain=domain)
         new.area = self.area * modulus
         return new
 
@@ -147,7 +148,7 @@ class EndStop(Element):
     """
 
     kind = "end stop"
-    role = "storage"
+    role = Role.STORAGE
     PARAMS = (
         Parameter("gap", 0.0, "m", doc="distance to contact at t=0"),
         Parameter("k", None, "N/m", (0.0, math.inf), "contact stiffness"),
@@ -157,6 +158,7 @@ class EndStop(Element):
     )
 
     domain = TRANSLATION
+    DOMAIN_ATTRIBUTES = ("domain",)
     area: object = 1.0  # reflection modulus, see Mass
 
     def port_list(self):
@@ -168,7 +170,7 @@ class EndStop(Element):
     def reflected(self, modulus, domain):
         """The stop seen through the body's piston area ``A``: pressure ``force/A`` against volume
         flow ``A v``; its displacement state stays a length."""
-        new = self._copy_in(domain)
+        new = self.copy(domain=domain)
         new.area = self.area * modulus
         return new
 

@@ -14,7 +14,7 @@ from typing import Sequence
 import casadi as cs
 
 from pbc_bond.domains import THERMOFLUID, VOLUME_FLOW
-from pbc_bond.element import EFFORT_OUT, FLOW_OUT, Element, Modulus, Parameter, Port
+from pbc_bond.element import EFFORT_OUT, FLOW_OUT, Element, Modulus, Parameter, Port, Role
 from pbc_bond.smooth import reg_root, smooth_step
 
 from .generic import R as _R, Se as _Se, One as _One, Zero as _Zero, C as _C, I as _I
@@ -126,7 +126,7 @@ class GasVolume(Element):
     """
 
     kind = "gas volume"
-    role = "storage"
+    role = Role.STORAGE
     PARAMS = (Parameter("V0", None, "m^3", (1e-15, math.inf), "initial volume"),
               Parameter("p0", 101325.0, "Pa", (1e-3, math.inf), "initial pressure"),
               Parameter("T0", 293.0, "K", (1e-3, math.inf), "initial temperature")) + GAS_PARAMS
@@ -249,14 +249,19 @@ class Orifice(_FluidTwoPort):
     """
 
     kind = "orifice"
-    role = "dissipator"
+    role = Role.DISSIPATOR
     PARAMS = (Parameter("area", 0.0, "m^2", POS, "orifice area"),
               Parameter("cd", 1.0, "1", (0.0, 1.0), "discharge coefficient"),
               Parameter("reg", 1e-4, "1", (1e-12, 0.1), "regularisation width")) + GAS_PARAMS
 
-    def __init__(self, name: str, area_law: Modulus | None = None, **params) -> None:
+    def __init__(self, name: str, area_law: Modulus | None = None, max_step: float | None = None,
+                 **params) -> None:
         self.area_law = area_law
+        self.max_step_hint = max_step  # (a clocked area: the solver must not step over a pulse)
         super().__init__(name, **params)
+
+    def drawn_law(self):
+        return "area" if self.area_law is not None else None
 
     def law(self, ctx):
         ea, eb = ctx.e("a"), ctx.e("b")
@@ -321,7 +326,7 @@ class GasColumn(_FluidTwoPort):
     """
 
     kind = "gas column"
-    role = "storage"
+    role = Role.STORAGE
     PARAMS = (Parameter("length", None, "m", (1e-6, math.inf), "pipe length"),
               Parameter("area", None, "m^2", (1e-12, math.inf), "bore area"),
               Parameter("rho", 1.2, "kg/m^3", (1e-6, math.inf), "reference density of the column"),
@@ -360,7 +365,7 @@ class PressureSource(Element):
     """
 
     kind = "pressure source"
-    role = "source"
+    role = Role.SOURCE
     PARAMS = (Parameter("p", 101325.0, "Pa", (0.0, math.inf), "pressure"),
               Parameter("T", 293.0, "K", (0.0, math.inf), "temperature"))
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import casadi as cs
 
-from pbc_bond.element import Element, Modulus, Parameter
+from pbc_bond.element import Element, Modulus, Parameter, Role
 from pbc_bond.errors import ParameterError
 from pbc_bond.smooth import smooth_step
 
@@ -65,7 +65,7 @@ class Relay(Element):
     """
 
     kind = "relay"
-    role = "conserving"
+    role = Role.CONSERVING
     PARAMS = (Parameter("low", 0.0, "1", doc="on below this"), Parameter("high", 1.0, "1", doc="off above this"),
               Parameter("s0", 1.0, "1", (0.0, 1.0), "initial state"))
 

@@ -28,17 +28,14 @@ An element with no rule is refused by name.
 """
 from __future__ import annotations
 
-import copy
 from typing import Mapping
 
 import networkx as nx
 
 from .domains import ALL_DOMAINS, TRANSLATION, VOLUME_FLOW, Domain
+from .element import Element, Family
 from .errors import BondGraphError
 from .graph import BondGraph, PortRef
-
-_DOMAIN_ATTRS = ("domain", "d1", "d2")
-
 
 class PartContext:
     """What an element's ``analogue_part(ctx)`` hook may ask: operating points of the graph."""
@@ -53,11 +50,11 @@ class PartContext:
         """(p, T) of ``element`` (override, else its own ``operating_point()``)."""
         if element in self._points:
             return self._points[element]
-        hook = getattr(self.g.elements[element], "operating_point", None)
-        if hook is None:
+        point = self.g.elements[element].operating_point()
+        if point is None:
             raise BondGraphError(f"analogue: element '{element}' has no operating point; give one with "
                                  f"operating_point={{'{element}': (p, T)}}")
-        return hook()
+        return point
 
     def operating_volume(self, element: str, default):
         return self._volumes.get(element, default)
@@ -75,9 +72,12 @@ class PartContext:
             b = self.g.bond_at(r)
             other = b.head if b.tail == r else b.tail
             el = self.g.elements[other.element]
-            if other.element in self._points or hasattr(el, "operating_point"):
-                return self.operating_point(other.element)
-            if el.kind == "0" and other.element not in seen:
+            if other.element in self._points:
+                return self._points[other.element]
+            point = el.operating_point()
+            if point is not None:
+                return point
+            if el.family is Family.ZERO and other.element not in seen:
                 seen.add(other.element)
                 frontier += [PortRef(other.element, p) for p in el.ports if p != other.port]
         raise BondGraphError(f"analogue: no operating point next to '{element}.{port}'; give one with "
@@ -124,16 +124,17 @@ def analogue(graph: BondGraph, domain: Domain | str, name: str | None = None, *,
     return _substitute_domain(g, target, name or f"{graph.name}_{target.name}")
 
 
-def _needs_rule(el) -> bool:
+def _needs_rule(el: Element) -> bool:
     """Elements replaced in pass 2: those with multibond ports or their own analogue rule."""
-    return hasattr(el, "analogue_part") or any(p.domain.dim != 1 for p in el.port_list())
+    return type(el).analogue_part is not Element.analogue_part or any(p.domain.dim != 1 for p in el.port_list())
 
 
 # ----------------------------------------------------------------------------- pass 1
-def _is_tf_to_volume_flow(el) -> bool:
+def _is_tf_to_volume_flow(el: Element) -> bool:
+    """A constant transformer from translation (p1) to volume flow (p2): a piston face."""
     ports = el.port_list()
-    return (el.kind == "TF" and len(ports) == 2 and ports[0].domain is TRANSLATION
-            and ports[1].domain is VOLUME_FLOW and getattr(el, "modulus", None) is None)
+    return (el.family is Family.TRANSFORMER and len(ports) == 2 and ports[0].domain is TRANSLATION
+            and ports[1].domain is VOLUME_FLOW and el.drawn_law() is None)
 
 
 def _reflect_mechanics(graph: BondGraph) -> BondGraph:
@@ -183,7 +184,7 @@ def _reflect_mechanics(graph: BondGraph) -> BondGraph:
     out.params = dict(graph.params)
     for el in graph.elements.values():
         if el.name not in drop:
-            out.add(replace.get(el.name, _plain_copy(el)))
+            out.add(replace.get(el.name) or el.copy())
     skip = {b.name for pair in merged.values() for b in pair}
     for b in graph.bonds:
         if b.name not in skip:
@@ -209,17 +210,17 @@ def _replace_multibond(graph: BondGraph, ctx: PartContext) -> BondGraph:
     missing = []
     for el in graph.elements.values():
         if not _needs_rule(el):
-            out.add(_plain_copy(el))
+            out.add(el.copy())
             continue
-        hook = getattr(el, "analogue_part", None)
-        if hook is None:
+        rule = el.analogue_part(ctx)
+        if rule is None:
             missing.append(f"{el.name} ({el.kind})")
             continue
-        part, orient = hook(ctx)
+        part, orient = rule
         before = set(out.elements)
         out.add(part)
         for new in set(out.elements) - before:  # the part's laws may use the element's own scope
-            out.elements[new]._scope = list(getattr(out.elements[new], "_scope", [])) + list(getattr(el, "_scope", []))
+            out.elements[new].scope = (*out.elements[new].scope, *el.scope)
         for port, way in orient.items():
             hints[PortRef(el.name, port)] = way
         replaced.add(el.name)
@@ -235,7 +236,7 @@ def _replace_multibond(graph: BondGraph, ctx: PartContext) -> BondGraph:
         if flip:
             keep = hints.get(tail) == "out" or hints.get(head) == "in"
             fixed = [r for r in (tail, head) if r not in hints]
-            if keep or any(graph.elements[r.element].kind == "1" for r in fixed):
+            if keep or any(graph.elements[r.element].family is Family.ONE for r in fixed):
                 raise BondGraphError(f"analogue: bond '{b.name}' would have to be reversed for its analogue "
                                      "but a 1-junction or another element needs its direction; insert a 0-junction")
             tail, head = head, tail
@@ -247,25 +248,15 @@ def _replace_multibond(graph: BondGraph, ctx: PartContext) -> BondGraph:
 
 
 # ----------------------------------------------------------------------------- pass 3
-def _plain_copy(el):
-    new = copy.copy(el)
-    new.values = dict(el.values)
-    if hasattr(el, "_ports"):
-        new._ports = list(el._ports)
-    return new
-
-
 def _substitute_domain(graph: BondGraph, target: Domain, name: str) -> BondGraph:
     out = BondGraph(name)
     out.params = dict(graph.params)
     for el in graph.elements.values():
-        new = _plain_copy(el)
-        for attr in _DOMAIN_ATTRS:
-            if isinstance(getattr(el, attr, None), Domain):
-                setattr(new, attr, target)
+        new = el.copy(domain=target)
         if any(p.domain is not target for p in new.port_list()):
             raise BondGraphError(f"analogue: element '{el.name}' ({el.kind}) keeps its domain in a way "
-                                 "this mapping cannot change; give it a 'domain' attribute")
+                                 "this mapping cannot change; list the attributes that hold its ports' "
+                                 "domains in its class's DOMAIN_ATTRIBUTES")
         out.add(new)
     for b in graph.bonds:
         out.connect(b.tail, b.head, name=b.name)

@@ -75,13 +75,10 @@ def assign_causality(graph: BondGraph) -> Causality:
         If the graph is over-constrained (e.g. two effort sources on one 0-junction); the
         message names the elements and bonds involved.
     """
-    cached = getattr(graph, "_causality_cache", None)
-    if cached is not None and cached[0] == graph._version:
-        return cached[1]
-    with gc_paused():
-        result = _scap(graph)
-    graph._causality_cache = (graph._version, result)
-    return result
+    def build() -> Causality:
+        with gc_paused():
+            return _scap(graph)
+    return graph.derived("causality", build)
 
 
 _HOOKS = ("fixed_causality", "preferred_causality", "arbitrary_causality", "propagate")
@@ -97,7 +94,10 @@ def _with_hooks(elements) -> dict[str, list[Element]]:
         cls = type(el)
         flags = _CLASS_HOOKS.get(cls)
         if flags is None:
-            flags = _CLASS_HOOKS[cls] = tuple(getattr(cls, h) is not getattr(Element, h) for h in _HOOKS)
+            flags = _CLASS_HOOKS[cls] = (cls.fixed_causality is not Element.fixed_causality,
+                                         cls.preferred_causality is not Element.preferred_causality,
+                                         cls.arbitrary_causality is not Element.arbitrary_causality,
+                                         cls.propagate is not Element.propagate)
         for want, lst in zip(flags, lists):
             if want:
                 lst.append(el)
@@ -115,7 +115,7 @@ def _scap(graph: BondGraph) -> Causality:
     elements = graph.elements
     hooked = _with_hooks(elements.values())
     ruled = {el.name for el in hooked["propagate"]}
-    bond_at = graph._connected
+    bond_at = graph.connections
     setter = result.effort_setter
 
     def describe(why: tuple[str, str, str]) -> str:

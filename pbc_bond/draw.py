@@ -29,9 +29,6 @@ from .causality import Causality, assign_causality
 from .graph import BondGraph
 from .plotting import pyplot
 
-_JUNCTIONS = ("0", "1")
-
-
 @dataclass
 class Drawing:
     """What :func:`draw` drew (the figure, and the geometry for inspection or tests).
@@ -80,35 +77,20 @@ def _format_value(value: object, unit: str) -> str:
     return s if len(s) <= 14 else s[:12] + "…"
 
 
-#: element kinds whose parameter units depend on the domain they are used in
-_GENERIC_KINDS = ("Se", "Sf", "C", "I", "R", "TF", "GY")
-
-
-def _modulated(el) -> str | None:
-    """The parameter a modulating/nonlinear law replaces, ``"*"`` if unknown, None if none."""
-    if getattr(el, "area_law", None) is not None:
-        return "area"
-    if getattr(el, "modulus", None) is not None:
-        return el.PARAMS[0].name if el.PARAMS else "*"
-    if el.kind == "R" and (getattr(el, "flow_law", None) is not None
-                           or getattr(el, "effort_law", None) is not None):
-        return el.PARAMS[0].name if el.PARAMS else "*"
-    return None
-
-
 def element_label(graph: BondGraph, name: str, params: int = 2) -> str:
     """``kind:name`` and up to ``params`` parameter values (the label :func:`draw` writes).
 
-    A parameter replaced by a modulating or nonlinear law is shown as ``name=f(..)``; units
-    of generic elements (Se, Sf, C, I, R, TF, GY) are not shown: they depend on the domain
-    the element is used in.
+    A parameter replaced by a modulating or nonlinear law
+    (:meth:`~pbc_bond.element.Element.drawn_law`) is shown as ``name=f(..)``; units are
+    shown for elements whose :attr:`~pbc_bond.element.Element.label_units` is true (not for
+    generic elements, whose units depend on the domain they are used in).
     """
     el = graph.elements[name]
-    if el.kind in _JUNCTIONS:
+    if el.family.is_junction:
         return el.kind
     lines = [f"{el.kind}:{_short(name)}"]
-    replaced = _modulated(el)
-    show_units = el.kind not in _GENERIC_KINDS
+    replaced = el.drawn_law()
+    show_units = el.label_units
     if replaced is not None and params:
         lines.append(f"{replaced}=f(..)" if replaced != "*" else "nonlinear law")
     for p in el.PARAMS:
@@ -282,7 +264,7 @@ def draw(graph: BondGraph, ax=None, causal: bool | Causality = True, layout: str
 
     for name, (x, y) in pos.items():
         el = graph.elements[name]
-        junction = el.kind in _JUNCTIONS
+        junction = el.family.is_junction
         ax.text(x, y, labels[name], ha="center", va="center", zorder=4,
                 fontsize=11 if junction else 7, fontweight="bold" if junction else "normal",
                 family="monospace" if not junction else None,

@@ -1,13 +1,28 @@
 """Elements, ports and parameters: the vocabulary every component is written in.
 
-An :class:`Element` declares
+An :class:`Element` declares everything the engine ever asks of it; reading this module
+alone tells what an element can do.  The engine never probes an element for an attribute:
+every hook below has a documented default on :class:`Element`, and a component overrides
+the ones it needs.
 
-* its ports (each with a :class:`~pbc_bond.domains.Domain`),
-* its parameters (:class:`Parameter`: default, SI unit, allowed range),
-* the causalities it accepts (the SCAP rules: fixed, preferred, propagation),
+* its ports (:meth:`Element.port_list`, each with a :class:`~pbc_bond.domains.Domain`) and,
+  for junctions, how it grows one (:meth:`Element.grow_port`);
+* its parameters (:class:`Parameter`: default, SI unit, allowed :class:`Bounds`);
+* the causalities it accepts (the SCAP rules: fixed, preferred, arbitrary, propagation);
 * its constitutive law, written in :meth:`Element.law` against a :class:`LawContext`
-  for whatever causality it was given,
-* its role in the energy ledger (``source``, ``storage``, ``dissipator``, ``conserving``).
+  for whatever causality it was given (and :meth:`Element.batch_signature` if it may be
+  called once for many identical elements);
+* its role in the energy ledger (:class:`Role`) and its structural family (:class:`Family`:
+  junction, transformer, gyrator or other), both typed;
+* the simulation's maximum step it imposes (:attr:`Element.max_step_hint`, a clock);
+* its compound scope (:attr:`Element.scope`), set when a compound is flattened;
+* what a drawing shows for its law (:meth:`Element.drawn_law`, :attr:`Element.label_units`);
+* its SPICE card, the SPICE value of its states and, for junctions, its wiring
+  (:meth:`Element.spice`, :meth:`Element.spice_state`, :meth:`Element.spice_wiring`);
+* its analogue in another domain (:meth:`Element.reflected`, :meth:`Element.analogue_part`,
+  :meth:`Element.operating_point`, :attr:`Element.DOMAIN_ATTRIBUTES`);
+* the one copy operation (:meth:`Element.copy`) used by flattening, analogues and
+  reflections.
 
 Sign convention: inside a law every port variable is seen in the *power-in* convention
 (flow positive into the element), whatever the direction the user drew the bond in; the
@@ -15,14 +30,20 @@ engine applies the bond's orientation.
 """
 from __future__ import annotations
 
+import enum
 import math
 from dataclasses import dataclass, field
-from typing import Any, Callable, Hashable, Mapping, NamedTuple, Protocol
+from typing import TYPE_CHECKING, Any, Callable, ClassVar, Hashable, Literal, Mapping, NamedTuple, Protocol
 
 import casadi as cs
 
 from .domains import Domain
 from .errors import ParameterError
+
+if TYPE_CHECKING:  # (the hooks' argument types; importing them here would be circular)
+    from .analogue import PartContext
+    from .graph import BondGraph
+    from .spice import SpiceContext
 
 #: the element imposes the effort on this port (it receives the flow)
 EFFORT_OUT = "effort_out"
@@ -69,6 +90,58 @@ def port(name: str, domain: Domain) -> Port:
     return _shared(name, domain) or _interned(Port(name, domain))
 
 
+class Bounds(tuple):
+    """An allowed range ``(lo, hi)`` whose ends are closed (included) or open (excluded).
+
+    A tuple of the two floats (so ``lo, hi = bounds`` works), with :attr:`open` telling
+    which ends are excluded: ``Bounds(0, inf, open=(True, False))`` is ``(0, inf)``, a
+    capacitance or a mass that may not be zero.
+
+    Parameters
+    ----------
+    lo, hi : float
+    open : (bool, bool)
+        Whether ``lo`` and ``hi`` are excluded.
+    """
+
+    open: tuple[bool, bool]
+
+    def __new__(cls, lo: float = -math.inf, hi: float = math.inf,
+                open: tuple[bool, bool] = (False, False)) -> "Bounds":
+        new = super().__new__(cls, (float(lo), float(hi)))
+        new.open = (bool(open[0]), bool(open[1]))
+        return new
+
+    @classmethod
+    def of(cls, bounds: "tuple[float, float] | Bounds") -> "Bounds":
+        """``bounds`` as :class:`Bounds` (a plain pair is closed at both ends)."""
+        return bounds if isinstance(bounds, Bounds) else cls(bounds[0], bounds[1])
+
+    def admits(self, value: float) -> bool:
+        """Whether ``value`` lies in the range (NaN never does)."""
+        lo, hi = self
+        lo_ok = value > lo if self.open[0] else value >= lo
+        hi_ok = value < hi if self.open[1] else value <= hi
+        return bool(lo_ok and hi_ok)
+
+    def __str__(self) -> str:
+        lo, hi = self
+        return f"{'(' if self.open[0] else '['}{lo:g}, {hi:g}{')' if self.open[1] else ']'}"
+
+    def __repr__(self) -> str:
+        return f"Bounds({self[0]!r}, {self[1]!r}, open={self.open!r})"
+
+    def __reduce__(self):
+        return (Bounds, (self[0], self[1], self.open))
+
+
+#: ``[0, inf)``, closed at zero: a quantity that may vanish (a damping, a loss)
+NONNEGATIVE = Bounds(0.0, math.inf)
+#: ``(0, inf)``, open at zero: a quantity the laws divide by (a capacitance, a mass, a
+#: resistance, an absolute temperature)
+POSITIVE = Bounds(0.0, math.inf, open=(True, False))
+
+
 @dataclass(frozen=True)
 class Parameter:
     """A parameter declaration.
@@ -80,42 +153,108 @@ class Parameter:
         ``None`` means the user must give it.
     unit : str
         SI unit (documentation; values are SI).
-    bounds : (float, float)
-        Closed allowed range, checked before every simulation.
+    bounds : Bounds or (float, float)
+        Allowed range, checked before every simulation; a plain pair is closed at both
+        ends, a :class:`Bounds` says which ends are open (:data:`POSITIVE` for a value the
+        law divides by).
     doc : str
     """
 
     name: str
     default: float | None = None
     unit: str = "1"
-    bounds: tuple[float, float] = (-math.inf, math.inf)
+    bounds: Bounds = Bounds()
     doc: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "bounds", Bounds.of(self.bounds))
+
+
+class Role(str, enum.Enum):
+    """An element's role in the energy ledger (a ``str``: ``Role.SOURCE == "source"``)."""
+
+    #: delivers energy (its supplied energy is a quadrature ``<name>.supplied``)
+    SOURCE = "source"
+    #: stores energy (declares it with ``ctx.energy``)
+    STORAGE = "storage"
+    #: absorbs energy (its dissipated energy is a quadrature ``<name>.dissipated``)
+    DISSIPATOR = "dissipator"
+    #: neither stores nor dissipates (junctions, TF, GY, signals): its power in is zero
+    CONSERVING = "conserving"
+
+
+class Family(str, enum.Enum):
+    """What the engine needs to know of an element's structure (analogues and drawings
+    treat these specially); every other element is :attr:`OTHER`."""
+
+    #: 0-junction: common effort
+    ZERO = "0"
+    #: 1-junction: common flow
+    ONE = "1"
+    #: transformer ``e1 = m e2``
+    TRANSFORMER = "TF"
+    #: gyrator ``e1 = r f2``
+    GYRATOR = "GY"
+    OTHER = "other"
+
+    @property
+    def is_junction(self) -> bool:
+        return self in (Family.ZERO, Family.ONE)
 
 
 ParamValue = Any  # float, int, or a casadi SX expression of graph-level parameters
 
 
 class LawContext(Protocol):
-    """What an element's law can ask the engine for (implemented in :mod:`pbc_bond.equations`)."""
+    """Everything an element's law can ask the engine for (implemented in
+    :mod:`pbc_bond.equations.context`, element by element and for batches).
 
+    Port variables are in the power-in convention.  Names given to :meth:`state`,
+    :meth:`output` and :meth:`integral` are the element's own (the engine prefixes them with
+    ``"<element>."``); :meth:`ref` takes any graph variable.
+    """
+
+    #: the time symbol
     t: cs.SX
 
-    def causality(self, port: str) -> str: ...
-    def e(self, port: str) -> cs.SX: ...
-    def f(self, port: str) -> cs.SX: ...
-    def set_e(self, port: str, expr: cs.SX) -> None: ...
-    def set_f(self, port: str, expr: cs.SX) -> None: ...
-    def set_e_derivative(self, port: str, quantity: cs.SX) -> None: ...
-    def set_f_derivative(self, port: str, quantity: cs.SX) -> None: ...
-    def sign(self, port: str) -> int: ...
-    def param(self, name: str) -> cs.SX: ...
-    def state(self, name: str, initial: cs.SX, nominal: float | cs.SX | None = None) -> cs.SX: ...
-    def der(self, name: str, expr: cs.SX) -> None: ...
-    def ref(self, name: str) -> cs.SX: ...
-    def energy(self, expr: cs.SX) -> None: ...
-    def output(self, name: str, expr: cs.SX) -> None: ...
+    def causality(self, port: str) -> str:
+        """:data:`EFFORT_OUT` or :data:`FLOW_OUT`: what SCAP gave ``port``."""
+    def e(self, port: str) -> cs.SX:
+        """The effort on ``port``."""
+    def f(self, port: str) -> cs.SX:
+        """The flow into the element through ``port``."""
+    def set_e(self, port: str, expr: cs.SX) -> None:
+        """Define the effort of an effort-out ``port``."""
+    def set_f(self, port: str, expr: cs.SX) -> None:
+        """Define the flow of a flow-out ``port``."""
+    def set_e_derivative(self, port: str, quantity: cs.SX) -> None:
+        """Derivative causality: the effort of ``port`` is ``d quantity / dt``."""
+    def set_f_derivative(self, port: str, quantity: cs.SX) -> None:
+        """Derivative causality: the flow of ``port`` is ``d quantity / dt``."""
+    def sign(self, port: str) -> int:
+        """+1 if the bond at ``port`` points into the element, -1 if out of it."""
+    def param(self, name: str) -> cs.SX:
+        """This element's parameter ``name`` (a symbol, or the expression it was given)."""
+    def state(self, name: str, initial: cs.SX, nominal: float | cs.SX | None = None) -> cs.SX:
+        """Declare a state ``"<element>.<name>"`` with its initial value (and scale)."""
+    def der(self, name: str, expr: cs.SX) -> None:
+        """The time derivative of the state ``name``."""
+    def ref(self, name: str) -> cs.SX:
+        """Any graph variable by name (:mod:`pbc_bond.names`): ``"t"``, a parameter, a port
+        variable ``"elem.port.e"``, a state or output ``"elem.q"``; inside a compound,
+        names resolve in its :attr:`Element.scope` first."""
+    def energy(self, expr: cs.SX) -> None:
+        """The energy this element stores (for the ledger; storages)."""
+    def dissipation(self, expr: cs.SX) -> None:
+        """The power a storage dissipates internally (booked as ``"<element>.dissipated"``)."""
+    def integral(self, name: str, expr: cs.SX) -> None:
+        """Integrate ``expr`` as a quadrature reported as ``"<element>.<name>"``."""
+    def output(self, name: str, expr: cs.SX) -> None:
+        """A named output ``"<element>.<name>"``."""
     def event(self, indicator: cs.SX, reset: Mapping[str, cs.SX], direction: int = -1,
-              name: str = "") -> None: ...
+              name: str = "") -> None:
+        """A zero crossing of ``indicator`` (in ``direction``) that resets states
+        (``{state name: new value}``)."""
 
 
 #: id(PARAMS tuple) -> (the tuple, {name: Parameter}); the tuple is kept so its id stays unique
@@ -136,9 +275,24 @@ class Element:
         Parameter values (SI floats or casadi expressions of graph-level parameters).
     """
 
+    #: the label of the element's type in messages and drawings (never compared by the engine)
     kind: str = "element"
-    role: str = "conserving"  # source | storage | dissipator | conserving
+    #: role in the energy ledger
+    role: Role = Role.CONSERVING
+    #: structure the engine treats specially (junctions, transformers, gyrators)
+    family: Family = Family.OTHER
     PARAMS: tuple[Parameter, ...] = ()
+    #: the largest integration step the element tolerates (a clock's pulse), or None
+    max_step_hint: float | None = None
+    #: compound prefixes, innermost first (``("cell.V2.", "cell.")``): the element's laws
+    #: resolve names in these scopes first.  Set by :meth:`copy` when a compound is flattened.
+    scope: tuple[str, ...] = ()
+    #: names of the attributes that hold the domains of the element's ports;
+    #: :meth:`copy` with ``domain=`` replaces them (analogues)
+    DOMAIN_ATTRIBUTES: ClassVar[tuple[str, ...]] = ()
+    #: whether a drawing shows parameter units (False for generic elements, whose units
+    #: depend on the domain they are used in)
+    label_units: ClassVar[bool] = True
     #: ``{name: Port}``, built on first use of :attr:`ports` (a class default, not an instance
     #: ``__dict__`` entry: reading ``__dict__`` would make Python 3.11+ materialise one dict
     #: per element, which the garbage collector then scans on every full collection)
@@ -212,11 +366,48 @@ class Element:
         if cache is not None:
             cache[port.name] = port
 
-    def __copy__(self) -> "Element":
+    def grow_port(self) -> str | None:
+        """Add a port and return its name, for a connection that names none (junctions grow
+        one per bond); the default, an element with a fixed port list, grows none (None)."""
+        return None
+
+    # ---------------------------------------------------------------- copy
+    def copy(self, *, prefix: str = "", domain: Domain | None = None,
+             values: Mapping[str, ParamValue] | None = None) -> "Element":
+        """The one way an element is copied (flattening a compound, analogues, reflections).
+
+        A shallow copy: the containers the element owns (its parameter values, a junction's
+        port list: every list and dict attribute) are copied, the rest (laws, domains) shared.
+
+        Parameters
+        ----------
+        prefix : str
+            Rename the copy ``prefix + name`` and put it in that compound scope (the scope
+            is prepended to :attr:`scope`'s prefixed entries: ``"cell."`` on an element of
+            scope ``("V2.",)`` gives ``("cell.V2.", "cell.")``).
+        domain : Domain, optional
+            Move the copy's ports to ``domain`` (the attributes in :attr:`DOMAIN_ATTRIBUTES`).
+        values : mapping, optional
+            Parameter values replaced in the copy (unchecked: the hooks that call this know
+            their element's parameters).
+        """
         new = object.__new__(type(self))
-        new.__dict__.update(self.__dict__)
-        new._ports_changed()  # a copy may get another domain or more ports
+        d = new.__dict__
+        for k, v in self.__dict__.items():
+            d[k] = v.copy() if type(v) is list or type(v) is dict else v
+        d.pop("_ports_cache", None)  # a copy may get another domain or more ports
+        if values:
+            new.values.update(values)
+        if prefix:
+            new.name = prefix + self.name
+            new.scope = (*(prefix + sc for sc in self.scope), prefix)
+        if domain is not None:
+            for attr in self.DOMAIN_ATTRIBUTES:
+                setattr(new, attr, domain)
         return new
+
+    def __copy__(self) -> "Element":
+        return self.copy()
 
     # ---------------------------------------------------------------- causality (SCAP)
     def fixed_causality(self) -> dict[str, str]:
@@ -251,21 +442,53 @@ class Element:
 
         Used by :func:`pbc_bond.analogue.analogue` to move a mechanical body behind its
         piston area ``A`` into the volume-flow domain (``m -> m/A^2``, ``b -> b/A^2``, ...).
-        Elements that can be reflected override this; the default refuses.
+        Elements that can be reflected override this (with :meth:`copy`); the default refuses.
         """
         raise NotImplementedError(f"element '{self.name}' ({self.kind}) has no rule to be reflected "
                                   "through a transformer")
 
-    def _copy_in(self, domain: Domain, **values: ParamValue) -> "Element":
-        """A shallow copy with ``domain`` and some parameter values replaced (for the hooks)."""
-        import copy
-        new = copy.copy(self)
-        new.values = dict(self.values)
-        new.values.update(values)
-        if hasattr(self, "_ports"):
-            new._ports = list(self._ports)
-        new.domain = domain
-        return new
+    def analogue_part(self, ctx: "PartContext") -> "tuple[BondGraph, Mapping[str, str]] | None":
+        """The one-dimensional sub-graph that replaces this element in an analogue.
+
+        Returns ``(part, orientation)``: ``part`` a compound whose exposed ports carry this
+        element's port names, ``orientation`` ``{port: "in" | "out"}`` for ports whose bond
+        must point into/out of the part.  ``ctx`` gives operating points
+        (:class:`pbc_bond.analogue.PartContext`).  The default, None, keeps the element
+        (with its law) and moves it to the analogue's domain: an element with multibond
+        ports must override this.
+        """
+        return None
+
+    def operating_point(self) -> tuple | None:
+        """The element's own operating point ``(p, T)`` for analogues (a gas volume's state
+        at t = 0, a reservoir's pressure); None (the default) if it has none."""
+        return None
+
+    # ---------------------------------------------------------------- SPICE hooks
+    def spice(self, sp: "SpiceContext") -> None:
+        """Print this element as SPICE cards (``sp.card(...)``, see
+        :class:`pbc_bond.spice.SpiceContext`).  The default raises NotImplementedError: an
+        element without a card cannot be in a netlist; an element may also raise it for a
+        configuration it cannot print (the message is reported with its name)."""
+        raise NotImplementedError(f"element '{self.name}' ({self.kind}) has no SPICE card")
+
+    def spice_state(self, state: str, sp: "SpiceContext") -> cs.SX | None:
+        """The SPICE expression of the state ``state`` (for laws that refer to it, e.g. a
+        capacitor's charge ``c V``); None (the default) if it has none."""
+        return None
+
+    def spice_wiring(self) -> Literal["parallel", "series"] | None:
+        """How a junction joins its ports' terminals in a netlist: ``"parallel"`` (a
+        0-junction), ``"series"`` (a 1-junction); None (the default): not a junction, the
+        element prints itself with :meth:`spice`."""
+        return None
+
+    # ---------------------------------------------------------------- drawing hooks
+    def drawn_law(self) -> str | None:
+        """The parameter a modulating or nonlinear law replaces, drawn as ``name=f(..)``
+        (``"*"``: a law that replaces no single parameter, drawn as "nonlinear law"); None
+        (the default) if the element follows its parameters."""
+        return None
 
     # ---------------------------------------------------------------- law
     def law(self, ctx: LawContext) -> None:

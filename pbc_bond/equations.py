@@ -253,7 +253,7 @@ class _Context(_Setters):
 
     def ref(self, name: str) -> cs.SX:
         """A graph variable by name; inside a flattened compound, names resolve in its scope first."""
-        for scope in getattr(self.el, "_scope", []):
+        for scope in self.el.scope:
             if self.b.knows(scope + name):
                 return self.b.ref(scope + name, self.el.name)
         return self.b.ref(name, self.el.name)
@@ -435,7 +435,7 @@ class _Builder:
         self.vars = _Vars(graph)
         self.status = np.zeros(self.vars.n, dtype=np.int8)  # 0 undefined, 1 defined, 2 derivative-defined
         #: (element, port) -> its bond: the graph's own index of connected ports (read only here)
-        self.port_bond: Mapping[tuple[str, str], Bond] = graph._connected
+        self.port_bond: Mapping[tuple[str, str], Bond] = graph.connections
         self.def_idx: list[list[int]] = []
         self.def_expr: list[cs.SX] = []
         self.def_who: list[list[str]] = []

@@ -8,10 +8,9 @@ the prefix ``"<name>."``; its exposed ports become ports of the parent named
 """
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass
-from typing import Iterable, NamedTuple, Union
+from typing import Callable, Iterable, Mapping, NamedTuple, TypeVar, Union
 
 import casadi as cs
 import networkx as nx
@@ -57,6 +56,7 @@ class GraphParameter:
 
 
 PortLike = Union[str, Element, tuple, PortRef]
+T = TypeVar("T")
 
 
 class BondGraph:
@@ -86,6 +86,7 @@ class BondGraph:
         self._connected: dict[PortRef, Bond] = {}
         self._bond_names: set[str] = set()
         self._version = 0
+        self._derived: dict[str, tuple[int, object]] = {}
 
     # ------------------------------------------------------------------ verbs
     def add(self, *items: Union[Element, "BondGraph"]) -> "BondGraph":
@@ -152,17 +153,36 @@ class BondGraph:
 
     # ------------------------------------------------------------------ queries
     @property
+    def version(self) -> int:
+        """A counter that changes whenever the graph does (an element, bond, exposed port or
+        parameter added, a parameter value set)."""
+        return self._version
+
+    @property
+    def connections(self) -> Mapping[PortRef, Bond]:
+        """``{port: bond}`` of every connected port (read only; a plain ``(element, port)``
+        tuple looks a port up too)."""
+        return self._connected
+
+    def derived(self, key: str, build: Callable[[], T]) -> T:
+        """A value derived from the graph (its causality, its networkx view), built by
+        ``build()`` on first use and kept until the graph changes (:attr:`version`)."""
+        hit = self._derived.get(key)
+        if hit is None or hit[0] != self._version:
+            hit = self._derived[key] = (self._version, build())
+        return hit[1]
+
+    @property
     def nx(self) -> nx.MultiDiGraph:
         """The graph as a networkx multigraph: elements are nodes (attribute ``element``),
         bonds are edges tail -> head keyed by bond name (attribute ``bond``).  Built when asked
         for and kept until the graph changes."""
-        cached = self.__dict__.get("_nx_cache")
-        if cached is None or cached[0] != self._version:
+        def build() -> nx.MultiDiGraph:
             G = nx.MultiDiGraph()
             G.add_nodes_from((n, {"element": el}) for n, el in self.elements.items())
             G.add_edges_from((b.tail.element, b.head.element, b.name, {"bond": b}) for b in self.bonds)
-            cached = self._nx_cache = (self._version, G)
-        return cached[1]
+            return G
+        return self.derived("nx", build)
 
     def element(self, name: str) -> Element:
         try:
@@ -234,9 +254,9 @@ class BondGraph:
 
     def _single_port(self, name: str) -> PortRef:
         el = self.elements[name]
-        grow = getattr(el, "grow_port", None)
-        if grow is not None:
-            return PortRef(name, grow())
+        grown = el.grow_port()
+        if grown is not None:
+            return PortRef(name, grown)
         if len(el.ports) == 1:
             return PortRef(name, next(iter(el.ports)))
         raise ConnectionError_(
@@ -256,12 +276,7 @@ class BondGraph:
                 )
         mapping: dict[str, str] = {}
         for el in sub.elements.values():
-            new = copy.copy(el)
-            new.values = dict(el.values)
-            if hasattr(el, "_ports"):
-                new._ports = list(el._ports)  # junction port lists
-            new.name = prefix + el.name
-            new._scope = [prefix + sc for sc in getattr(el, "_scope", [])] + [prefix]
+            new = el.copy(prefix=prefix)
             mapping[el.name] = new.name
             self.add(new)
         for b in sub.bonds:

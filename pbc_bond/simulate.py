@@ -289,7 +289,7 @@ def simulate(
     """
     model = _model_of(graph_or_model, jit)
     hints = [h for el in model.graph.elements.values()
-             if (h := getattr(el, "max_step_hint", None)) is not None]
+             if (h := el.max_step_hint) is not None]
     if hints and (max_step is None or max_step > min(hints)):
         max_step = min(hints)  # an element (a clocked switch) must not be stepped over
     o = SolverOptions(rtol, atol, max_num_steps, max_step, jit)

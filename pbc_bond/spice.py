@@ -30,6 +30,7 @@ from typing import Mapping
 import casadi as cs
 import numpy as np
 
+from .element import Element, Role
 from .errors import BondGraphError, SolverError
 from .graph import BondGraph, PortRef
 from .infix import to_infix
@@ -156,7 +157,7 @@ class _Emitter:
     def ref(self, name: str, who):
         if name == "t":
             return self.t
-        scopes = [*getattr(who, "_scope", []), ""]
+        scopes = [*who.scope, ""]
         for sc in scopes:
             full = sc + name
             if full in self.g.params:
@@ -166,11 +167,9 @@ class _Emitter:
                 el = self.g.elements[head]
                 if last in el.parameters:
                     return self.param_value(el, last)
-                hook = getattr(el, "spice_state", None)
-                if hook is not None:
-                    out = hook(last, SpiceContext(self, el))
-                    if out is not None:
-                        return out
+                out = el.spice_state(last, SpiceContext(self, el))
+                if out is not None:
+                    return out
             pel, _, port = head.rpartition(".")
             if last in ("e", "f") and head in self.g.aliases:  # an exposed port of a compound
                 pel, port = self.g.aliases[head].element, self.g.aliases[head].port
@@ -209,7 +208,7 @@ class _Emitter:
             uf.find(("P", k)), uf.find(("N", k))
         self.junctions = set()
         for el in g.elements.values():
-            wiring = getattr(el, "spice_wiring", lambda: None)()
+            wiring = el.spice_wiring()
             if wiring is None:
                 continue
             self.junctions.add(el.name)
@@ -235,8 +234,8 @@ class _Emitter:
         roots = {uf.find(t) for k in range(len(g.bonds)) for t in (("P", k), ("N", k))}
         ground: dict = {}
         sources = [k for k, b in enumerate(g.bonds)
-                   if getattr(g.elements[b.tail.element], "role", "") == "source"
-                   or getattr(g.elements[b.head.element], "role", "") == "source"]
+                   if g.elements[b.tail.element].role == Role.SOURCE
+                   or g.elements[b.head.element].role == Role.SOURCE]
         for k in sources + list(range(len(g.bonds))):
             part = conn.find(uf.find(("N", k)))
             ground.setdefault(part, uf.find(("N", k)))
@@ -266,8 +265,7 @@ class _Emitter:
         for el in self.g.elements.values():
             if el.name in self.junctions:
                 continue
-            hook = getattr(el, "spice", None)
-            if hook is None:
+            if type(el).spice is Element.spice:
                 raise BondGraphError(
                     f"element '{el.name}' ({el.kind}) has no SPICE equivalent; netlists cover "
                     "Se, Sf, C, I, R (linear or with a law), TF, GY and junctions")
@@ -278,7 +276,7 @@ class _Emitter:
                 self.cards.append(f"{vs} {self.node(('P', k))} {x} 0")
                 probes[f"{el.name}.{p}"] = (self.node(("P", k)), self.node(("N", k)), vs)
             try:
-                hook(SpiceContext(self, el))
+                el.spice(SpiceContext(self, el))
             except NotImplementedError as exc:
                 raise BondGraphError(f"element '{el.name}' ({el.kind}) cannot be written as SPICE: {exc}") from None
         return Netlist("\n".join([f"* {title}", *self.cards]), probes)
