@@ -3,8 +3,12 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .equations.dae import LedgerSpec
 
 
 class Series(Mapping):
@@ -114,7 +118,8 @@ class Result:
     t: np.ndarray
     series: Mapping[str, np.ndarray]
     stats: dict = field(default_factory=dict)
-    ledger_spec: dict = field(default_factory=dict)
+    #: which series make the energy ledger (:class:`~pbc_bond.equations.LedgerSpec`)
+    ledger_spec: "LedgerSpec | None" = None
     event_log: list = field(default_factory=list)
     graph: object = None
 
@@ -154,22 +159,25 @@ class Result:
         return self._port_series(element, port, "f", index)
 
     def ledger(self) -> Ledger:
-        """The energy ledger from ``t[0]`` to ``t[-1]`` (see :class:`Ledger`)."""
+        """The energy ledger from ``t[0]`` to ``t[-1]`` (see :class:`Ledger`), from the series
+        its :class:`~pbc_bond.equations.LedgerSpec` names."""
+        from .equations.dae import LedgerRole
         spec = self.ledger_spec
-        supplied = {n: float(self.series[f"{n}.supplied"][-1]) for n in spec.get("source", [])}
-        dissipated = {n: float(self.series[f"{n}.dissipated"][-1]) for n in spec.get("dissipator", [])}
-        for name, loss in spec.get("event_losses", {}).items():
+        if spec is None:
+            raise ValueError("this result carries no ledger specification (it was not made by simulate)")
+        supplied = {s.element: float(self.series[s.name][-1]) for s in spec.of(LedgerRole.SUPPLIED)}
+        dissipated = {s.element: float(self.series[s.name][-1]) for s in spec.of(LedgerRole.DISSIPATED)}
+        for name, loss in spec.event_losses.items():
             dissipated[name] = loss
         stored = {}
-        for n, key in spec.get("energy", {}).items():
-            e = self.series[key]
-            stored[n] = float(e[-1] - e[0])
+        for s in spec.of(LedgerRole.STORED):
+            e = self.series[s.name]
+            stored[s.element] = float(e[-1] - e[0])
         total = sum(supplied.values()) - sum(dissipated.values()) - sum(stored.values())
         mags = [abs(v) for v in (*supplied.values(), *dissipated.values(), *stored.values())]
         scale = max(mags) if mags else 0.0
         jp = 0.0
-        for n in spec.get("conserving", []):
-            key = f"{n}.P_in"
-            if key in self.series:
-                jp = max(jp, float(np.max(np.abs(self.series[key]))))
+        for s in spec.of(LedgerRole.CONSERVING_POWER):
+            if s.name in self.series:
+                jp = max(jp, float(np.max(np.abs(self.series[s.name]))))
         return Ledger(supplied, dissipated, stored, total, scale, jp)

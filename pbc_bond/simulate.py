@@ -482,8 +482,7 @@ def _result(model: Model, grid, p, X, Z, Q, stats, log, losses) -> Result:
     for i, n in enumerate(d.q_names):
         eager[n] = Q[i]
     series = Series(eager, d.y_names, outputs, output_row)
-    spec = {"source": d.ledger.get("source", []), "dissipator": d.ledger.get("dissipator", []),
-            "energy": d.energy_names, "conserving": d.junctions, "event_losses": losses}
+    spec = d.ledger_spec.with_event_losses(losses)
     stats = dict(stats)
     stats["build_s"] = model.build_time
     return Result(grid, series, stats, spec, log, model.graph)

@@ -34,6 +34,7 @@ from .element import Element, Role
 from .errors import BondGraphError, SolverError
 from .graph import BondGraph, PortRef
 from .infix import to_infix
+from .names import RefKind, candidates
 
 
 class _UnionFind:
@@ -154,30 +155,27 @@ class _Emitter:
             v = cs.evalf(cs.substitute(cs.SX(v), self.param_syms, self.param_vals))
         return float(v)
 
-    def ref(self, name: str, who):
-        if name == "t":
-            return self.t
-        scopes = [*who.scope, ""]
-        for sc in scopes:
-            full = sc + name
-            if full in self.g.params:
-                return float(self.overrides.get(full, self.g.params[full].value))
-            head, _, last = full.rpartition(".")
-            if head in self.g.elements:
-                el = self.g.elements[head]
-                if last in el.parameters:
-                    return self.param_value(el, last)
-                out = el.spice_state(last, SpiceContext(self, el))
-                if out is not None:
-                    return out
-            pel, _, port = head.rpartition(".")
-            if last in ("e", "f") and head in self.g.aliases:  # an exposed port of a compound
-                pel, port = self.g.aliases[head].element, self.g.aliases[head].port
-            if last in ("e", "f") and pel in self.g.elements and port in self.g.elements[pel].ports:
-                if pel in self.junctions:
-                    return self._junction_port(pel, port, last)
-                sp = SpiceContext(self, self.g.elements[pel])
-                return sp.e(port) if last == "e" else sp.f(port)
+    def ref(self, name: str, who: Element):
+        """The SPICE value or symbol of graph variable ``name`` referred to by ``who``'s law
+        (:func:`pbc_bond.names.candidates`: in its scope first; a state through the
+        owner's :meth:`~pbc_bond.element.Element.spice_state`)."""
+        for hit in candidates(self.g, name, who.scope):
+            kind = hit.kind
+            if kind is RefKind.TIME:
+                return self.t
+            if kind is RefKind.GRAPH_PARAM:
+                return float(self.overrides.get(hit.name, self.g.params[hit.name].value))
+            if kind is RefKind.ELEMENT_PARAM:
+                return self.param_value(self.g.elements[hit.element], hit.item)
+            if kind is RefKind.PORT:
+                if hit.element in self.junctions:
+                    return self._junction_port(hit.element, hit.item, hit.var)
+                sp = SpiceContext(self, self.g.elements[hit.element])
+                return sp.e(hit.item) if hit.var == "e" else sp.f(hit.item)
+            el = self.g.elements[hit.element]
+            out = el.spice_state(hit.item, SpiceContext(self, el))
+            if out is not None:
+                return out
         raise BondGraphError(
             f"element '{who.name}' refers to '{name}', which has no SPICE equivalent; a netlist can "
             "use time, parameters, port efforts/flows and the states of C and I elements")

@@ -151,9 +151,11 @@ def test_batch_dependency_patterns_equal_the_jacobian_sparsity(graph):
     """Batches give their definitions' dependencies from row 0's pattern; the edges must be
     exactly those of the full Jacobian sparsity."""
     from pbc_bond import assign_causality
-    from pbc_bond.equations import _Builder, _cat, _dependency_edges
+    from pbc_bond.equations.collect import Collector
+    from pbc_bond.equations.ordering import dependency_edges as _dependency_edges
+    from pbc_bond.equations.variables import cat as _cat
 
-    b = _Builder(graph, assign_causality(graph))
+    b = Collector(graph, assign_causality(graph))
     b.run_laws(batch=True)
     def_var = np.array([i for idx in b.def_idx for i in idx], dtype=np.int64)
     vdef = _cat(b.def_expr)
