@@ -22,7 +22,7 @@ import math
 import casadi as cs
 
 from pbc_bond.domains import ELECTRICAL
-from pbc_bond.element import Element, Modulus, Parameter
+from pbc_bond.element import POSITIVE, Element, Modulus, Parameter
 from pbc_bond.graph import BondGraph
 from pbc_bond.smooth import smooth_pos, smooth_step
 
@@ -96,8 +96,8 @@ class Switch(R):
 
     kind = "SW"
     label_units = True
-    PARAMS = (Parameter("r_on", 1e-2, "ohm", (0.0, math.inf), "closed resistance"),
-              Parameter("r_off", 1e6, "ohm", (0.0, math.inf), "open resistance"))
+    PARAMS = (Parameter("r_on", 1e-2, "ohm", POSITIVE, "closed resistance"),
+              Parameter("r_off", 1e6, "ohm", POSITIVE, "open resistance"))
 
     def __init__(self, name: str, control: Modulus, **params) -> None:
         self.control = control

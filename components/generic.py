@@ -14,8 +14,8 @@ from typing import Callable
 import casadi as cs
 
 from pbc_bond.domains import GENERIC, Domain
-from pbc_bond.element import (EFFORT_OUT, FLOW_OUT, Element, Family, Modulus, Parameter, Port, Role,
-                              exactly_one, paired, port)
+from pbc_bond.element import (EFFORT_OUT, FLOW_OUT, NONZERO, POSITIVE, Element, Family, Modulus, Parameter,
+                              Port, Role, exactly_one, paired, port)
 
 POS = (0.0, math.inf)
 
@@ -149,7 +149,7 @@ class C(_OnePort):
 
     kind = "C"
     role = Role.STORAGE
-    PARAMS = (Parameter("c", 1.0, "F", (0.0, math.inf), "capacitance"),
+    PARAMS = (Parameter("c", 1.0, "F", POSITIVE, "capacitance"),
               Parameter("q0", 0.0, "C", doc="initial displacement"))
 
     def __init__(self, name: str, domain: Domain = GENERIC, law=None, energy=None, **params) -> None:
@@ -223,7 +223,7 @@ class I(_OnePort):
 
     kind = "I"
     role = Role.STORAGE
-    PARAMS = (Parameter("m", 1.0, "kg", (0.0, math.inf), "inertance"),
+    PARAMS = (Parameter("m", 1.0, "kg", POSITIVE, "inertance"),
               Parameter("p0", 0.0, "N s", doc="initial momentum"))
 
     def preferred_causality(self):
@@ -310,7 +310,7 @@ class R(_OnePort):
 
     def law(self, ctx):
         if ctx.causality("p") == FLOW_OUT:
-            law = self.flow_law or (lambda e, v: e / ctx.param("r"))
+            law = self.flow_law or (lambda e, v: e / ctx.param("r", bounds=POSITIVE))  # (divides by r)
             ctx.set_f("p", law(ctx.e("p"), self._lookup(ctx)))
         else:
             law = self.effort_law or (lambda f, v: ctx.param("r") * f)
@@ -357,7 +357,7 @@ class TF(_TwoPort):
 
     kind = "TF"
     family = Family.TRANSFORMER
-    PARAMS = (Parameter("m", 1.0, "ratio", doc="modulus: e1 = m e2"),)
+    PARAMS = (Parameter("m", 1.0, "ratio", NONZERO, "modulus: e1 = m e2"),)
 
     def __init__(self, name: str, domain1: Domain = GENERIC, domain2: Domain | None = None,
                  modulus: Modulus | None = None, **params) -> None:
@@ -404,7 +404,7 @@ class GY(_TwoPort):
 
     kind = "GY"
     family = Family.GYRATOR
-    PARAMS = (Parameter("r", 1.0, "ratio", doc="gyrator modulus"),)
+    PARAMS = (Parameter("r", 1.0, "ratio", NONZERO, "gyrator modulus"),)
 
     def __init__(self, name: str, domain1: Domain = GENERIC, domain2: Domain | None = None,
                  modulus: Modulus | None = None, **params) -> None:

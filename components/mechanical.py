@@ -9,7 +9,7 @@ import math
 import casadi as cs
 
 from pbc_bond.domains import TRANSLATION
-from pbc_bond.element import EFFORT_OUT, FLOW_OUT, Element, Parameter, Port, Role
+from pbc_bond.element import EFFORT_OUT, FLOW_OUT, POSITIVE, Element, Parameter, Port, Role
 from pbc_bond.smooth import ramp, ramp_integral, ramp_slope
 
 from .generic import R
@@ -46,7 +46,7 @@ class Mass(Element):
     kind = "mass"
     role = Role.STORAGE
     PARAMS = (
-        Parameter("m", None, "kg", (0.0, math.inf), "mass"),
+        Parameter("m", None, "kg", POSITIVE, "mass"),
         Parameter("g", G0, "m/s^2", (0.0, math.inf), "gravity, towards -z"),
         Parameter("z0", 0.0, "m", doc="initial position"),
         Parameter("v0", 0.0, "m/s", doc="initial velocity"),

@@ -14,7 +14,7 @@ from typing import Sequence
 import casadi as cs
 
 from pbc_bond.domains import THERMOFLUID, VOLUME_FLOW
-from pbc_bond.element import EFFORT_OUT, FLOW_OUT, Element, Modulus, Parameter, Port, Role
+from pbc_bond.element import EFFORT_OUT, FLOW_OUT, POSITIVE, Element, Modulus, Parameter, Port, Role
 from pbc_bond.smooth import reg_root, smooth_step
 
 from .generic import R as _R, Se as _Se, One as _One, Zero as _Zero, C as _C, I as _I
@@ -367,7 +367,7 @@ class PressureSource(Element):
     kind = "pressure source"
     role = Role.SOURCE
     PARAMS = (Parameter("p", 101325.0, "Pa", (0.0, math.inf), "pressure"),
-              Parameter("T", 293.0, "K", (0.0, math.inf), "temperature"))
+              Parameter("T", 293.0, "K", POSITIVE, "temperature"))
 
     def port_list(self):
         return [Port("p", THERMOFLUID)]

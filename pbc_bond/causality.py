@@ -54,7 +54,21 @@ class Causality:
 
 
 def check_connected(graph: BondGraph) -> None:
-    """Raise a :class:`ConnectionError_` naming every unconnected port."""
+    """Raise a :class:`ConnectionError_` naming every unconnected port, or a junction with
+    no bonds at all."""
+    n_ports, lonely = 0, []
+    for el in graph.elements.values():  # (one pass: a large ladder has 50 000 elements)
+        k = len(el.ports)
+        if k:
+            n_ports += k
+        elif el.family.is_junction:
+            lonely.append(el.name)
+    if lonely:
+        raise ConnectionError_(
+            f"junction(s) {', '.join(repr(n) for n in lonely)} of graph '{graph.name}' have no bonds; "
+            "connect each to the elements it joins (or remove it)")
+    if n_ports == len(graph.connections):  # every connected port is a distinct, existing one
+        return
     free = graph.unconnected_ports()
     if free:
         names = ", ".join(str(r) for r in free)
@@ -118,12 +132,6 @@ def _scap(graph: BondGraph) -> Causality:
     bond_at = graph.connections
     setter = result.effort_setter
 
-    def describe(why: tuple[str, str, str]) -> str:
-        step, name, kind = why
-        return {"fixed": f"source/fixed law '{name}' ({kind})", "rule": f"the rule of '{name}' ({kind})",
-                "storage": f"storage '{name}' (integral causality)",
-                "resistor": f"resistor '{name}' (free choice)"}.get(step, "free choice")
-
     def set_port(ref: tuple[str, str], c: str, why: tuple[str, str, str]) -> None:
         """Give port ``ref`` (a PortRef or a plain ``(element, port)`` tuple) causality ``c``."""
         bond = bond_at[ref]
@@ -132,8 +140,8 @@ def _scap(graph: BondGraph) -> Causality:
         if have is not None:
             if have != c:
                 raise CausalityError(
-                    f"causality conflict on bond '{bond.name}': {describe(why)} wants port '{mine}' to be {c}, "
-                    f"but {describe(origin[bond.name])} already made it {have}. The graph is over-constrained "
+                    f"causality conflict on bond '{bond.name}': {_describe(why)} wants port '{mine}' to be {c}, "
+                    f"but {_describe(origin[bond.name])} already made it {have}. The graph is over-constrained "
                     "(e.g. two effort sources on one 0-junction, or two flow sources on one 1-junction): "
                     "remove one source or put a resistor between them"
                 )
@@ -156,12 +164,7 @@ def _scap(graph: BondGraph) -> Causality:
             try:
                 forced = el.propagate(assigned)
             except CausalConflict as exc:
-                bonds = [graph.bond_at(PortRef(name, p)).name for p in el.ports]
-                raise CausalityError(
-                    f"causality conflict at '{name}' ({el.kind}): {exc}; bonds involved: {bonds}. "
-                    "The graph is over-constrained: remove a source, or add a compliance (C) or a "
-                    "resistor (R) where two elements impose the same variable"
-                ) from None
+                raise _rule_conflict(graph, el, exc) from None
             if forced:
                 why = ("rule", name, el.kind)
                 for p, c in forced.items():
@@ -201,6 +204,29 @@ def _scap(graph: BondGraph) -> Causality:
     # No final pass over the rules is needed: every assignment queues the ruled elements at
     # both ends, and the queue is drained after each one, so each rule has seen its complete
     # assignment (and raised on a conflict).
+    _check_derivative(graph, result)
+    return result
+
+
+def _describe(why: tuple[str, str, str]) -> str:
+    """What set a bond's causality, for a conflict message."""
+    step, name, kind = why
+    return {"fixed": f"source/fixed law '{name}' ({kind})", "rule": f"the rule of '{name}' ({kind})",
+            "storage": f"storage '{name}' (integral causality)",
+            "resistor": f"resistor '{name}' (free choice)"}.get(step, "free choice")
+
+
+def _rule_conflict(graph: BondGraph, el: Element, exc: CausalConflict) -> CausalityError:
+    """The error for a propagation rule (junction, TF, GY) that refused an assignment."""
+    bonds = [graph.bond_at(PortRef(el.name, p)).name for p in el.ports]
+    return CausalityError(
+        f"causality conflict at '{el.name}' ({el.kind}): {exc}; bonds involved: {bonds}. "
+        "The graph is over-constrained: remove a source, or add a compliance (C) or a "
+        "resistor (R) where two elements impose the same variable")
+
+
+def _check_derivative(graph: BondGraph, result: Causality) -> None:
+    """Refuse storages left in derivative causality whose law cannot be inverted."""
     for name in result.derivative:
         el = graph.elements[name]
         if not el.accepts_derivative():
@@ -209,4 +235,3 @@ def _scap(graph: BondGraph) -> Causality:
                 f"(bonds {[graph.bond_at(PortRef(name, p)).name for p in el.ports]}) and its law cannot be "
                 "inverted; add a compliance (C) or a resistor (R) next to it"
             )
-    return result

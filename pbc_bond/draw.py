@@ -220,7 +220,22 @@ def draw(graph: BondGraph, ax=None, causal: bool | Causality = True, layout: str
         fig = ax.figure
     drawing = Drawing(fig, ax, pos, layout=how)
 
-    # compound frames
+    _draw_frames(ax, plt, graph, pos)
+    _draw_bonds(ax, graph, pos, labels, causality, drawing)
+    _draw_labels(ax, graph, pos, labels)
+    ax.set_xlim(xs.min() - 1.0, xs.max() + 1.0)
+    ax.set_ylim(ys.min() - 0.8, ys.max() + 0.8)
+    ax.set_aspect("equal")
+    ax.axis("off")
+    legend = "half-arrow: positive power direction;  red bar: causal stroke (end receiving effort)"
+    if causality is None:
+        legend = "half-arrow: positive power direction (drawn without causality)"
+    ax.set_title(f"{title if title is not None else graph.name}\n{legend}", fontsize=8)
+    return drawing
+
+
+def _draw_frames(ax, plt, graph: BondGraph, pos: dict[str, tuple[float, float]]) -> None:
+    """A shaded frame, named, around the elements of each compound component."""
     groups: dict[str, list[str]] = {}
     for name in graph.elements:
         if _compound(name):
@@ -235,6 +250,10 @@ def draw(graph: BondGraph, ax=None, causal: bool | Causality = True, layout: str
         ax.text(min(bx) - pad, max(by) + pad, group, fontsize=7, color=f"C{k % 10}", va="bottom",
                 style="italic")
 
+
+def _draw_bonds(ax, graph: BondGraph, pos: dict[str, tuple[float, float]], labels: dict[str, str],
+                causality: Causality | None, drawing: Drawing) -> None:
+    """Bonds (double lines for multibonds) with their half-arrows and causal strokes."""
     half = {n: tuple(0.5 * s for s in _label_size(labels[n])) for n in graph.elements}
     for b in graph.bonds:
         pt, ph = np.array(pos[b.tail.element]), np.array(pos[b.head.element])
@@ -262,6 +281,10 @@ def draw(graph: BondGraph, ax=None, causal: bool | Causality = True, layout: str
             ax.plot([p1[0], p2[0]], [p1[1], p2[1]], color="C3", lw=2.2, zorder=5)
             drawing.strokes[b.name] = (float(s[0]), float(s[1]))
 
+
+
+def _draw_labels(ax, graph: BondGraph, pos: dict[str, tuple[float, float]], labels: dict[str, str]) -> None:
+    """Element labels; junctions in bold."""
     for name, (x, y) in pos.items():
         el = graph.elements[name]
         junction = el.family.is_junction
@@ -269,12 +292,3 @@ def draw(graph: BondGraph, ax=None, causal: bool | Causality = True, layout: str
                 fontsize=11 if junction else 7, fontweight="bold" if junction else "normal",
                 family="monospace" if not junction else None,
                 bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.9))
-    ax.set_xlim(xs.min() - 1.0, xs.max() + 1.0)
-    ax.set_ylim(ys.min() - 0.8, ys.max() + 0.8)
-    ax.set_aspect("equal")
-    ax.axis("off")
-    legend = "half-arrow: positive power direction;  red bar: causal stroke (end receiving effort)"
-    if causality is None:
-        legend = "half-arrow: positive power direction (drawn without causality)"
-    ax.set_title(f"{title if title is not None else graph.name}\n{legend}", fontsize=8)
-    return drawing

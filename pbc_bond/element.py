@@ -95,21 +95,26 @@ class Bounds(tuple):
 
     A tuple of the two floats (so ``lo, hi = bounds`` works), with :attr:`open` telling
     which ends are excluded: ``Bounds(0, inf, open=(True, False))`` is ``(0, inf)``, a
-    capacitance or a mass that may not be zero.
+    capacitance or a mass that may not be zero; :attr:`nonzero` excludes zero inside the
+    range (a transformer's modulus, of either sign).
 
     Parameters
     ----------
     lo, hi : float
     open : (bool, bool)
         Whether ``lo`` and ``hi`` are excluded.
+    nonzero : bool
+        Whether zero is excluded.
     """
 
     open: tuple[bool, bool]
+    nonzero: bool
 
     def __new__(cls, lo: float = -math.inf, hi: float = math.inf,
-                open: tuple[bool, bool] = (False, False)) -> "Bounds":
+                open: tuple[bool, bool] = (False, False), nonzero: bool = False) -> "Bounds":
         new = super().__new__(cls, (float(lo), float(hi)))
         new.open = (bool(open[0]), bool(open[1]))
+        new.nonzero = bool(nonzero)
         return new
 
     @classmethod
@@ -122,17 +127,18 @@ class Bounds(tuple):
         lo, hi = self
         lo_ok = value > lo if self.open[0] else value >= lo
         hi_ok = value < hi if self.open[1] else value <= hi
-        return bool(lo_ok and hi_ok)
+        return bool(lo_ok and hi_ok and not (self.nonzero and value == 0))
 
     def __str__(self) -> str:
         lo, hi = self
-        return f"{'(' if self.open[0] else '['}{lo:g}, {hi:g}{')' if self.open[1] else ']'}"
+        text = f"{'(' if self.open[0] else '['}{lo:g}, {hi:g}{')' if self.open[1] else ']'}"
+        return text + " except 0" if self.nonzero else text
 
     def __repr__(self) -> str:
-        return f"Bounds({self[0]!r}, {self[1]!r}, open={self.open!r})"
+        return f"Bounds({self[0]!r}, {self[1]!r}, open={self.open!r}, nonzero={self.nonzero!r})"
 
     def __reduce__(self):
-        return (Bounds, (self[0], self[1], self.open))
+        return (Bounds, (self[0], self[1], self.open, self.nonzero))
 
 
 #: ``[0, inf)``, closed at zero: a quantity that may vanish (a damping, a loss)
@@ -140,6 +146,8 @@ NONNEGATIVE = Bounds(0.0, math.inf)
 #: ``(0, inf)``, open at zero: a quantity the laws divide by (a capacitance, a mass, a
 #: resistance, an absolute temperature)
 POSITIVE = Bounds(0.0, math.inf, open=(True, False))
+#: any value but zero: a modulus of either sign
+NONZERO = Bounds(-math.inf, math.inf, nonzero=True)
 
 
 @dataclass(frozen=True)
@@ -233,8 +241,11 @@ class LawContext(Protocol):
         """Derivative causality: the flow of ``port`` is ``d quantity / dt``."""
     def sign(self, port: str) -> int:
         """+1 if the bond at ``port`` points into the element, -1 if out of it."""
-    def param(self, name: str) -> cs.SX:
-        """This element's parameter ``name`` (a symbol, or the expression it was given)."""
+    def param(self, name: str, bounds: Bounds | None = None) -> cs.SX:
+        """This element's parameter ``name`` (a symbol, or the expression it was given).
+
+        ``bounds``: a range this law needs beyond the declared one (:data:`POSITIVE` for a
+        value it divides by in this causality), checked before integrating as well."""
     def state(self, name: str, initial: cs.SX, nominal: float | cs.SX | None = None) -> cs.SX:
         """Declare a state ``"<element>.<name>"`` with its initial value (and scale)."""
     def der(self, name: str, expr: cs.SX) -> None:

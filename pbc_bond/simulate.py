@@ -63,10 +63,6 @@ class Model:
         self._x0 = cs.Function("x0", [d.p], [d.x0, d.x_nominal])
         checks = [cs.vec(c[1]) for c in d.param_checks]
         self._pcheck = cs.Function("pcheck", [d.p], [cs.vertcat(*checks)] if checks else [cs.DM(0, 1)])
-        sizes = [len(c[0]) for c in d.param_checks]
-        self._pcheck_start = np.cumsum([0] + sizes)
-        bounds = np.array([c[2] for c in d.param_checks], dtype=float).reshape(-1, 2)
-        self._pbounds = np.repeat(bounds, sizes, axis=0).T
         self._alg = cs.Function("alg", [d.z, d.x, d.p, d.t], [d.alg]) if self.nz else None
         self._integrators: dict = {}
         self._y_maps: dict = {}
@@ -132,18 +128,7 @@ class Model:
 
     def check(self, p: np.ndarray) -> None:
         """Raise a :class:`ParameterError` for any parameter outside its declared range."""
-        vals = self._pcheck(p).full().ravel()
-        lo, hi = self._pbounds
-        bad = np.flatnonzero(~np.isfinite(vals) | (vals < lo) | (vals > hi))
-        if bad.size:
-            k = int(bad[0])
-            j = int(np.searchsorted(self._pcheck_start, k, side="right")) - 1
-            names, _, (lo_k, hi_k), unit = self.dae.param_checks[j]
-            name, v = names[k - int(self._pcheck_start[j])], vals[k]
-            raise ParameterError(
-                f"parameter '{name}' = {v:.6g} {unit} is outside its allowed range [{lo_k}, {hi_k}] {unit}; "
-                "give a value inside it"
-            )
+        self.dae.parameter_ranges.check(self._pcheck(p).full().ravel())
 
     def _reset_expr(self, e) -> cs.SX:
         d = self.dae

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 import casadi as cs
 import numpy as np
 
-from ..element import EFFORT_OUT, FLOW_OUT, Element
+from ..element import EFFORT_OUT, FLOW_OUT, Bounds, Element
 from .context import ElementContext, NotBatchable, Setters, StateBlock
 from .variables import broadcast
 
@@ -80,7 +80,14 @@ class BatchContext(Setters):
             x = -x
         self.staged_defs.append((self._idx(port, var), x, derivative))
 
-    def param(self, name: str) -> cs.SX:
+    def param(self, name: str, bounds: Bounds | None = None) -> cs.SX:
+        expr = self._param(name)
+        if bounds is not None:  # a range this law needs: one more check on the same rows
+            names = [f"{el.name}.{name}" for el in self.els]
+            self.staged_params.append((None, names, [], Bounds.of(bounds), self.first.parameters[name].unit, expr))
+        return expr
+
+    def _param(self, name: str) -> cs.SX:
         if name in self._params:
             return self._params[name]
         if name not in self.first.parameters:

@@ -8,7 +8,7 @@ import casadi as cs
 import numpy as np
 
 from ..causality import Causality
-from ..element import EFFORT_OUT, FLOW_OUT, Element, EventSpec
+from ..element import EFFORT_OUT, FLOW_OUT, Bounds, Element, EventSpec
 from ..errors import ParameterError
 from ..graph import Bond, BondGraph, PortRef
 from ..names import RefKind, resolve
@@ -87,10 +87,19 @@ class Collector:
             self.state_at[n] = (nb, i)
         self.state_blocks.append(block)
 
-    def param_expr(self, el: Element, name: str) -> cs.SX:
+    def param_expr(self, el: Element, name: str, bounds: Bounds | None = None) -> cs.SX:
+        """The expression of ``el``'s parameter ``name``: a new DAE parameter for a number,
+        the expression itself for an expression of graph parameters; checked against its
+        declared bounds (and ``bounds``, a range the asking law needs) before integrating."""
         key = (el.name, name)
-        if key in self._param_cache:
-            return self._param_cache[key]
+        expr = self._param_cache.get(key)
+        if expr is None:
+            expr = self._param_cache[key] = self._new_param(el, name)
+        if bounds is not None:
+            self.param_checks.append(([f"{el.name}.{name}"], expr, Bounds.of(bounds), el.parameters[name].unit))
+        return expr
+
+    def _new_param(self, el: Element, name: str) -> cs.SX:
         if name not in el.parameters:
             raise ParameterError(f"element '{el.name}' has no parameter '{name}' (its law asked for it)")
         spec = el.parameters[name]
@@ -106,7 +115,6 @@ class Collector:
         else:
             raise ParameterError(f"parameter '{full}' has value {v!r}: give a number (SI) or a casadi expression")
         self.param_checks.append(([full], expr, spec.bounds, spec.unit))
-        self._param_cache[key] = expr
         return expr
 
     def ref(self, name: str, who: Element) -> cs.SX:

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Mapping
 
 import casadi as cs
 
-from ..element import EFFORT_OUT, FLOW_OUT, Element, EventSpec
+from ..element import EFFORT_OUT, FLOW_OUT, Bounds, Element, EventSpec
 from ..errors import BondGraphError
 from ..graph import Bond, PortRef
 from .variables import broadcast
@@ -101,8 +101,8 @@ class ElementContext(Setters):
         self.b.add_definition(idx, x, [self.el.name] * len(idx), derivative)
 
     # parameters, states, refs ------------------------------------------------
-    def param(self, name: str) -> cs.SX:
-        return self.b.param_expr(self.el, name)
+    def param(self, name: str, bounds: Bounds | None = None) -> cs.SX:
+        return self.b.param_expr(self.el, name, bounds)
 
     def state(self, name: str, initial, nominal=None) -> cs.SX:
         full = f"{self.el.name}.{name}"

@@ -3,11 +3,14 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Mapping
 
 import casadi as cs
+import numpy as np
 
-from ..element import EventSpec
+from ..element import Bounds, EventSpec
+from ..errors import ParameterError
 
 
 class LedgerRole(str, enum.Enum):
@@ -64,6 +67,39 @@ class LedgerSpec:
         return LedgerSpec(self.series, dict(losses))
 
 
+class ParameterRanges:
+    """The allowed ranges of a DAE's parameter checks, one row per checked name.
+
+    Parameters
+    ----------
+    checks : list
+        :attr:`DAE.param_checks`: ``(names, expression, bounds, unit)``.
+    """
+
+    def __init__(self, checks: list[tuple[list[str], cs.SX, tuple[float, float], str]]) -> None:
+        rows = [(name, Bounds.of(bounds), unit) for names, _, bounds, unit in checks for name in names]
+        self.rows = rows
+        self.lo = np.array([b[0] for _, b, _ in rows], dtype=float)
+        self.hi = np.array([b[1] for _, b, _ in rows], dtype=float)
+        self.lo_open = np.array([b.open[0] for _, b, _ in rows], dtype=bool)
+        self.hi_open = np.array([b.open[1] for _, b, _ in rows], dtype=bool)
+        self.nonzero = np.array([b.nonzero for _, b, _ in rows], dtype=bool)
+
+    def check(self, values: np.ndarray) -> None:
+        """Raise a :class:`~pbc_bond.errors.ParameterError` naming the first value outside
+        its range (NaN and infinities included); ``values`` are the checks' expressions
+        evaluated, stacked in order."""
+        v = np.asarray(values, dtype=float)
+        bad = (~np.isfinite(v) | (v < self.lo) | (v > self.hi) | (self.lo_open & (v == self.lo))
+               | (self.hi_open & (v == self.hi)) | (self.nonzero & (v == 0)))
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            name, bounds, unit = self.rows[k]
+            raise ParameterError(
+                f"parameter '{name}' = {v[k]:.6g} {unit} is outside its allowed range {bounds} {unit}; "
+                "give a value inside it")
+
+
 @dataclass
 class DAE:
     """A symbolic semi-explicit DAE ``x' = f(x,z,p,t)``, ``0 = g(x,z,p,t)``, ``q' = l(x,z,p,t)``.
@@ -97,4 +133,10 @@ class DAE:
     junctions: list[str] = field(default_factory=list)
     #: every series the energy ledger reads, by name (:class:`LedgerSpec`)
     ledger_spec: "LedgerSpec" = field(default_factory=lambda: LedgerSpec(()))
+
+    @cached_property
+    def parameter_ranges(self) -> ParameterRanges:
+        """The allowed ranges of :attr:`param_checks` (open or closed ends, see
+        :class:`~pbc_bond.element.Bounds`)."""
+        return ParameterRanges(self.param_checks)
 

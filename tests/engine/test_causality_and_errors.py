@@ -153,3 +153,79 @@ def test_a_symbol_the_graph_does_not_declare_is_named_with_its_element():
     g.connect("V", "j"); g.connect("j", "R"); g.connect("j", "C")
     with pytest.raises(ParameterError, match=r"'k_spring' \(used by R\).*graph.param"):
         simulate(g, 1.0)
+
+
+def _rc(**over):
+    g = BondGraph("rc")
+    g.add(Se("V", e=1.0), R("R", r=over.get("r", 1.0)), C("C", c=over.get("c", 1.0)), One("j"))
+    g.connect("V", "j"); g.connect("j", "R"); g.connect("j", "C")
+    return g
+
+
+@pytest.mark.parametrize("build, params, culprit", [
+    (lambda: _rc(c=0.0), None, "C.c"),
+    (lambda: _rc(), {"C.c": 0.0}, "C.c"),
+    (lambda: _rc(r=0.0), None, "R.r"),  # R is flow-out on this 1-junction: the law divides by r
+])
+def test_impossible_zeros_are_refused_before_integrating(build, params, culprit):
+    with pytest.raises(ParameterError, match=rf"'{culprit}' = 0 .*outside its allowed range \(0, inf\]"):
+        simulate(build(), 1.0, params=params)
+
+
+def test_zero_inertance_transformer_modulus_and_temperature_are_refused_by_name():
+    from pbc_bond.components.generic import GY, TF
+    from pbc_bond.components.pneumatic import GasVolume, Orifice, PressureSource
+
+    g = BondGraph("rl")
+    g.add(Se("V", e=1.0), R("R", r=1.0), I("L", m=0.0), One("j"))
+    g.connect("V", "j"); g.connect("j", "R"); g.connect("j", "L")
+    with pytest.raises(ParameterError, match=r"'L.m' = 0 .*\(0, inf\]"):
+        simulate(g, 1.0)
+    for two_port in (TF("T", m=0.0), GY("T", r=0.0)):
+        h = BondGraph("tf")
+        h.add(Se("V", e=1.0), two_port, C("C", c=1.0), R("R", r=1.0), Zero("n"))
+        h.connect("V", "T.p1"); h.connect("T.p2", "n"); h.connect("n", "C"); h.connect("n", "R")
+        with pytest.raises(ParameterError, match=r"'T\.(m|r)' = 0 .*except 0"):
+            simulate(h, 1.0)
+    f = BondGraph("fluid")
+    f.add(PressureSource("src", p=2e5, T=0.0), Orifice("o", area=1e-6),
+          GasVolume("V", ("in",), V0=1e-6, p0=1e5, T0=293.0))
+    f.connect("src", "o.a"); f.connect("o.b", "V.in")
+    with pytest.raises(ParameterError, match=r"'src.T' = 0 K .*\(0, inf\]"):
+        simulate(f, 1e-3)
+
+
+def test_a_zero_resistance_that_no_law_divides_by_is_allowed():
+    """On a 1-junction whose flow an inertance imposes, R is effort-out (e = r f): r = 0 is a
+    short, not a division by zero."""
+    from pbc_bond.element import EFFORT_OUT
+    g = BondGraph("short")
+    g.add(Se("V", e=1.0), R("R0", r=0.0), I("L", m=1.0), One("j"))
+    g.connect("V", "j"); g.connect("j", "R0"); g.connect("j", "L")
+    assert assign_causality(g).of(g, g.port_ref("R0.p")) == EFFORT_OUT
+    res = simulate(g, 1.0, n_out=11, rtol=1e-10, atol=1e-12)
+    assert np.allclose(res["L.p"], res.t, atol=1e-9)
+
+
+def test_bounds_say_open_or_closed():
+    from pbc_bond.element import NONZERO, POSITIVE, Bounds, Parameter
+    assert str(POSITIVE) == "(0, inf]" and not POSITIVE.admits(0.0) and POSITIVE.admits(1e-300)
+    assert str(Bounds(0, 1)) == "[0, 1]" and Bounds(0, 1).admits(0.0) and Bounds(0, 1).admits(1.0)
+    assert not Bounds(0, 1, open=(False, True)).admits(1.0)
+    assert not NONZERO.admits(0.0) and NONZERO.admits(-2.0) and str(NONZERO) == "[-inf, inf] except 0"
+    assert not POSITIVE.admits(float("nan"))
+    p = Parameter("x", 1.0, "m", (0.0, 2.0))
+    assert isinstance(p.bounds, Bounds) and p.bounds.open == (False, False) and tuple(p.bounds) == (0.0, 2.0)
+
+
+def test_a_junction_without_bonds_is_named():
+    g = _rc()
+    g.add(Zero("lonely"))
+    with pytest.raises(BondConnectionError, match=r"'lonely'.*no bonds"):
+        simulate(g, 1.0)
+
+
+def test_an_empty_graph_is_named():
+    from pbc_bond import BondGraphError
+    with pytest.raises(BondGraphError, match=r"graph 'nothing' has no elements"):
+        simulate(BondGraph("nothing"), 1.0)
