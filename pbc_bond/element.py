@@ -304,6 +304,9 @@ class Element:
     #: whether a drawing shows parameter units (False for generic elements, whose units
     #: depend on the domain they are used in)
     label_units: ClassVar[bool] = True
+    #: SI units of the element's states and outputs by short name (``{"p": "Pa"}``), for
+    #: result catalogs (:mod:`pbc_bond.catalog`)
+    SERIES_UNITS: ClassVar[Mapping[str, str]] = {}
     #: ``{name: Port}``, built on first use of :attr:`ports` (a class default, not an instance
     #: ``__dict__`` entry: reading ``__dict__`` would make Python 3.11+ materialise one dict
     #: per element, which the garbage collector then scans on every full collection)
