@@ -29,9 +29,6 @@ from .causality import Causality, assign_causality
 from .graph import BondGraph
 from .plotting import pyplot
 
-_JUNCTIONS = ("0", "1")
-
-
 @dataclass
 class Drawing:
     """What :func:`draw` drew (the figure, and the geometry for inspection or tests).
@@ -81,35 +78,20 @@ def _format_value(value: object, unit: str) -> str:
     return s if len(s) <= 14 else s[:12] + "…"
 
 
-#: element kinds whose parameter units depend on the domain they are used in
-_GENERIC_KINDS = ("Se", "Sf", "C", "I", "R", "TF", "GY")
-
-
-def _modulated(el) -> str | None:
-    """The parameter a modulating/nonlinear law replaces, ``"*"`` if unknown, None if none."""
-    if getattr(el, "area_law", None) is not None:
-        return "area"
-    if getattr(el, "modulus", None) is not None:
-        return el.PARAMS[0].name if el.PARAMS else "*"
-    if el.kind == "R" and (getattr(el, "flow_law", None) is not None
-                           or getattr(el, "effort_law", None) is not None):
-        return el.PARAMS[0].name if el.PARAMS else "*"
-    return None
-
-
 def element_label(graph: BondGraph, name: str, params: int = 2) -> str:
     """``kind:name`` and up to ``params`` parameter values (the label :func:`draw` writes).
 
-    A parameter replaced by a modulating or nonlinear law is shown as ``name=f(..)``; units
-    of generic elements (Se, Sf, C, I, R, TF, GY) are not shown: they depend on the domain
-    the element is used in.
+    A parameter replaced by a modulating or nonlinear law
+    (:meth:`~pbc_bond.element.Element.drawn_law`) is shown as ``name=f(..)``; units are
+    shown for elements whose :attr:`~pbc_bond.element.Element.label_units` is true (not for
+    generic elements, whose units depend on the domain they are used in).
     """
     el = graph.elements[name]
-    if el.kind in _JUNCTIONS:
+    if el.family.is_junction:
         return el.kind
     lines = [f"{el.kind}:{_short(name)}"]
-    replaced = _modulated(el)
-    show_units = el.kind not in _GENERIC_KINDS
+    replaced = el.drawn_law()
+    show_units = el.label_units
     if replaced is not None and params:
         lines.append(f"{replaced}=f(..)" if replaced != "*" else "nonlinear law")
     for p in el.PARAMS:
@@ -239,7 +221,22 @@ def draw(graph: BondGraph, ax=None, causal: bool | Causality = True, layout: str
         fig = ax.figure
     drawing = Drawing(fig, ax, pos, layout=how)
 
-    # compound frames
+    _draw_frames(ax, plt, graph, pos)
+    _draw_bonds(ax, graph, pos, labels, causality, drawing)
+    _draw_labels(ax, graph, pos, labels)
+    ax.set_xlim(xs.min() - 1.0, xs.max() + 1.0)
+    ax.set_ylim(ys.min() - 0.8, ys.max() + 0.8)
+    ax.set_aspect("equal")
+    ax.axis("off")
+    legend = "half-arrow: positive power direction;  red bar: causal stroke (end receiving effort)"
+    if causality is None:
+        legend = "half-arrow: positive power direction (drawn without causality)"
+    ax.set_title(f"{title if title is not None else graph.name}\n{legend}", fontsize=8)
+    return drawing
+
+
+def _draw_frames(ax, plt, graph: BondGraph, pos: dict[str, tuple[float, float]]) -> None:
+    """A shaded frame, named, around the elements of each compound component."""
     groups: dict[str, list[str]] = {}
     for name in graph.elements:
         if _compound(name):
@@ -254,6 +251,10 @@ def draw(graph: BondGraph, ax=None, causal: bool | Causality = True, layout: str
         ax.text(min(bx) - pad, max(by) + pad, group, fontsize=7, color=f"C{k % 10}", va="bottom",
                 style="italic")
 
+
+def _draw_bonds(ax, graph: BondGraph, pos: dict[str, tuple[float, float]], labels: dict[str, str],
+                causality: Causality | None, drawing: Drawing) -> None:
+    """Bonds (double lines for multibonds) with their half-arrows and causal strokes."""
     half = {n: tuple(0.5 * s for s in _label_size(labels[n])) for n in graph.elements}
     for b in graph.bonds:
         pt, ph = np.array(pos[b.tail.element]), np.array(pos[b.head.element])
@@ -281,19 +282,14 @@ def draw(graph: BondGraph, ax=None, causal: bool | Causality = True, layout: str
             ax.plot([p1[0], p2[0]], [p1[1], p2[1]], color="C3", lw=2.2, zorder=5)
             drawing.strokes[b.name] = (float(s[0]), float(s[1]))
 
+
+
+def _draw_labels(ax, graph: BondGraph, pos: dict[str, tuple[float, float]], labels: dict[str, str]) -> None:
+    """Element labels; junctions in bold."""
     for name, (x, y) in pos.items():
         el = graph.elements[name]
-        junction = el.kind in _JUNCTIONS
+        junction = el.family.is_junction
         ax.text(x, y, labels[name], ha="center", va="center", zorder=4,
                 fontsize=11 if junction else 7, fontweight="bold" if junction else "normal",
                 family="monospace" if not junction else None,
                 bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.9))
-    ax.set_xlim(xs.min() - 1.0, xs.max() + 1.0)
-    ax.set_ylim(ys.min() - 0.8, ys.max() + 0.8)
-    ax.set_aspect("equal")
-    ax.axis("off")
-    legend = "half-arrow: positive power direction;  red bar: causal stroke (end receiving effort)"
-    if causality is None:
-        legend = "half-arrow: positive power direction (drawn without causality)"
-    ax.set_title(f"{title if title is not None else graph.name}\n{legend}", fontsize=8)
-    return drawing

@@ -30,9 +30,11 @@ from typing import Mapping
 import casadi as cs
 import numpy as np
 
+from .element import Element, Role
 from .errors import BondGraphError, SolverError
 from .graph import BondGraph, PortRef
 from .infix import to_infix
+from .names import RefKind, candidates
 
 
 class _UnionFind:
@@ -153,32 +155,27 @@ class _Emitter:
             v = cs.evalf(cs.substitute(cs.SX(v), self.param_syms, self.param_vals))
         return float(v)
 
-    def ref(self, name: str, who):
-        if name == "t":
-            return self.t
-        scopes = [*getattr(who, "_scope", []), ""]
-        for sc in scopes:
-            full = sc + name
-            if full in self.g.params:
-                return float(self.overrides.get(full, self.g.params[full].value))
-            head, _, last = full.rpartition(".")
-            if head in self.g.elements:
-                el = self.g.elements[head]
-                if last in el.parameters:
-                    return self.param_value(el, last)
-                hook = getattr(el, "spice_state", None)
-                if hook is not None:
-                    out = hook(last, SpiceContext(self, el))
-                    if out is not None:
-                        return out
-            pel, _, port = head.rpartition(".")
-            if last in ("e", "f") and head in self.g.aliases:  # an exposed port of a compound
-                pel, port = self.g.aliases[head].element, self.g.aliases[head].port
-            if last in ("e", "f") and pel in self.g.elements and port in self.g.elements[pel].ports:
-                if pel in self.junctions:
-                    return self._junction_port(pel, port, last)
-                sp = SpiceContext(self, self.g.elements[pel])
-                return sp.e(port) if last == "e" else sp.f(port)
+    def ref(self, name: str, who: Element):
+        """The SPICE value or symbol of graph variable ``name`` referred to by ``who``'s law
+        (:func:`pbc_bond.names.candidates`: in its scope first; a state through the
+        owner's :meth:`~pbc_bond.element.Element.spice_state`)."""
+        for hit in candidates(self.g, name, who.scope):
+            kind = hit.kind
+            if kind is RefKind.TIME:
+                return self.t
+            if kind is RefKind.GRAPH_PARAM:
+                return float(self.overrides.get(hit.name, self.g.params[hit.name].value))
+            if kind is RefKind.ELEMENT_PARAM:
+                return self.param_value(self.g.elements[hit.element], hit.item)
+            if kind is RefKind.PORT:
+                if hit.element in self.junctions:
+                    return self._junction_port(hit.element, hit.item, hit.var)
+                sp = SpiceContext(self, self.g.elements[hit.element])
+                return sp.e(hit.item) if hit.var == "e" else sp.f(hit.item)
+            el = self.g.elements[hit.element]
+            out = el.spice_state(hit.item, SpiceContext(self, el))
+            if out is not None:
+                return out
         raise BondGraphError(
             f"element '{who.name}' refers to '{name}', which has no SPICE equivalent; a netlist can "
             "use time, parameters, port efforts/flows and the states of C and I elements")
@@ -209,7 +206,7 @@ class _Emitter:
             uf.find(("P", k)), uf.find(("N", k))
         self.junctions = set()
         for el in g.elements.values():
-            wiring = getattr(el, "spice_wiring", lambda: None)()
+            wiring = el.spice_wiring()
             if wiring is None:
                 continue
             self.junctions.add(el.name)
@@ -235,8 +232,8 @@ class _Emitter:
         roots = {uf.find(t) for k in range(len(g.bonds)) for t in (("P", k), ("N", k))}
         ground: dict = {}
         sources = [k for k, b in enumerate(g.bonds)
-                   if getattr(g.elements[b.tail.element], "role", "") == "source"
-                   or getattr(g.elements[b.head.element], "role", "") == "source"]
+                   if g.elements[b.tail.element].role == Role.SOURCE
+                   or g.elements[b.head.element].role == Role.SOURCE]
         for k in sources + list(range(len(g.bonds))):
             part = conn.find(uf.find(("N", k)))
             ground.setdefault(part, uf.find(("N", k)))
@@ -266,8 +263,7 @@ class _Emitter:
         for el in self.g.elements.values():
             if el.name in self.junctions:
                 continue
-            hook = getattr(el, "spice", None)
-            if hook is None:
+            if type(el).spice is Element.spice:
                 raise BondGraphError(
                     f"element '{el.name}' ({el.kind}) has no SPICE equivalent; netlists cover "
                     "Se, Sf, C, I, R (linear or with a law), TF, GY and junctions")
@@ -278,7 +274,7 @@ class _Emitter:
                 self.cards.append(f"{vs} {self.node(('P', k))} {x} 0")
                 probes[f"{el.name}.{p}"] = (self.node(("P", k)), self.node(("N", k)), vs)
             try:
-                hook(SpiceContext(self, el))
+                el.spice(SpiceContext(self, el))
             except NotImplementedError as exc:
                 raise BondGraphError(f"element '{el.name}' ({el.kind}) cannot be written as SPICE: {exc}") from None
         return Netlist("\n".join([f"* {title}", *self.cards]), probes)

@@ -60,7 +60,7 @@ class Probe:
     def sign(self, p):
         return 1
 
-    def param(self, name):
+    def param(self, name, bounds=None):  # (bounds: a range the law needs; the engine checks it)
         return self.el.value_of(name)
 
     def ref(self, name):
