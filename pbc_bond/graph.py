@@ -67,6 +67,13 @@ class BondGraph:
     name : str
         Name of the graph; used as the prefix when it is added to another graph.
 
+    Attributes
+    ----------
+    meta : dict
+        Quantities a model builder derives while assembling the graph and that its users need
+        afterwards (the prototype's tank volume, the parameter values a circuit was built with,
+        ...), SI.  The engine never reads it; it is not copied into a parent graph.
+
     Examples
     --------
     >>> from pbc_bond import BondGraph
@@ -83,6 +90,7 @@ class BondGraph:
         self.exposed: dict[str, PortRef] = {}
         self.aliases: dict[str, PortRef] = {}
         self.params: dict[str, GraphParameter] = {}
+        self.meta: dict[str, object] = {}
         self._connected: dict[PortRef, Bond] = {}
         self._bond_names: set[str] = set()
         self._version = 0
