@@ -154,7 +154,7 @@ def fit_report(params=("b",), rows: str = "all80", jit: bool = True, progress=No
     est = dict(zip(res.names, res.estimate.tolist()))
     # a fit that failed before its statistics (an integrator failure inside IPOPT) has none:
     # report null intervals and errors, and the reason in "status", not a crash
-    have_stats = len(res.ci95) == len(res.names)
+    have_stats = res.ci95 is not None and len(res.ci95) == len(res.names)
     out = {"params": res.names, "estimate": est, "status": res.status, "success": res.success,
            "iterations": res.iterations, "wall_s": wall, "rows": rows,
            "std_error": {n: (float(res.std_error[i]) if have_stats else None) for i, n in enumerate(res.names)},

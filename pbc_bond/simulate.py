@@ -23,6 +23,7 @@ import numpy as np
 
 from .equations import DAE, build_dae
 from .errors import ParameterError, SolverError
+from .interrupt import raise_if_interrupted, sigint_guard
 from .graph import BondGraph
 from .result import Result, Series
 
@@ -70,6 +71,7 @@ class Model:
         self._alg = cs.Function("alg", [d.z, d.x, d.p, d.t], [d.alg]) if self.nz else None
         self._integrators: dict = {}
         self._y_maps: dict = {}
+        self._rf = None
         self.p_index = {n: i for i, n in enumerate(d.p_names)}
         self.x_index = {n: i for i, n in enumerate(d.x_names)}
         self.solver = "idas" if self.nz else "cvodes"
@@ -153,15 +155,191 @@ class Model:
             xs[at[k]] = expr
         return cs.vertcat(*xs)
 
-    # ---------------------------------------------------------------- integrators
+    # ---------------------------------------------------------------- names
+    def locate(self, name: str) -> tuple[str, int]:
+        """Where a named series lives: ``(kind, index)``.
+
+        ``kind`` is ``"state"``, ``"output"``, ``"algebraic"`` or ``"quadrature"`` (searched in
+        that order: a gas volume's ``V`` is both a state and an output, with one value).  The one
+        name lookup of :func:`simulate`, :func:`~pbc_bond.sweep.sweep` and :func:`~pbc_bond.fit.fit`.
+
+        Raises
+        ------
+        ParameterError
+            If ``name`` is none of them; the message suggests close names.
+        """
+        if name not in self._where:
+            import difflib
+            close = difflib.get_close_matches(name, list(self._where), n=4)
+            raise ParameterError(f"'{name}' is not a state, output, algebraic variable or quadrature of the "
+                                 f"model; did you mean {close}? (Model.dae.x_names/y_names/z_names/q_names)")
+        return self._where[name]
+
+    @cached_property
+    def _where(self) -> dict[str, tuple[str, int]]:
+        d = self.dae
+        out: dict[str, tuple[str, int]] = {}
+        for kind, names in (("state", d.x_names), ("output", d.y_names), ("algebraic", d.z_names),
+                            ("quadrature", d.q_names)):
+            for i, n in enumerate(names):
+                out.setdefault(n, (kind, i))
+        return out
+
+    # ---------------------------------------------------------------- trajectories
+    # The solver integrates scaled states xs = x / nominal (module docstring); the scaling lives
+    # in _scaled, start, trajectory and step, and nowhere else.
+    def start(self, p, x0: Mapping[str, float] | None = None):
+        """Initial state and state nominals at parameters ``p``: ``(x0, nominal)``, unscaled.
+
+        ``p`` is a numeric vector (numpy results) or a casadi ``MX`` (symbolic results, for fits
+        and sweeps); ``x0`` overrides initial states by name (numeric ``p`` only).
+        """
+        x_init, nom = self._x0(p)
+        if isinstance(p, cs.MX):
+            if x0:
+                raise ParameterError("Model.start: x0 overrides need a numeric parameter vector")
+            return x_init, cs.if_else(nom > 0, nom, 1.0)
+        x_init, nom = np.array(x_init, float).ravel(), np.array(nom, float).ravel()
+        for k, v in (x0 or {}).items():
+            if k not in self.x_index:
+                raise ParameterError(f"unknown state '{k}' in x0; states: {self.dae.x_names}")
+            x_init[self.x_index[k]] = v
+        return x_init, np.where(nom > 0, nom, 1.0)
+
+    def trajectory(self, p, grid: Sequence[float], options: SolverOptions | None = None,
+                   x0: Mapping[str, float] | None = None, quad: bool = True) -> "Trajectory":
+        """Unscaled states, algebraic variables and quadratures on ``grid`` (no event handling).
+
+        Parameters
+        ----------
+        p : array or casadi.MX
+            Full parameter vector (:meth:`parameters`); with an ``MX`` the trajectory is
+            symbolic (an expression of ``p`` with exact forward sensitivities).
+        grid : sequence of float
+            Output times; the first is the start time.
+        options : SolverOptions, optional
+        x0 : mapping, optional
+            Initial-state overrides by name (numeric ``p`` only).
+        quad : bool
+            Integrate the ledger quadratures (``False``: ``q`` has no rows).
+
+        Raises
+        ------
+        SolverError
+            (numeric ``p``) the integrator failed; the message names the grid interval and state.
+        """
+        o = options or SolverOptions()
+        g = np.asarray(grid, float)
+        N = len(g)
+        F = self.integrator(g, o, quad=quad)
+        x_init, nom = self.start(p, x0)
+        symbolic = isinstance(p, cs.MX)
+        if symbolic:
+            args = {"x0": self._pad(x_init / nom), "p": cs.vertcat(p, self._pad(nom, 1.0))}
+            if self.nz:
+                args["z0"] = cs.DM.zeros(self.nz)
+            out = F(**args)
+            X = out["xf"][: self.nx, :] * cs.repmat(nom, 1, N)
+            Z = out["zf"] if self.nz else cs.MX(0, N)
+            Q = out["qf"] if quad and self.dae.quad.numel() else cs.MX(0, N)
+            return Trajectory(g, X, Z, Q, {})
+        args = {"x0": self._pad(x_init / nom), "p": np.concatenate([p, self._pad(nom, 1.0)])}
+        if self.nz:
+            args["z0"] = self.consistent_z(x_init, p, g[0])
+        try:
+            out = F(**args)
+        except RuntimeError as exc:
+            raise_if_interrupted(exc)
+            _locate_failure(self, g, p, x_init, nom, o, exc)
+            raise  # pragma: no cover
+        X = out["xf"].full()[: self.nx] * nom[:, None]
+        Z = out["zf"].full() if self.nz else np.zeros((0, N))
+        Q = out["qf"].full() if quad and self.dae.quad.numel() else np.zeros((0, N))
+        st = F.stats()
+        stats = {k: st.get(k) for k in ("nsteps", "nfevals", "nlinsetups", "netfails", "nniters", "njevals")
+                 if k in st}
+        return Trajectory(g, X, Z, Q, stats)
+
+    def step(self, x, z, p, t0, t1, options: SolverOptions | None = None, nominal=None):
+        """One integration from ``t0`` to ``t1``: ``(x1, z1, q1)``, unscaled (``q1`` over the step).
+
+        The step function of multiple shooting and of the event loop.  ``x``, ``p`` (and ``t0``,
+        ``t1``) are numeric or ``MX``; ``nominal`` (the state scale, :meth:`start`) defaults to
+        the nominals at ``p``.
+
+        Raises
+        ------
+        SolverError
+            (numeric arguments) the integrator failed; the message names the interval and state.
+        """
+        o = options or SolverOptions()
+        F = self.integrator(None, o)
+        nom = self.start(p)[1] if nominal is None else nominal
+        symbolic = any(isinstance(a, cs.MX) for a in (x, p, t0, t1))
+        if symbolic:
+            args = {"x0": self._pad(x / nom), "p": cs.vertcat(p, self._pad(nom, 1.0), t0, t1 - t0)}
+            if self.nz:
+                args["z0"] = z if z is not None else cs.DM.zeros(self.nz)
+            out = F(**args)
+            qf = out["qf"] if self.dae.quad.numel() else cs.MX(0, 1)
+            return out["xf"][: self.nx] * nom, (out["zf"] if self.nz else cs.MX(0, 1)), qf
+        args = {"x0": self._pad(x / nom), "p": np.concatenate([p, self._pad(nom, 1.0), [t0, t1 - t0]])}
+        if self.nz:
+            args["z0"] = z
+        try:
+            out = F(**args)
+        except RuntimeError as exc:
+            raise_if_interrupted(exc)
+            raise SolverError(f"{self.solver} failed between t={t0:.6g} s and t={t1:.6g} s; state at "
+                              f"t={t0:.6g}: {_state_text(self, x)}. Solver said: {_last_line(exc)}") from None
+        xf = np.array(out["xf"]).ravel()[: self.nx] * nom
+        zf = np.array(out["zf"]).ravel() if self.nz else np.zeros(0)
+        qf = np.array(out["qf"]).ravel() if self.dae.quad.numel() else np.zeros(0)
+        return xf, zf, qf
+
+    def series(self, traj: "Trajectory", p, names: Sequence[str]) -> list:
+        """Rows of named series along ``traj`` (numeric or symbolic, as ``traj``).
+
+        Outputs are evaluated once for all names (the output function mapped over the grid).
+        """
+        N = len(traj.t)
+        Y = None
+        rows = []
+        for n in names:
+            kind, i = self.locate(n)
+            if kind == "output":
+                if Y is None:
+                    Pm = cs.repmat(p, 1, N) if isinstance(p, cs.MX) else np.tile(np.asarray(p)[:, None], (1, N))
+                    Y = self.outputs_map(N)(traj.x, traj.z if self.nz else cs.DM.zeros(0, N), Pm, traj.t)
+                row = Y[i, :]
+            elif kind == "state":
+                row = traj.x[i, :]
+            elif kind == "algebraic":
+                row = traj.z[i, :]
+            else:
+                if traj.q.shape[0] == 0:
+                    raise ParameterError(f"'{n}' is a quadrature, but the trajectory was integrated "
+                                         "without quadratures (quad=False)")
+                row = traj.q[i, :]
+            rows.append(np.asarray(row).ravel() if isinstance(row, (np.ndarray, cs.DM)) else row)
+        return rows
+
+    def _pad(self, v, fill: float = 0.0):
+        """A state vector as the integrator sees it: a graph without states integrates one
+        constant dummy state (so that its algebraic variables and quadratures still are)."""
+        if self.nx:
+            return v
+        return cs.DM([fill]) if isinstance(v, (cs.MX, cs.DM, cs.SX)) else np.array([fill])
+
     def _scaled(self, normalised: bool, quad: bool = True):
         d = self.dae
-        nom = cs.SX.sym("nom", self.nx)
-        xs = cs.SX.sym("xs", self.nx)
+        n = max(self.nx, 1)
+        nom = cs.SX.sym("nom", n)
+        xs = cs.SX.sym("xs", n)
         t0 = cs.SX.sym("t0")
         dt = cs.SX.sym("dt")
         tau = cs.SX.sym("tau")
-        x = xs * nom
+        x = (xs * nom)[: self.nx] if self.nx else cs.SX(0, 1)
         if normalised:
             t = t0 + tau * dt
             scale_t = dt
@@ -171,7 +349,8 @@ class Model:
             scale_t = 1
             pe = cs.vertcat(d.p, nom)
         sub = lambda e: cs.substitute(cs.substitute(e, d.x, x), d.t, t)
-        dae = {"x": xs, "p": pe, "t": tau, "ode": scale_t * sub(d.ode) / nom}
+        ode = scale_t * sub(d.ode) / nom if self.nx else cs.SX.zeros(1)
+        dae = {"x": xs, "p": pe, "t": tau, "ode": ode}
         if self.nz:
             dae["z"] = d.z
             dae["alg"] = sub(d.alg)
@@ -200,7 +379,9 @@ class Model:
         return opts
 
     def integrator(self, grid: Sequence[float] | None, o: SolverOptions, quad: bool = True):
-        """A cached casadi integrator: on an output ``grid``, or normalised (one step) if None.
+        """A cached casadi integrator of the *scaled* states: on an output ``grid``, or
+        normalised (one step) if None.  Prefer :meth:`trajectory` and :meth:`step`, which take
+        and return unscaled values.
 
         ``quad=False`` leaves the ledger quadratures out (fits that do not measure them: their
         sensitivities are stiff and cost steps).
@@ -217,27 +398,34 @@ class Model:
                                                          self._opts(o))
         return self._integrators[key]
 
-    def symbolic_start(self, P: cs.MX) -> tuple[dict, cs.MX]:
-        """Integrator arguments from a symbolic parameter vector ``P`` (initial states, scaled):
-        ``(args, nominal)``, for building functions of the parameters (fits, sweeps)."""
-        x0, nom = self._x0(P)
-        nom = cs.if_else(nom > 0, nom, 1.0)
-        args = {"x0": x0 / nom, "p": cs.vertcat(P, nom)}
-        if self.nz:
-            args["z0"] = cs.DM.zeros(self.nz)
-        return args, nom
-
     def consistent_z(self, x: np.ndarray, p: np.ndarray, t: float, z0: np.ndarray | None = None) -> np.ndarray:
         """Algebraic variables consistent with ``x`` (Newton on the algebraic equations)."""
         if not self.nz:
             return np.zeros(0)
-        if not hasattr(self, "_rf"):
+        if self._rf is None:
             self._rf = cs.rootfinder("rf", "newton", self._alg, {"abstol": 1e-12, "max_iter": 100})
         guess = np.zeros(self.nz) if z0 is None else z0
         try:
             return np.array(self._rf(guess, x, p, t)).ravel()
         except RuntimeError as exc:
+            raise_if_interrupted(exc)
             raise SolverError(f"could not find consistent algebraic variables at t={t}: {exc}") from None
+
+
+@dataclass
+class Trajectory:
+    """States ``x`` (nx, N), algebraic variables ``z`` (nz, N) and quadratures ``q`` (nq, N) on
+    the output times ``t``, unscaled, SI; numpy arrays or casadi ``MX`` (symbolic)."""
+
+    t: np.ndarray
+    x: object
+    z: object
+    q: object
+    stats: dict
+
+
+def _last_line(exc: BaseException) -> str:
+    return str(exc).strip().splitlines()[-1][:300] if str(exc).strip() else type(exc).__name__
 
 
 def _state_text(model: Model, x: np.ndarray) -> str:
@@ -287,7 +475,14 @@ def simulate(
     SolverError
         If the integrator fails; the message gives the time interval and the last good state.
     """
-    model = _model_of(graph_or_model, jit)
+    _check_simulate_args(t_end, n_out, t_grid, rtol, atol, t_start, max_step)
+    with sigint_guard():
+        return _simulate(_model_of(graph_or_model, jit), t_end, n_out, t_grid, params, x0, rtol, atol, max_step,
+                         max_num_steps, jit, t_start)
+
+
+def _simulate(model: Model, t_end, n_out, t_grid, params, x0, rtol, atol, max_step, max_num_steps, jit,
+              t_start) -> Result:
     hints = [h for el in model.graph.elements.values()
              if (h := getattr(el, "max_step_hint", None)) is not None]
     if hints and (max_step is None or max_step > min(hints)):
@@ -295,18 +490,14 @@ def simulate(
     o = SolverOptions(rtol, atol, max_num_steps, max_step, jit)
     grid = np.asarray(t_grid, float) if t_grid is not None else np.linspace(t_start, t_end, n_out)
     p = model.parameters(params)
-    x_init, nom = (np.array(v).ravel() for v in model._x0(p))
-    for k, v in (x0 or {}).items():
-        if k not in model.x_index:
-            raise ParameterError(f"unknown state '{k}' in x0; states: {model.dae.x_names}")
-        x_init[model.x_index[k]] = v
-    nom = np.where(nom > 0, nom, 1.0)
+    x_init, nom = model.start(p, x0)
     t_wall = _time.perf_counter()
     if model.dae.events:
         X, Z, Q, log, losses = _run_events(model, grid, p, x_init, nom, o)
         stats = {"events": len(log)}
     else:
-        X, Z, Q, stats = _run_grid(model, grid, p, x_init, nom, o)
+        tr = model.trajectory(p, grid, o, x0)
+        X, Z, Q, stats = tr.x, tr.z, tr.q, dict(tr.stats)
         log, losses = [], {}
     stats["wall_s"] = _time.perf_counter() - t_wall
     stats["solver"] = model.solver
@@ -317,9 +508,48 @@ def simulate(
     return _result(model, grid, p, X, Z, Q, stats, log, losses)
 
 
+def _check_simulate_args(t_end, n_out, t_grid, rtol, atol, t_start, max_step) -> None:
+    """One-line errors naming the argument of :func:`simulate` at fault."""
+    def finite(name, v):
+        try:
+            v = float(v)
+        except (TypeError, ValueError):
+            raise ValueError(f"simulate: {name} must be a number, not {v!r}") from None
+        if not np.isfinite(v):
+            raise ValueError(f"simulate: {name} must be finite, not {v}")
+        return v
+    for name, v in (("rtol", rtol), ("atol", atol)):
+        if not finite(name, v) > 0:
+            raise ValueError(f"simulate: {name} must be > 0, not {v}")
+    if max_step is not None and not finite("max_step", max_step) > 0:
+        raise ValueError(f"simulate: max_step must be > 0 (or None), not {max_step}")
+    if t_grid is not None:
+        try:
+            g = np.asarray(t_grid, float).ravel()
+        except (TypeError, ValueError):
+            raise ValueError("simulate: t_grid must be a sequence of numbers") from None
+        if g.size < 2:
+            raise ValueError(f"simulate: t_grid needs at least 2 times, got {g.size}")
+        if not np.all(np.isfinite(g)):
+            raise ValueError("simulate: t_grid has a non-finite time; give finite times")
+        if np.any(np.diff(g) <= 0):
+            k = int(np.argmax(np.diff(g) <= 0))
+            raise ValueError(f"simulate: t_grid must be strictly increasing; t_grid[{k + 1}] = {g[k + 1]:.6g} "
+                             f"follows t_grid[{k}] = {g[k]:.6g}")
+        return
+    t_end, t_start = finite("t_end", t_end), finite("t_start", t_start)
+    if not t_end > t_start:
+        raise ValueError(f"simulate: t_end must be > t_start = {t_start:g} s, not {t_end:g} s")
+    if isinstance(n_out, bool) or not isinstance(n_out, (int, np.integer)) or n_out < 2:
+        raise ValueError(f"simulate: n_out must be an integer >= 2 (the start and end times at least), "
+                         f"not {n_out!r}")
+
+
 def _model_of(g: BondGraph | Model, jit: bool) -> Model:
     if isinstance(g, Model):
         return g
+    if not g.elements:
+        raise ParameterError(f"graph '{g.name}' has no elements: add elements and bonds before simulating")
     cached = getattr(g, "_model_cache", None)
     if cached is not None and cached[0] == g._version and cached[1].jit == jit:
         return cached[1]
@@ -328,49 +558,13 @@ def _model_of(g: BondGraph | Model, jit: bool) -> Model:
     return m
 
 
-def _run_grid(model: Model, grid, p, x_init, nom, o):
-    F = model.integrator(grid, o)
-    z0 = model.consistent_z(x_init, p, grid[0])
-    args = {"x0": x_init / nom, "p": np.concatenate([p, nom])}
-    if model.nz:
-        args["z0"] = z0
-    try:
-        out = F(**args)
-    except RuntimeError as exc:
-        _locate_failure(model, grid, p, x_init, nom, o, exc)
-        raise  # pragma: no cover
-    X = out["xf"].full() * nom[:, None]
-    Z = out["zf"].full() if model.nz else np.zeros((0, len(grid)))
-    Q = out["qf"].full() if model.dae.quad.numel() else np.zeros((0, len(grid)))
-    st = F.stats()
-    stats = {k: st.get(k) for k in ("nsteps", "nfevals", "nlinsetups", "netfails", "nniters", "njevals") if k in st}
-    return X, Z, Q, stats
-
-
-def _step(model: Model, o: SolverOptions, x, z, p, nom, t0, t1):
-    F = model.integrator(None, o)
-    args = {"x0": x / nom, "p": np.concatenate([p, nom, [t0, t1 - t0]])}
-    if model.nz:
-        args["z0"] = z
-    out = F(**args)
-    xf = np.array(out["xf"]).ravel() * nom
-    zf = np.array(out["zf"]).ravel() if model.nz else np.zeros(0)
-    qf = np.array(out["qf"]).ravel() if model.dae.quad.numel() else np.zeros(0)
-    return xf, zf, qf
-
-
 def _locate_failure(model, grid, p, x_init, nom, o, exc):
+    """Re-run a failed grid integration interval by interval; raise a SolverError naming the
+    interval that fails and the state at its start."""
     x = x_init
     z = model.consistent_z(x, p, grid[0])
     for t0, t1 in zip(grid[:-1], grid[1:]):
-        try:
-            x_new, z, _ = _step(model, o, x, z, p, nom, t0, t1)
-        except RuntimeError as e2:
-            raise SolverError(
-                f"{model.solver} failed between t={t0:.6g} s and t={t1:.6g} s; state at t={t0:.6g}: "
-                f"{_state_text(model, x)}. Solver said: {str(e2).splitlines()[-1][:300]}"
-            ) from None
-        x = x_new
+        x, z, _ = model.step(x, z, p, t0, t1, o, nom)  # raises SolverError naming [t0, t1]
     raise SolverError(f"{model.solver} failed ({str(exc)[:300]}) but not when stepping the grid; "
                       f"final state {_state_text(model, x)}")
 
@@ -395,11 +589,7 @@ def _run_events(model: Model, grid, p, x_init, nom, o):
         guard = 0
         while t < t_target:
             g0 = ind(x, z, t)
-            try:
-                x1, z1, q1 = _step(model, o, x, z, p, nom, t, t_target)
-            except RuntimeError as e2:
-                raise SolverError(f"{model.solver} failed between t={t:.6g} and t={t_target:.6g}; state at "
-                                  f"t={t:.6g}: {_state_text(model, x)}. Solver said: {str(e2)[-300:]}") from None
+            x1, z1, q1 = model.step(x, z, p, t, t_target, o, nom)
             g1 = ind(x1, z1, t_target)
             crossed = [i for i in range(len(g0)) if _crosses(g0[i], g1[i], dirs[i])]
             if not crossed:
@@ -408,12 +598,12 @@ def _run_events(model: Model, grid, p, x_init, nom, o):
             # locate the earliest root among crossed indicators
             best = None
             for i in crossed:
-                te = _illinois(lambda tt: ind(*_step(model, o, x, z, p, nom, t, tt)[:2], tt)[i],
+                te = _illinois(lambda tt: ind(*model.step(x, z, p, t, tt, o, nom)[:2], tt)[i],
                                t, t_target, g0[i], g1[i])
                 if best is None or te < best[0]:
                     best = (te, i)
             te, i = best
-            xe, ze, qe = _step(model, o, x, z, p, nom, t, te)
+            xe, ze, qe = model.step(x, z, p, t, te, o, nom)
             e_before = energy(xe, ze, te)
             xr = np.array(model._resets[i](xe, ze, p, te)).ravel()
             zr = model.consistent_z(xr, p, te, ze)

@@ -1,79 +1,103 @@
-"""Parameter sweeps with one compiled function mapped over the grid.
+"""Parameter sweeps: one compiled function of the parameters, evaluated over a grid.
 
-:func:`final_values` builds a casadi Function ``p -> outputs at t_end`` from a compiled
-:class:`~pbc_bond.simulate.Model` (states and ledger quadratures, by name), and
-:func:`sweep` evaluates it over many parameter points with ``Function.map`` — serially, or
-with casadi's own thread pool (``"thread"``), which is the safe way to use several cores
-(sharing one casadi Function across Python threads can crash).
+:func:`final_values` builds a casadi Function ``p -> named series at t_end`` (or on a whole
+output grid) from a compiled :class:`~pbc_bond.simulate.Model`; :func:`sweep` evaluates it
+at every grid point.  Where it runs is the ``executor``'s business
+(:mod:`pbc_bond.executors`): in this process (``parallel`` = a loop, ``Function.map`` or
+casadi's own thread pool), on a pool of processes that each deserialise the Function once,
+on any ``concurrent.futures.Executor``, or on a ``dask.distributed`` cluster.  A failed point is
+recorded with its error and the sweep goes on; results keep grid order.
 """
 from __future__ import annotations
 
+import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 
 import casadi as cs
 import numpy as np
 
+from . import executors as ex
 from .errors import ParameterError, SolverError
+from .interrupt import is_interrupt, sigint_guard
 from .simulate import Model, SolverOptions
+
+#: grids of at least this many points go to all cores when ``executor="auto"``
+AUTO_PROCESSES_MIN_POINTS = 64
 
 
 def final_values(model: Model, t_end: float, outputs: Sequence[str], rtol: float = 1e-8,
-                 atol: float = 1e-8, max_num_steps: int = 200000) -> cs.Function:
+                 atol: float = 1e-8, max_num_steps: int = 200000, n_out: int = 2,
+                 max_step: float | None = None) -> cs.Function:
     """``F(p) -> [outputs at t_end]`` for a model without events.
 
-    ``outputs`` name states (``"cell.ball.z"``) or quadratures (``"cv.orifice.H_passed"``,
-    ``"<source>.supplied"``...).
+    ``outputs`` name any series of the model (:meth:`~pbc_bond.simulate.Model.locate`: states,
+    outputs such as ``"tank.p"``, algebraic variables, quadratures).  With ``n_out > 2`` the
+    Function returns the trajectories instead: an ``(n_outputs, n_out)`` matrix on
+    ``linspace(0, t_end, n_out)``.
     """
     d = model.dae
     if d.events:
-        raise SolverError("final_values needs a model without events (its event handling is in Python)")
-    idx = []
-    for n in outputs:
-        if n in d.x_names:
-            idx.append(("x", d.x_names.index(n)))
-        elif n in d.q_names:
-            idx.append(("q", d.q_names.index(n)))
-        else:
-            raise ParameterError(f"'{n}' is neither a state nor a quadrature of the model; "
-                                 f"states: {d.x_names}, quadratures: {d.q_names}")
-    o = SolverOptions(rtol, atol, max_num_steps, None, False)
-    F = model.integrator([0.0, t_end], o)
+        raise SolverError("final_values needs a model without events (its event handling is in Python); "
+                          "sweep an event model with simulate() in a loop")
+    kinds = [model.locate(n)[0] for n in outputs]
+    o = SolverOptions(rtol, atol, max_num_steps, max_step, False)
+    grid = np.linspace(0.0, t_end, max(int(n_out), 2))
     P = cs.MX.sym("p", model.np_)
-    args, nom = model.symbolic_start(P)
-    out = F(**args)
-    cols = []
-    for kind, i in idx:
-        cols.append(out["xf"][i, -1] * nom[i] if kind == "x" else out["qf"][i, -1])
-    return cs.Function("final_values", [P], [cs.vertcat(*cols)], ["p"], ["y"])
+    traj = model.trajectory(P, grid, o, quad="quadrature" in kinds)
+    rows = model.series(traj, P, list(outputs))
+    if n_out > 2:
+        return cs.Function("trajectories", [P], [cs.vertcat(*[cs.vec(r) for r in rows])], ["p"], ["y"])
+    return cs.Function("final_values", [P], [cs.vertcat(*[r[-1] for r in rows])], ["p"], ["y"])
 
 
 @dataclass
 class SweepResult:
+    """Values of ``outputs`` at ``t_end`` for each grid point, in grid order.
+
+    ``values[i, k]`` is output ``k`` at point ``i`` (NaN where the point failed: ``failed``
+    lists ``(index, {parameter: value}, error)``); ``trajectories[i, k, :]`` the output on
+    ``times`` when requested.
+    """
+
     points: np.ndarray  # (n_points, n_swept)
     values: np.ndarray  # (n_points, n_outputs)
     names: list[str]
     outputs: list[str]
     wall_s: float
     mode: str
+    failed: list[tuple[int, dict, str]] = field(default_factory=list)
+    workers: int = 1
+    startup_s: float = 0.0
+    times: np.ndarray | None = None
+    trajectories: np.ndarray | None = None  # (n_points, n_outputs, n_times)
+
+    @property
+    def ok(self) -> np.ndarray:
+        """Mask of the points that integrated."""
+        m = np.ones(len(self.points), bool)
+        m[[i for i, _, _ in self.failed]] = False
+        return m
+
+    def dataframe(self):
+        """The sweep as a pandas DataFrame (swept parameters, outputs, and an ``error`` column)."""
+        import pandas as pd
+        df = pd.DataFrame(self.points, columns=self.names)
+        for k, n in enumerate(self.outputs):
+            df[n] = self.values[:, k]
+        err = [None] * len(df)
+        for i, _, e in self.failed:
+            err[i] = e
+        df["error"] = err
+        return df
 
 
-def sweep(model: Model, points: Mapping[str, Sequence[float]], t_end: float, outputs: Sequence[str],
-          fixed: Mapping[str, float] | None = None, parallel: str = "thread", workers: int = 2,
-          rtol: float = 1e-8, atol: float = 1e-8) -> SweepResult:
-    """Evaluate ``outputs`` at ``t_end`` for every point (columns of ``points`` have equal length).
-
-    Parameters
-    ----------
-    points : mapping
-        ``{parameter: values}``; all value lists have the same length (use ``np.meshgrid``
-        for a grid).
-    parallel : str
-        ``"serial"`` (a loop over points), ``"map"`` (``Function.map`` serial) or ``"thread"``
-        (``Function.map(N, "thread", workers)``).
-    """
+def grid_matrix(model: Model, points: Mapping[str, Sequence[float]], fixed: Mapping[str, float] | None):
+    """``(names, columns, P)``: the full parameter vectors of all points (checked), one per column."""
     names = list(points)
+    if not names:
+        raise ParameterError("sweep: give at least one swept parameter")
     cols = [np.asarray(points[n], float).ravel() for n in names]
     n = len(cols[0])
     if any(len(c) != n for c in cols):
@@ -82,22 +106,103 @@ def sweep(model: Model, points: Mapping[str, Sequence[float]], t_end: float, out
     P = np.tile(base[:, None], (1, n))
     for name, c in zip(names, cols):
         if name not in model.p_index:
-            raise ParameterError(f"sweep: unknown parameter '{name}'")
+            import difflib
+            close = difflib.get_close_matches(name, list(model.p_index), n=3)
+            raise ParameterError(f"sweep: unknown parameter '{name}'; did you mean {close}?")
         P[model.p_index[name]] = c
     for j in range(n):
         model.check(P[:, j])
-    F = final_values(model, t_end, outputs, rtol, atol)
+    return names, cols, P
+
+
+def sweep(model: Model, points: Mapping[str, Sequence[float]], t_end: float, outputs: Sequence[str],
+          fixed: Mapping[str, float] | None = None, parallel: str = "thread", workers: int | None = None,
+          rtol: float = 1e-8, atol: float = 1e-8, executor="auto", chunk_size: int | None = None,
+          trajectories: bool = False, n_out: int = 101, max_step: float | None = None,
+          quiet: bool = False) -> SweepResult:
+    """Evaluate ``outputs`` at ``t_end`` for every point (columns of ``points`` have equal length).
+
+    Parameters
+    ----------
+    points : mapping
+        ``{parameter: values}``; all value lists have the same length (use ``np.meshgrid``
+        for a grid).
+    parallel : str
+        How this process evaluates (``executor`` None or ``"serial"``): ``"serial"`` (a loop
+        over points), ``"map"`` (``Function.map`` serial) or ``"thread"``
+        (``Function.map(N, "thread", workers)``, casadi's own thread pool, default 2 threads).
+    executor : None, str, Executor or dask Client
+        ``None``/``"serial"``: this process.  ``"processes"``: ``workers`` processes (default:
+        all cores), each deserialising the Function once.  ``"auto"``: processes for grids of at
+        least ``AUTO_PROCESSES_MIN_POINTS`` points on a machine with several cores, else serial.
+        Any ``concurrent.futures.Executor`` (a process pool; thread pools are refused: casadi
+        Functions must not be shared across Python threads) or a ``dask.distributed.Client``.
+    chunk_size : int, optional
+        Points per task (default: the grid split into ~4 chunks per worker, at most 64 points).
+    trajectories : bool
+        Also return each output on ``n_out`` times over ``[0, t_end]``.
+    quiet : bool
+        No progress bar (otherwise one appears on stderr when a sweep runs longer than 2 s).
+
+    Returns
+    -------
+    SweepResult
+        Failed points have NaN values and are listed in ``failed``; the sweep does not stop.
+    """
+    names, cols, P = grid_matrix(model, points, fixed)
+    n = P.shape[1]
+    F = final_values(model, t_end, outputs, rtol, atol, n_out=n_out if trajectories else 2, max_step=max_step)
+    if executor == "auto":
+        executor = "processes" if n >= AUTO_PROCESSES_MIN_POINTS and (os.cpu_count() or 1) > 1 else "serial"
+    if parallel not in ("serial", "map", "thread"):
+        raise ParameterError(f"sweep: parallel must be serial|map|thread, not {parallel!r}")
+    payload = ex.Payload.of(F)
     t0 = time.perf_counter()
+    pool = ex.resolve(executor, payload, workers)
+    size = chunk_size or (n if pool.kind == "serial" and parallel != "serial"
+                          else max(1, min(64, -(-n // (4 * pool.workers)))))
+    if not (isinstance(size, (int, np.integer)) and size >= 1):
+        raise ParameterError(f"sweep: chunk_size must be a positive integer, not {chunk_size!r}")
+    local = lambda Pc: _evaluate_here(F, Pc, parallel, workers or 2)
+    bar = ex.Progress(n, quiet)
+    Y = np.full((F.sparsity_out(0).numel(), n), np.nan)
+    failed: list[tuple[int, dict, str]] = []
+    try:
+        with sigint_guard():
+            for sl, vals, bad in ex.run_chunks(pool, payload, P, int(size), bar, local):
+                Y[:, sl] = vals
+                for j, err in bad:
+                    i = sl.start + j
+                    failed.append((i, {nm: float(c[i]) for nm, c in zip(names, cols)}, err))
+    finally:
+        bar.close()
+        pool.close()
+    wall = time.perf_counter() - t0
+    failed.sort(key=lambda f: f[0])
+    k = len(outputs)
+    res = SweepResult(np.column_stack(cols), np.zeros((n, k)), names, list(outputs), wall, pool.kind
+                      if pool.kind != "serial" else parallel, failed, pool.workers, pool.startup_s)
+    if trajectories:
+        res.trajectories = Y.T.reshape(n, k, n_out)
+        res.times = np.linspace(0.0, t_end, n_out)
+        res.values = res.trajectories[:, :, -1]
+    else:
+        res.values = Y.T
+    return res
+
+
+def _evaluate_here(F: cs.Function, P: np.ndarray, parallel: str, threads: int):
+    """Evaluate a chunk in this process; a failing chunk is re-run point by point."""
+    n = P.shape[1]
     try:
         if parallel == "serial":
-            Y = np.column_stack([np.array(F(P[:, j])).ravel() for j in range(n)])
+            Y = np.column_stack([np.asarray(F(P[:, j])).reshape(-1) for j in range(n)])
         elif parallel == "map":
-            Y = np.array(F.map(n)(P))
-        elif parallel == "thread":
-            Y = np.array(F.map(n, "thread", workers)(P))
+            Y = np.asarray(F.map(n)(P)).reshape(-1, n)
         else:
-            raise ParameterError(f"sweep: parallel must be serial|map|thread, not {parallel!r}")
+            Y = np.asarray(F.map(n, "thread", threads)(P)).reshape(-1, n)
+        return Y, []
     except RuntimeError as exc:
-        raise SolverError(f"sweep failed: {str(exc).splitlines()[-1][:300]}; run the failing point "
-                          "with simulate() to see the time and state of the failure") from None
-    return SweepResult(np.column_stack(cols), Y.T, names, list(outputs), time.perf_counter() - t0, parallel)
+        if is_interrupt(exc):
+            raise KeyboardInterrupt from None
+    return ex.pointwise(F, P)

@@ -157,3 +157,76 @@ def test_an_integrator_failure_is_repeated_once_in_other_segments_and_recorded()
         both.r(np.array([1.0]))
     with pytest.raises(RuntimeError):
         _LeastSquaresOracle(failing, failing).rj(np.array([1.0]))
+
+
+def test_t_quantile_matches_scipy_without_importing_it_at_run_time():
+    import subprocess
+    import sys
+    from scipy.stats import t
+
+    from pbc_bond.fit import t_quantile
+    for dof in (1, 2, 3, 5.5, 10, 30, 200, 1e5):
+        for q in (0.6, 0.9, 0.975, 0.995, 0.9999, 0.025):
+            assert t_quantile(q, dof) == pytest.approx(float(t.ppf(q, dof)), rel=1e-9, abs=1e-12)
+    assert t_quantile(0.975, float("inf")) == pytest.approx(1.959963984540054, rel=1e-12)
+    code = ("import sys; import pbc_bond.fit as f; f.t_quantile(0.975, 7); "
+            "print('scipy' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"
+
+
+def test_a_fit_that_did_not_converge_has_no_statistics_and_says_why():
+    m = _rlc()
+    y = _data(m, {"R.r": 1.3}, 1e-3, 1)
+    exps = [Experiment("step", {}, 10.0, [Measurement("C.q", y, 1e-3, "series", TS)])]
+    r = fit(m, {"R.r": (5.0, 0.1, 10.0)}, exps, max_iter=1)
+    assert not r.success
+    assert r.std_error is None and r.ci95 is None and r.correlation is None
+    assert "Maximum_Iterations" in r.statistics_note
+    d = r.as_dict()
+    assert d["ci95"] is None and d["std_error"] is None and "Maximum_Iterations" in d["statistics_note"]
+    ok = fit(m, {"R.r": (2.0, 0.1, 10.0)}, exps, sigma_known=True, rtol=1e-9, atol=1e-11).require_success()
+    assert ok.statistics_note is None and ok.ci95.shape == (1, 2)
+
+
+def test_progress_callback_prints_reach_the_user_while_ipopt_log_is_captured(capsys):
+    m = _rlc()
+    y = _data(m, {"R.r": 1.3}, 1e-3, 2)
+    exps = [Experiment("step", {}, 10.0, [Measurement("C.q", y, 1e-3, "series", TS)])]
+    r = fit(m, {"R.r": (2.0, 0.1, 10.0)}, exps, sigma_known=True, rtol=1e-9, atol=1e-11,
+            progress=lambda k, values, obj, ratio: print(f"iteration {k}: R = {values['R.r']:.4f}"))
+    out = capsys.readouterr().out
+    assert "iteration 0: R =" in out
+    assert "EXIT" not in out and "EXIT" in r.log  # IPOPT's own log stays in FitResult.log
+
+
+@pytest.mark.parametrize("budget", [0.05, 0.4])
+def test_max_wall_s_bounds_the_whole_fit(budget):
+    """Set-up, IPOPT and the covariance run all count; an integration running when the budget
+    is spent is aborted.  A long experiment on a fine grid makes each evaluation slow."""
+    import time
+    m = _rlc()
+    ts = np.linspace(0.01, 400.0, 4000)
+    exps = [Experiment("long", {}, 400.0, [Measurement("C.q", np.full(ts.size, 0.5), 1e-3, "series", ts)])]
+    spec = {"R.r": (5.0, 0.1, 10.0), "L.m": (1.0, 0.05, 5.0), "C.c": (0.5, 0.05, 5.0)}
+    t0 = time.perf_counter()
+    r = fit(m, spec, exps, rtol=1e-12, atol=1e-12, max_wall_s=budget)
+    wall = time.perf_counter() - t0
+    assert wall <= 1.1 * budget + 0.02, wall  # (+20 ms: interpreter overhead on a loaded machine)
+    assert not r.success and "WallTime" in r.status and r.ci95 is None
+
+
+def test_ctrl_c_during_a_fit_is_a_keyboard_interrupt():
+    import os
+    import signal
+    import threading
+    m = _rlc()
+    ts = np.linspace(0.01, 400.0, 4000)
+    exps = [Experiment("long", {}, 400.0, [Measurement("C.q", np.full(ts.size, 0.5), 1e-3, "series", ts)])]
+    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            fit(m, {"R.r": (5.0, 0.1, 10.0), "L.m": (1.0, 0.05, 5.0)}, exps, rtol=1e-12, atol=1e-12, max_iter=1000)
+    finally:
+        timer.cancel()

@@ -1,0 +1,178 @@
+"""Ctrl-C and wall-time budgets inside casadi calls.
+
+casadi runs Python's signal handlers while it integrates; an exception raised by a handler
+makes the right-hand side fail, and the integrator reports ``CV_RHSFUNC_FAIL`` (the text of
+the RuntimeError then carries "KeyboardInterrupt", whatever the handler raised).  So:
+
+* every ``except RuntimeError`` around a casadi call in the engine calls
+  :func:`raise_if_interrupted` first, so that a Ctrl-C is never reported as a solver failure;
+* CVODES treats a failed *quadrature* right-hand side as recoverable and carries on, so a
+  Ctrl-C that lands there would be swallowed; :func:`sigint_guard` (around the engine's
+  public entry points) notes every SIGINT, keeps re-sending it until the casadi call gives
+  up, and raises ``KeyboardInterrupt`` when the block ends;
+* :func:`deadline` bounds the wall time of a block (a fit with ``max_wall_s``) with a
+  ``SIGALRM`` that aborts even a running integration; :func:`raise_if_interrupted` then raises
+  :class:`WallTimeExceeded` instead.  The alarm is only armed in the main thread (signals are
+  delivered there); elsewhere :meth:`Deadline.remaining` is all a caller can check.
+"""
+from __future__ import annotations
+
+import math
+import os
+import signal
+import threading
+import time
+from contextlib import contextmanager
+from typing import Iterator
+
+_MARKERS = ("KeyboardInterrupt", "Interrupted by user", "InterruptException")
+
+
+class WallTimeExceeded(Exception):
+    """A wall-time budget (:func:`deadline`) ran out."""
+
+
+class Deadline:
+    """A wall-time budget: ``remaining()`` seconds left; ``expired`` once the alarm fired.
+
+    :meth:`arm` starts the alarm for the time that remains (main thread only), :meth:`disarm`
+    stops it: a caller disarms around work that must not be cut (assembling its result).
+    """
+
+    def __init__(self, seconds: float | None) -> None:
+        self.t0 = time.perf_counter()
+        self.seconds = math.inf if seconds is None else float(seconds)
+        self.expired = False
+        self.can_alarm = math.isfinite(self.seconds) and threading.current_thread() is threading.main_thread()
+        self._previous = None
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.t0
+
+    def remaining(self) -> float:
+        return self.seconds - self.elapsed()
+
+    def check(self) -> None:
+        """Raise :class:`WallTimeExceeded` if the budget is spent."""
+        if self.remaining() <= 0:
+            self.expired = True
+            raise WallTimeExceeded(f"wall-time budget of {self.seconds:g} s exhausted")
+
+    def _on_alarm(self, signum, frame):
+        self.expired = True
+        raise WallTimeExceeded(f"wall-time budget of {self.seconds:g} s exhausted")
+
+    def arm(self) -> None:
+        """Start (or restart) the alarm for the remaining time; raises at once if none is left."""
+        if not self.can_alarm:
+            return
+        if self._previous is None:
+            self._previous = signal.signal(signal.SIGALRM, self._on_alarm)
+        self.check()
+        signal.setitimer(signal.ITIMER_REAL, max(self.remaining(), 1e-6))
+
+    def disarm(self) -> None:
+        """Stop the alarm (the budget keeps counting)."""
+        if self.can_alarm and self._previous is not None:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+
+    def _restore(self) -> None:
+        self.disarm()
+        if self._previous is not None:
+            signal.signal(signal.SIGALRM, self._previous)
+            self._previous = None
+
+
+_ACTIVE: list[Deadline] = []
+
+
+def check_deadlines(needed_s: float = 0.0) -> None:
+    """Raise :class:`WallTimeExceeded` if an active :func:`deadline` has fired, or has less than
+    ``needed_s`` left: work that cannot finish in the budget is not started (casadi's own
+    worker threads, ``Function.map(n, "thread")``, cannot be interrupted by the alarm)."""
+    for d in _ACTIVE:
+        if d.expired or d.remaining() < needed_s:
+            d.expired = True
+            raise WallTimeExceeded(f"wall-time budget of {d.seconds:g} s exhausted")
+
+
+def is_interrupt(exc: BaseException) -> bool:
+    """True if ``exc`` is (or is casadi's report of) a keyboard interrupt."""
+    return (isinstance(exc, KeyboardInterrupt) or any(h.is_set() for h in _GUARDED)
+            or any(m in str(exc) for m in _MARKERS))
+
+
+def raise_if_interrupted(exc: BaseException) -> None:
+    """Raise :class:`WallTimeExceeded` if an active deadline fired, ``KeyboardInterrupt`` if
+    ``exc`` reports a Ctrl-C; otherwise return."""
+    if any(h.is_set() for h in _GUARDED):
+        raise KeyboardInterrupt from None
+    if any(d.expired for d in _ACTIVE):
+        raise WallTimeExceeded(f"wall-time budget of {_ACTIVE[-1].seconds:g} s exhausted") from None
+    if is_interrupt(exc):
+        text = str(exc).strip()
+        raise KeyboardInterrupt(text.splitlines()[-1] if text else "") from None
+
+
+_GUARDED: list[threading.Event] = []  # the active guard's "SIGINT seen" flag
+
+
+@contextmanager
+def sigint_guard() -> Iterator[None]:
+    """Make sure a Ctrl-C inside the block reaches the caller as ``KeyboardInterrupt``.
+
+    Main thread only (elsewhere, and when nested, a no-op).  On SIGINT the handler raises
+    ``KeyboardInterrupt`` (casadi turns it into a failed right-hand side) and a helper thread
+    repeats the signal every 20 ms until the block ends, so that a failure CVODES recovers
+    from is followed by one it does not.
+    """
+    if _GUARDED or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    hit = threading.Event()
+    done = threading.Event()
+
+    def repeat():
+        while not done.wait(0.02):
+            os.kill(os.getpid(), signal.SIGINT)
+
+    def on_sigint(signum, frame):
+        if not hit.is_set():
+            hit.set()
+            threading.Thread(target=repeat, daemon=True).start()
+        if not done.is_set():
+            raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    _GUARDED.append(hit)
+    try:
+        yield
+    except BaseException:
+        if hit.is_set():  # whatever the interrupted code made of it (a solver failure...)
+            raise KeyboardInterrupt from None
+        raise
+    finally:
+        done.set()
+        _GUARDED.pop()
+        signal.signal(signal.SIGINT, previous)
+    if hit.is_set():
+        raise KeyboardInterrupt
+
+
+@contextmanager
+def deadline(seconds: float | None) -> Iterator[Deadline]:
+    """Run a block within ``seconds`` of wall time (None: no limit).
+
+    In the main thread a ``SIGALRM`` raises :class:`WallTimeExceeded` when the time is up,
+    also inside an integration (which casadi then reports as a RuntimeError: pass it to
+    :func:`raise_if_interrupted`); it may also be raised on entering the block.  The previous
+    alarm handler is restored on exit.
+    """
+    d = Deadline(seconds)
+    _ACTIVE.append(d)
+    try:
+        d.arm()
+        yield d
+    finally:
+        d._restore()
+        _ACTIVE.remove(d)
