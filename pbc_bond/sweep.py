@@ -119,7 +119,7 @@ def sweep(model: Model, points: Mapping[str, Sequence[float]], t_end: float, out
           fixed: Mapping[str, float] | None = None, parallel: str = "thread", workers: int | None = None,
           rtol: float = 1e-8, atol: float = 1e-8, executor="auto", chunk_size: int | None = None,
           trajectories: bool = False, n_out: int = 101, max_step: float | None = None,
-          quiet: bool = False) -> SweepResult:
+          max_num_steps: int = 200000, quiet: bool = False) -> SweepResult:
     """Evaluate ``outputs`` at ``t_end`` for every point (columns of ``points`` have equal length).
 
     Parameters
@@ -151,7 +151,8 @@ def sweep(model: Model, points: Mapping[str, Sequence[float]], t_end: float, out
     """
     names, cols, P = grid_matrix(model, points, fixed)
     n = P.shape[1]
-    F = final_values(model, t_end, outputs, rtol, atol, n_out=n_out if trajectories else 2, max_step=max_step)
+    F = final_values(model, t_end, outputs, rtol, atol, max_num_steps, n_out=n_out if trajectories else 2,
+                     max_step=max_step)
     if executor == "auto":
         executor = "processes" if n >= AUTO_PROCESSES_MIN_POINTS and (os.cpu_count() or 1) > 1 else "serial"
     if parallel not in ("serial", "map", "thread"):
