@@ -21,10 +21,7 @@ for its other states and outputs.  A name whose unit nobody declares has unit ``
 """
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
-
-import numpy as np
 
 #: domain name -> (effort symbol, flow symbol) of the one-port aliases
 DOMAIN_SYMBOLS: dict[str, tuple[str, str]] = {
@@ -44,12 +41,17 @@ UNKNOWN_UNIT = "?"
 
 @dataclass(frozen=True)
 class SeriesInfo:
-    """One named series: its unit, what it is, and (for an alias) how it is computed."""
+    """One named series: its unit, what it is and, for an alias, the series it is read from.
+
+    An alias is ``sign * <source>``, ``source`` a bond-level series (so a Result computes it
+    from its series and an FMU from the same symbolic output).
+    """
 
     name: str
     unit: str
     description: str
-    compute: Callable[[object], np.ndarray] | None = None  # result -> array, for aliases
+    source: str | None = None
+    sign: float = 1.0
 
 
 def integrated(unit: str) -> str:
@@ -102,25 +104,40 @@ def _element_units(graph, el) -> dict[str, tuple[str, str]]:
     return known
 
 
+def _bond_alias(graph, element: str, port: str, var: str, names: set[str]) -> tuple[str, float] | None:
+    """``(bond series, sign)`` of the effort (``var="e"``) or power-in flow (``"f"``) at a port."""
+    ref = _ref(element, port)
+    bond = graph.bond_at(ref)
+    if bond is None:
+        return None
+    key = f"{bond.name}.{var}"
+    if key not in names:
+        key = f"{bond.name}.{var}0"
+    if key not in names:
+        return None
+    return key, 1.0 if var == "e" or bond.head == ref else -1.0
+
+
 def _one_port_aliases(graph, el, names: set[str]) -> dict[str, SeriesInfo]:
     ports = el.port_list()
-    if len(ports) != 1 or graph.bond_at(_ref(el.name, ports[0].name)) is None:
+    if len(ports) != 1:
         return {}
     dom = ports[0].domain
     if dom.dim != 1 or dom.name not in DOMAIN_SYMBOLS:
         return {}
     e_sym, f_sym = DOMAIN_SYMBOLS[dom.name]
     port = ports[0].name
-    sign = -1.0 if el.role == "source" else 1.0
-    conv = "delivered by" if el.role == "source" else "into"
+    source = el.role == "source"
     out = {}
-    for sym, unit, what, fn in (
-            (e_sym, dom.effort_units[0], f"{dom.efforts[0]} across", lambda r, n=el.name: r.effort(n, port)),
-            (f_sym, dom.flow_units[0], f"{dom.flows[0]} {conv}",
-             lambda r, n=el.name, s=sign: s * r.flow(n, port))):
+    for var, sym, unit, what in (
+            ("e", e_sym, dom.effort_units[0], f"{dom.efforts[0]} across"),
+            ("f", f_sym, dom.flow_units[0], f"{dom.flows[0]} {'delivered by' if source else 'into'}")):
         key = f"{el.name}.{sym}"
-        if key not in names:
-            out[key] = SeriesInfo(key, unit, f"{what} {el.kind} '{el.name}' (alias)", fn)
+        hit = _bond_alias(graph, el.name, port, var, names)
+        if key in names or hit is None:
+            continue
+        sign = -hit[1] if source and var == "f" else hit[1]
+        out[key] = SeriesInfo(key, unit, f"{what} {el.kind} '{el.name}' (alias)", hit[0], sign)
     return out
 
 
@@ -138,9 +155,9 @@ def _node_aliases(graph, names: set[str]) -> dict[str, SeriesInfo]:
         key = f"v({node})"
         if key in names or junction not in graph.elements:
             continue
-        port = graph.element(junction).port_list()[0].name
-        out[key] = SeriesInfo(key, "V", f"voltage of node '{node}' against ground (alias)",
-                              lambda r, j=junction, p=port: r.effort(j, p))
+        hit = _bond_alias(graph, junction, graph.element(junction).port_list()[0].name, "e", names)
+        if hit is not None:
+            out[key] = SeriesInfo(key, "V", f"voltage of node '{node}' against ground (alias)", *hit)
     return out
 
 

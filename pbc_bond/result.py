@@ -127,8 +127,8 @@ class Result:
         except KeyError:
             pass
         alias = self.catalog().get(name)
-        if alias is not None and alias.compute is not None:
-            return alias.compute(self)
+        if alias is not None and alias.source is not None:
+            return alias.sign * self.series[alias.source]
         import difflib
         close = difflib.get_close_matches(name, self.names, n=5)
         raise KeyError(f"no series '{name}' in this result; close names: {close}") from None
@@ -142,13 +142,8 @@ class Result:
         (``C1.v``, ``L1.i``, ``v(out)``; see :mod:`pbc_bond.catalog`)."""
         return list(self.catalog())
 
-    def __getstate__(self) -> dict:  # the catalog holds closures: rebuilt after unpickling
-        state = dict(self.__dict__)
-        state.pop("_catalog", None)
-        return state
-
     def catalog(self) -> dict:
-        """``{name: SeriesInfo(name, unit, description, compute)}`` for every series and alias."""
+        """``{name: SeriesInfo(name, unit, description, source, sign)}`` for every series and alias."""
         cached = self.__dict__.get("_catalog")
         if cached is None or cached[0] != len(self.series):
             from .catalog import catalog

@@ -1,0 +1,177 @@
+"""FMI 3.0 Model-Exchange export: each FMU runs in FMPy and agrees with ``simulate``.
+
+Agreement (issue 17): final values within 1e-3 relative, trajectories within 1e-2 of range,
+both at the same relative tolerance.  Series that are round-off zeros (a junction's power
+in, 1e-13 W against watts elsewhere) are left out: below 1e-9 of the largest series of the
+same unit, neither their final value nor their range means anything.  A final value that
+has decayed below 1e-3 of the series' peak (an inductor voltage at 1e-9 V after a 5 V step)
+is compared relative to 1e-3 of that peak: the integrators control errors relative to a
+state's magnitude, not to a value that passes through zero.
+"""
+from __future__ import annotations
+
+import zipfile
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+fmpy = pytest.importorskip("fmpy")
+from fmpy.validation import validate_fmu  # noqa: E402
+
+from pbc_bond import BondGraph, Model, simulate  # noqa: E402
+from pbc_bond.components.electrical import Capacitor, Circuit, Inductor, Resistor, VoltageSource  # noqa: E402
+from pbc_bond.components.generic import C, One, R, Se, Zero  # noqa: E402
+from pbc_bond.components.mechanical import Mass  # noqa: E402
+from pbc_bond.domains import ELECTRICAL  # noqa: E402
+from pbc_bond.errors import OutputPathError  # noqa: E402
+from pbc_bond.fmu import FMUExportError, export_fmu, si_base_exponents  # noqa: E402
+
+
+def _meaningful(r, names):
+    """Names whose values are not round-off: above 1e-9 of the largest series of their unit."""
+    peak = {}
+    for n in names:
+        u = r.unit(n)
+        peak[u] = max(peak.get(u, 0.0), float(np.max(np.abs(r[n]))))
+    return [n for n in names if float(np.max(np.abs(r[n]))) > 1e-9 * peak[r.unit(n)]]
+
+
+def _compare(model, path, t_end, rtol, intervals, params=None, names=None):
+    """Export, validate, run in FMPy, compare with simulate; returns (result, fmpy result)."""
+    out = export_fmu(model, path, params=params, t_end=t_end, tolerance=rtol)
+    assert validate_fmu(str(out)) == []
+    r = simulate(model, t_end, n_out=201, params=params, rtol=rtol, atol=rtol)
+    names = _meaningful(r, names or [n for n in r.names if n not in model.dae.p_names])
+    # FMPy's CVode takes at most 500 steps per output interval: switching models need many
+    res = fmpy.simulate_fmu(str(out), output=names, relative_tolerance=rtol,
+                            output_interval=t_end / intervals)
+    assert res["time"][-1] == pytest.approx(t_end)
+    for n in names:
+        ours, theirs = r[n], res[n]
+        scale = max(abs(ours[-1]), 1e-3 * float(np.max(np.abs(ours))))
+        assert abs(theirs[-1] - ours[-1]) <= 1e-3 * scale, (n, theirs[-1], ours[-1])
+        dev = np.max(np.abs(np.interp(r.t, res["time"], theirs) - ours))
+        assert dev <= 1e-2 * max(np.ptp(ours), 1e-9 * float(np.max(np.abs(ours)))), (n, dev, np.ptp(ours))
+    return r, res
+
+
+def _rc(v0=0.2):
+    c = Circuit("rc")
+    c.place(VoltageSource("V1", 1.0), "in", "0")
+    c.place(Resistor("R1", 1e3), "in", "out")
+    c.place(Capacitor("C1", 1e-6, v0=v0), "out", "0")
+    return c
+
+
+def _ladder(n=3):
+    c = Circuit("rlc_ladder")
+    c.place(VoltageSource("V1", 5.0), "n0", "0")
+    for k in range(1, n + 1):
+        c.place(Resistor(f"R{k}", 2.0 * k), f"n{k-1}", f"m{k}")
+        c.place(Inductor(f"L{k}", 1e-3 * k), f"m{k}", f"n{k}")
+        c.place(Capacitor(f"C{k}", 1e-4 / k), f"n{k}", "0")
+    c.place(Resistor("R_load", 20.0), f"n{n}", "0")
+    return c
+
+
+def test_rc_circuit_agrees_and_exposes_the_csv_columns(tmp_path):
+    m = Model(_rc())
+    r, res = _compare(m, tmp_path / "rc.fmu", 5e-3, 1e-10, 200)
+    assert r["C1.v"][-1] == pytest.approx(1 - 0.8 * np.exp(-5), rel=1e-8)  # the reference is right
+    md = ET.fromstring(zipfile.ZipFile(tmp_path / "rc.fmu").read("modelDescription.xml"))
+    assert md.get("fmiVersion") == "3.0" and md.find("ModelExchange") is not None
+    variables = {v.get("name"): v for v in md.find("ModelVariables")}
+    outputs = [n for n, v in variables.items() if v.get("causality") == "output"]
+    assert outputs == [n for n in r.names if n not in m.dae.p_names]  # the CSV columns, in order
+    assert variables["C1.v"].get("unit") == "V" and variables["v(out)"].get("unit") == "V"
+    c = variables["C1.c"]
+    assert (c.get("causality"), c.get("variability"), c.get("unit")) == ("parameter", "tunable", "F")
+    assert c.get("description") and float(c.get("start")) == 1e-6
+    units = {u.get("name"): u.find("BaseUnit").attrib for u in md.find("UnitDefinitions")}
+    assert units["V"] == {"kg": "1", "m": "2", "s": "-3", "A": "-1"}
+    assert md.find("DefaultExperiment").get("stopTime") is not None
+
+
+def test_tuned_parameters_move_the_fmu_like_simulate(tmp_path):
+    """A parameter that sets an initial state (C1.q0) and one in the ODE (R1.r), tuned in FMPy."""
+    m = Model(_rc())
+    out = export_fmu(m, tmp_path / "rc.fmu", t_end=5e-3, tolerance=1e-10)
+    tuned = {"C1.q0": 6e-7, "R1.r": 500.0}
+    r = simulate(m, 5e-3, n_out=101, params=tuned, rtol=1e-10, atol=1e-10)
+    res = fmpy.simulate_fmu(str(out), start_values=tuned, output=["C1.v", "R1.dissipated"],
+                            relative_tolerance=1e-10, output_interval=5e-5)
+    assert res["C1.v"][0] == pytest.approx(0.6, rel=1e-12)
+    for n in ("C1.v", "R1.dissipated"):
+        assert res[n][-1] == pytest.approx(r[n][-1], rel=1e-6)
+
+
+def test_rlc_ladder_agrees(tmp_path):
+    _compare(Model(_ladder()), tmp_path / "ladder.fmu", 0.02, 1e-9, 400)
+
+
+def test_boost_converter_agrees(tmp_path):
+    from pbc_bond.models import boost_converter as bc
+    g = bc.build()
+    _compare(Model(g), tmp_path / "boost.fmu", g.meta["t_end"], 1e-8, 40_000,
+             names=["v(out)", "L.i", "C_load.v", "C_sw.q", "L.p", "C_load.q", "L.E", "C_load.E",
+                    "V_in.supplied", "R_load.dissipated", "D.dissipated", "SW.dissipated", "D.i", "SW.i"])
+
+
+def test_lossless_pbc_agrees(tmp_path):
+    from pbc_bond.models import pbc_lossless as pl
+    _compare(pl.model(), tmp_path / "lossless.fmu", pl.value("t_end"), 1e-10, 4000)
+
+
+def test_prototype_event_agrees(tmp_path):
+    """One reclamation event of the prototype (the parameters run_event sets), first 50 ms."""
+    from pbc_bond.models import pbc_prototype as pp
+    params = {"p_supply": 600e3, "p_tank0": 600e3, "L2": 0.1, "b": 0.26}
+    _compare(pp.model(), tmp_path / "proto.fmu", 0.05, 1e-10, 40_000, params=params)
+
+
+def test_event_reset_fires_once_per_impact(tmp_path):
+    """A ball on an event floor (p := -e p): the FMU bounces as the engine does."""
+    g = BondGraph("ball")
+    g.add(Mass("ball", event_floor=True, m=0.1, g=9.81, z0=1.0, restitution=0.8), One("j"), R("air", r=0.0))
+    g.connect("j", "ball"); g.connect("j", "air")
+    r, res = _compare(Model(g), tmp_path / "ball.fmu", 2.5, 1e-10, 2500,
+                      names=["ball.z", "ball.v", "ball.E", "ball.p"])
+    assert len(r.event_log) >= 4 and np.min(res["ball.z"]) > -1e-6
+
+
+def test_algebraic_unknowns_are_refused_naming_the_elements(tmp_path):
+    g = BondGraph("cc")
+    g.add(Se("V", ELECTRICAL, e=1.0), One("j", ELECTRICAL), R("R", ELECTRICAL, r=1.0), Zero("n", ELECTRICAL),
+          C("C1", ELECTRICAL, c=1.0), C("C2", ELECTRICAL, c=2.0))
+    g.connect("V", "j"); g.connect("j", "R"); g.connect("j", "n"); g.connect("n", "C1"); g.connect("n", "C2")
+    with pytest.raises(FMUExportError, match=r"algebraic unknowns.*C2.*compliance"):
+        export_fmu(g, tmp_path / "cc.fmu")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_bad_path_unknown_output_and_bad_t_end_are_refused_first(tmp_path):
+    with pytest.raises(OutputPathError, match=r"export_fmu\(path\).*does not exist"):
+        export_fmu(_rc(), tmp_path / "missing" / "rc.fmu")
+    with pytest.raises(OutputPathError, match=r"\.fmu"):
+        export_fmu(_rc(), tmp_path / "rc.zip")
+    with pytest.raises(FMUExportError, match=r"no series 'C1.vv'.*C1.v"):
+        export_fmu(_rc(), tmp_path / "rc.fmu", outputs=["C1.vv"])
+    with pytest.raises(FMUExportError, match="t_end"):
+        export_fmu(_rc(), tmp_path / "rc.fmu", t_end=0.0)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_selected_outputs_only(tmp_path):
+    out = export_fmu(_rc(), tmp_path / "rc.fmu", outputs=["v(out)", "R1.dissipated"], t_end=5e-3)
+    md = ET.fromstring(zipfile.ZipFile(out).read("modelDescription.xml"))
+    outputs = [v.get("name") for v in md.find("ModelVariables") if v.get("causality") == "output"]
+    assert outputs == ["v(out)", "R1.dissipated"]
+
+
+@pytest.mark.parametrize("unit,expected", [
+    ("V", {"kg": 1, "m": 2, "s": -3, "A": -1}), ("J/(kg K)", {"m": 2, "s": -2, "K": -1}),
+    ("m^3/s", {"m": 3, "s": -1}), ("N s/m", {"kg": 1, "s": -1}), ("1", {}), ("Pa s/kg", {"m": -1, "s": -1}),
+    ("?", None), ("effort", None)])
+def test_si_base_exponents(unit, expected):
+    assert si_base_exponents(unit) == expected
