@@ -9,14 +9,16 @@ draw                    render a graph as a bond graph (matplotlib)
 Model, simulate         compile once, simulate with cvodes/idas; Result with a Ledger
 domains, smooth, units  energy domains, smooth regularisations, unit helpers at the edges
 io                      the one writer of every output file (atomic), provenance
+export_fmu              an FMI 3.0 Model-Exchange FMU of a graph (pbc_bond.fmu)
 """
 from . import domains, io, smooth, units
 from .causality import Causality, assign_causality
 from .draw import Drawing, draw
 from .element import EFFORT_OUT, FLOW_OUT, Element, Parameter, Port
 from .equations import DAE, build_dae
-from .errors import (BondConnectionError, BondGraphError, CausalityError, OutputPathError,
-                     ParameterError, SolverError)
+from .errors import (BondConnectionError, BondGraphError, CausalityError, FMUExportError,
+                     OutputPathError, ParameterError, SolverError)
+from .fmu import export_fmu
 from .graph import BondGraph, PortRef, new
 from .result import Ledger, Result
 from .simulate import Model, simulate
@@ -24,8 +26,8 @@ from .simulate import Model, simulate
 __all__ = [
     "BondGraph", "new", "PortRef", "Element", "Parameter", "Port", "EFFORT_OUT", "FLOW_OUT",
     "assign_causality", "Causality", "build_dae", "DAE", "Model", "simulate", "Result", "Ledger",
-    "BondGraphError", "BondConnectionError", "CausalityError", "OutputPathError", "ParameterError",
-    "SolverError",
+    "BondGraphError", "BondConnectionError", "CausalityError", "FMUExportError", "OutputPathError",
+    "ParameterError", "SolverError", "export_fmu",
     "draw", "Drawing", "domains", "io", "smooth", "units",
 ]
 __version__ = "0.1.0"

@@ -32,3 +32,8 @@ BondConnectionError = ConnectionError_
 class OutputPathError(BondGraphError):
     """An output file cannot be written: a missing or read-only directory, a bad suffix, a device,
     or a failed write (the previous file is then left unchanged)."""
+
+
+class FMUExportError(BondGraphError):
+    """The graph has something an FMU built by casadi cannot carry (algebraic unknowns, a
+    two-sided event), or the FMU could not be built; the message names the element or cause."""

@@ -56,11 +56,7 @@ import casadi as cs
 import numpy as np
 
 from .catalog import SeriesInfo, catalog
-from .errors import BondGraphError
-
-
-class FMUExportError(BondGraphError):
-    """The graph has something an FMU built by casadi cannot carry; the message names it."""
+from .errors import FMUExportError
 
 
 # ----------------------------------------------------------------------------- units
