@@ -367,3 +367,77 @@ def run_ngspice(net: Netlist, t_end: float, t_step: float, max_step: float | Non
     cols = {h.lower(): data[:, i] for i, h in enumerate(header)}
     t = cols.pop("time")
     return SpiceResult(t, cols, net.probes, log)
+
+
+# ----------------------------------------------------------------------------- standalone decks
+def _trace_name(var: str, probe: str) -> str:
+    """An ngspice vector name for a port variable: ``e_C_load_p`` for the effort on C_load.p."""
+    return f"{var}_" + re.sub(r"\W", "_", probe)
+
+
+def deck(net: Netlist, t_end: float, data_file: str, t_step: float | None = None,
+         max_step: float | None = None, reltol: float = 1e-6, abstol: float = 1e-12,
+         rshunt: float | None = None, title: str = "") -> str:
+    """The text of a complete ngspice deck: ``net``, the analysis, the traces saved to a file.
+
+    The ``.control`` block runs ``.tran`` from 0 to ``t_end`` (initial conditions from the
+    graph, ``uic``), defines for every probed port ``element.port`` the vectors
+    ``e_<element>_<port>`` (its voltage, V) and ``f_<element>_<port>`` (its current in the
+    power-in convention, A), and writes them with ``wrdata`` to ``data_file`` (one time
+    column, then one column per trace, a header line with the names; a relative name is
+    relative to the directory ngspice runs in).  ``ngspice -b DECK`` runs it alone.
+    """
+    import math
+    if not (t_end > 0 and math.isfinite(t_end)):
+        raise BondGraphError(f"deck: t_end must be a positive time in seconds, not {t_end!r}")
+    step = t_step if t_step is not None else t_end / 1000
+    tmax = max_step if max_step is not None else step
+    lets, names, legend = [], [], []
+    for probe, (a, b, vs) in net.probes.items():
+        va = "0" if a == "0" else f"v({a})"
+        vb = "" if b == "0" else f" - v({b})"
+        e, f = _trace_name("e", probe), _trace_name("f", probe)
+        lets += [f"let {e} = {va}{vb}", f"let {f} = i({vs})"]
+        names += [e, f]
+        legend.append(f"* {e} [V], {f} [A]: {probe}")
+    lines = [
+        net.text.rstrip("\n").removesuffix(".end").rstrip("\n"),
+        f"* standalone deck{': ' + title if title else ''}; traces (power-in convention):", *legend,
+        f".options reltol={reltol} abstol={abstol:g} vntol=1e-9 method=gear maxord=2 itl4=100"
+        + (f" rshunt={rshunt:g}" if rshunt else ""),
+        ".control", "set wr_singlescale", "set wr_vecnames",
+        f"tran {step:.6g} {t_end:.6g} 0 {tmax:.6g} uic", *lets,
+        f"wrdata {data_file} " + " ".join(names), "quit", ".endc", ".end", ""]
+    return "\n".join(lines)
+
+
+def write_deck(graph_or_netlist, path, t_end: float | None = None, data_file: str | None = None,
+               params: Mapping[str, float] | None = None, **options) -> Path:
+    """Write a standalone ngspice deck (:func:`deck`) atomically; returns its path.
+
+    Parameters
+    ----------
+    graph_or_netlist : BondGraph or Netlist
+        An electrical graph (its netlist is made with ``params``) or a netlist.
+    path : str or PathLike
+        The deck (``.cir``, ``.sp``, ``.spice``, ``.net``, ``.cki``); checked first.
+    t_end : float, optional
+        End of the transient (s); default: ``graph.meta["t_end"]`` where the model gives it.
+    data_file : str, optional
+        Where ``wrdata`` writes the traces; default ``<deck name>.data`` beside the deck when
+        ngspice runs in the deck's directory.
+    **options
+        ``t_step``, ``max_step``, ``reltol``, ``abstol``, ``rshunt`` of :func:`deck`.
+    """
+    from .io import check_output_path, write_text
+    target = check_output_path(path, (".cir", ".sp", ".spice", ".net", ".cki"), what="--netlist")
+    graph = None if isinstance(graph_or_netlist, Netlist) else graph_or_netlist
+    if t_end is None:
+        t_end = (getattr(graph, "meta", None) or {}).get("t_end")
+        if t_end is None:
+            raise BondGraphError("write_deck: give t_end (s); the graph declares no meta['t_end']")
+    net = graph_or_netlist if graph is None else netlist(graph, params)
+    title = graph.name if graph is not None else ""
+    text = deck(net, float(t_end), data_file or f"{target.stem}.data", title=title, **options)
+    write_text(target, text, what="--netlist")
+    return target
