@@ -60,49 +60,31 @@ from .errors import FMUExportError
 
 
 # ----------------------------------------------------------------------------- units
-_BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
-_DERIVED: dict[str, dict[str, int]] = {
-    "N": {"kg": 1, "m": 1, "s": -2}, "Pa": {"kg": 1, "m": -1, "s": -2},
-    "J": {"kg": 1, "m": 2, "s": -2}, "W": {"kg": 1, "m": 2, "s": -3},
-    "V": {"kg": 1, "m": 2, "s": -3, "A": -1}, "C": {"s": 1, "A": 1},
-    "F": {"kg": -1, "m": -2, "s": 4, "A": 2}, "ohm": {"kg": 1, "m": 2, "s": -3, "A": -2},
-    "S": {"kg": -1, "m": -2, "s": 3, "A": 2}, "H": {"kg": 1, "m": 2, "s": -2, "A": -2},
-    "Wb": {"kg": 1, "m": 2, "s": -2, "A": -1}, "Hz": {"s": -1},
-}
+#: pint's base units -> the attributes of an FMI ``<BaseUnit>``
+_FMI_BASE = {"kilogram": "kg", "meter": "m", "second": "s", "ampere": "A", "kelvin": "K", "mole": "mol",
+             "candela": "cd", "radian": "rad"}
 _DIMENSIONLESS = {"1", "ratio", ""}
 
 
 def si_base_exponents(unit: str) -> dict[str, int] | None:
-    """SI base-unit exponents of a unit string (``"J/(kg K)"``, ``"m^3/s"``, ``"N s/m"``).
+    """SI base-unit exponents of a coherent SI unit (``"J/(kg K)"``, ``"m^3/s"``, ``"N s/m"``),
+    through the units layer (pint).
 
-    Returns ``None`` for a string that is not a product of SI units (``"?"``, ``"effort"``);
-    ``{}`` for a dimensionless unit.
+    Returns ``None`` for a string that is not a unit, or not a coherent SI one (``"?"``,
+    ``"effort"``, ``"mm"``); ``{}`` for a dimensionless unit.
     """
-    u = unit.strip()
-    if u in _DIMENSIONLESS:
+    text = unit.strip()
+    if text in _DIMENSIONLESS:
         return {}
-    parts = u.replace("(", " ").replace(")", " ").split("/")
-    total: dict[str, int] = {}
-    for k, part in enumerate(parts):
-        tokens = [t for t in re.split(r"[\s*·]+", part) if t]
-        if not tokens and k > 0:
-            return None
-        for tok in tokens:
-            m = re.fullmatch(r"([A-Za-z]+)(?:\^?(-?\d+))?", tok)
-            if m is None:
-                return None
-            sym, exp = m.group(1), int(m.group(2) or 1)
-            if sym == "Ohm":
-                sym = "ohm"
-            if sym in _BASE:
-                dims = {sym: 1}
-            elif sym in _DERIVED:
-                dims = _DERIVED[sym]
-            else:
-                return None
-            for b, e in dims.items():
-                total[b] = total.get(b, 0) + (exp * e if k == 0 else -exp * e)
-    return {b: e for b, e in total.items() if e}
+    from .units import _registry
+    try:
+        q = _registry().Quantity(1.0, text.replace("^", "**")).to_base_units()
+    except Exception:  # pint raises several kinds (UndefinedUnitError, DefinitionSyntaxError...)
+        return None
+    items = dict(q.unit_items())
+    if not math.isclose(q.magnitude, 1.0, rel_tol=1e-12) or not set(items) <= set(_FMI_BASE):
+        return None
+    return {_FMI_BASE[b]: int(round(e)) for b, e in items.items() if round(e)}
 
 
 def _fmi_unit(unit: str) -> str | None:

@@ -69,3 +69,60 @@ def psig_twin(ax, label: str = "psig"):
                                                  lambda psig: psig_to_pa(np.asarray(psig)) * 1e-3))
     sec.set_ylabel(label)
     return sec
+
+
+def display_scale(si_unit: str, display: str) -> tuple[float, float]:
+    """``(factor, offset)`` with ``value_in_display = (value_si - offset) / factor``
+    (``"Pa"`` in ``"psig"``: the thesis's gauge offset; :func:`pbc_bond.units.to_si`)."""
+    from .units import to_si
+    offset = to_si(0.0, display, expect=si_unit)
+    return to_si(1.0, display, expect=si_unit) - offset, offset
+
+
+def plot_series(result, names: Sequence[str], title: str = "", conditions: str = "",
+                labels: Mapping[str, str] | None = None, display: Mapping[str, str] | None = None,
+                path: str | None = None, what: str = "--plot"):
+    """One panel per series of a Result, with its unit on the axis and a readable time axis.
+
+    Parameters
+    ----------
+    result : Result
+    names : sequence of str
+        Series or aliases (``"v(out)"``, ``"L.i"``, ``"tank.p"``); units from ``result.unit``.
+    title, conditions : str
+        The figure title, and the operating conditions appended to it (``"70 psig, L2 =
+        116.8 mm"``).
+    labels : mapping, optional
+        Axis label per name (default: the name).
+    display : mapping, optional
+        Unit to show a series in (``{"tank.p": "kPa", "cell.ball.z": "mm"}``), converted from
+        its SI unit by the units layer; the default is the SI unit.
+    path : str, optional
+        Save the figure there (atomically) and close it.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (closed if saved).
+    """
+    if not names:
+        raise ValueError("plot_series: give at least one series name")
+    if path is not None:
+        from .io import FIGURE_SUFFIXES, check_output_path
+        check_output_path(path, FIGURE_SUFFIXES, what=what)
+    for n in names:
+        result[n]  # a KeyError naming the series and close names, before a figure exists
+    labels, display = dict(labels or {}), dict(display or {})
+    scale, t_label = time_axis(result.t)
+    heading = ": ".join(x for x in (title, conditions) if x)
+    fig, axes = panels(len(names), heading)
+    for ax, n in zip(axes, names):
+        unit = result.unit(n)
+        y = np.asarray(result[n], float)
+        if n in display and display[n] != unit:
+            factor, offset = display_scale(unit, display[n])
+            y, unit = (y - offset) / factor, display[n]
+        traces(ax, result.t * scale, {n: y}, f"{labels.get(n, n)} ({unit})", xlabel=t_label)
+    if path is not None:
+        save(fig, path, what=what)
+    return fig

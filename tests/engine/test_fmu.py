@@ -172,6 +172,6 @@ def test_selected_outputs_only(tmp_path):
 @pytest.mark.parametrize("unit,expected", [
     ("V", {"kg": 1, "m": 2, "s": -3, "A": -1}), ("J/(kg K)", {"m": 2, "s": -2, "K": -1}),
     ("m^3/s", {"m": 3, "s": -1}), ("N s/m", {"kg": 1, "s": -1}), ("1", {}), ("Pa s/kg", {"m": -1, "s": -1}),
-    ("?", None), ("effort", None)])
+    ("?", None), ("effort", None), ("mm", None)])
 def test_si_base_exponents(unit, expected):
     assert si_base_exponents(unit) == expected
