@@ -344,11 +344,15 @@ def _in_directory(path: str):
         os.chdir(old)
 
 
-def complete_model_description(xml_path: str, units: set[str]) -> None:
-    """Make casadi's ``modelDescription.xml`` pass FMPy's validation (see the module docstring)."""
+def complete_model_description(xml_path: str, units: set[str], provenance: Mapping | None = None) -> None:
+    """Make casadi's ``modelDescription.xml`` pass FMPy's validation (see the module docstring)
+    and name what generated it (``generationTool``, ``description``)."""
     tree = ET.parse(xml_path)
     root = tree.getroot()
     root.set("variableNamingConvention", "flat")
+    if provenance:
+        root.set("generationTool", f"pbc-bond {provenance['pbc_bond']} (casadi {provenance['casadi']} DaeBuilder)")
+        root.set("description", f"pbc-bond model '{provenance['model']}'; provenance: {PROVENANCE_FILE}")
     used = sorted(u for u in units if si_base_exponents(u) is not None)
     if used and root.find("UnitDefinitions") is None:
         defs = ET.Element("UnitDefinitions")
@@ -373,6 +377,10 @@ def complete_model_description(xml_path: str, units: set[str]) -> None:
     structure.extend(children)
     ET.indent(tree, space="    ")
     tree.write(xml_path, encoding="UTF-8", xml_declaration=True)
+
+
+#: where in the FMU archive the provenance JSON (:func:`pbc_bond.io.provenance`) is stored
+PROVENANCE_FILE = "extra/org.pbc-bond/provenance.json"
 
 
 def _identifier(name: str) -> str:
@@ -402,6 +410,18 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
     name : str, optional
         Model identifier (default: the graph's name, made a C identifier).
 
+    Notes
+    -----
+    The FMU carries its provenance (:func:`pbc_bond.io.provenance`: versions, model, options,
+    the parameter values of the export) as JSON at :data:`PROVENANCE_FILE`, and names pbc-bond
+    in ``generationTool``.
+
+    Running it in FMPy: ``fmpy.simulate_fmu(path, output_interval=...)``.  FMPy's CVode takes
+    at most 500 internal steps per output interval (fixed in fmpy 0.3) and uses a
+    finite-difference Jacobian; a switching converter (the boost converter takes 388 000 steps
+    in its 20 ms at rtol 1e-8) or the prototype's contact phases (more than 500 steps in
+    200 us near t = 40.6 ms) need an output interval of about ``t_end / 40000``.
+
     Raises
     ------
     FMUExportError
@@ -410,7 +430,8 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
     OutputPathError
         A bad ``path``.
     """
-    from .io import check_output_path, write_bytes
+    import json
+    from .io import check_output_path, provenance, write_bytes
     target = check_output_path(path, (".fmu",), what="export_fmu(path)")
     if not (t_end > 0 and math.isfinite(t_end)):
         raise FMUExportError(f"export_fmu: t_end must be a positive number of seconds, not {t_end!r}")
@@ -423,12 +444,17 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
     dae = _build(spec, ident, t_end, tolerance)
     units = {u for u in (_fmi_unit(i.unit) for i in spec.outputs) if u}
     units |= {u for u in (_fmi_unit(i[0]) for i in spec.param_info.values()) if u}
+    prov = provenance(model.graph.name, {"t_end": t_end, "tolerance": tolerance, "fmi": "3.0 model exchange"},
+                      dict(zip(model.dae.p_names, values)))
     work = tempfile.mkdtemp(prefix="pbc_bond_fmu_")
     try:
         with _in_directory(work):
             try:
                 files = dae.export_fmu({"no_warning": True})
-                complete_model_description(os.path.join(work, "modelDescription.xml"), units)
+                complete_model_description(os.path.join(work, "modelDescription.xml"), units, prov)
+                with open(os.path.join(work, "provenance.json"), "w") as fh:
+                    json.dump(prov, fh, indent=1)
+                files["provenance.json"] = PROVENANCE_FILE
                 files = dae.compile_fmu(files, {"include_dirs": [fmi_headers()]})
                 packed = dae.pack_fmu(files, {"path": os.path.join(work, f"{ident}.fmu")})
             except RuntimeError as exc:

@@ -175,3 +175,15 @@ def test_selected_outputs_only(tmp_path):
     ("?", None), ("effort", None), ("mm", None)])
 def test_si_base_exponents(unit, expected):
     assert si_base_exponents(unit) == expected
+
+
+def test_fmu_carries_its_provenance(tmp_path):
+    import json
+    from pbc_bond.fmu import PROVENANCE_FILE
+    out = export_fmu(_rc(), tmp_path / "rc.fmu", t_end=5e-3, params={"R1.r": 2e3})
+    z = zipfile.ZipFile(out)
+    prov = json.loads(z.read(PROVENANCE_FILE))
+    assert prov["model"] == "rc" and prov["parameters"]["R1.r"] == 2e3 and prov["options"]["t_end"] == 5e-3
+    assert {"pbc_bond", "casadi", "python"} <= set(prov)
+    md = ET.fromstring(z.read("modelDescription.xml"))
+    assert md.get("generationTool").startswith("pbc-bond") and validate_fmu(str(out)) == []
