@@ -59,25 +59,12 @@ def integrated(unit: str) -> str:
     return _INTEGRATED.get(unit, f"{unit} s")
 
 
-def _port_domain(graph, element: str, port: str):
-    for p in graph.element(element).port_list():
-        if p.name == port:
-            return p.domain
-    return None
-
-
-def _bond_domain(graph, bond):
-    tail = _port_domain(graph, bond.tail.element, bond.tail.port)
-    head = _port_domain(graph, bond.head.element, bond.head.port)
-    if tail is None or tail.name == "generic":
-        return head or tail
-    return tail
-
-
-def _bond_units(graph, names: set[str]) -> dict[str, SeriesInfo]:
+def _bond_units(graph, ports: dict[str, list], names: set[str]) -> dict[str, SeriesInfo]:
+    domains = {(n, p.name): p.domain for n, pl in ports.items() for p in pl}
     out: dict[str, SeriesInfo] = {}
     for bond in graph.bonds:
-        dom = _bond_domain(graph, bond)
+        tail, head = domains.get(tuple(bond.tail)), domains.get(tuple(bond.head))
+        dom = head or tail if tail is None or tail.name == "generic" else tail
         if dom is None:
             continue
         where = f"bond {bond.tail} -> {bond.head}"
@@ -90,10 +77,9 @@ def _bond_units(graph, names: set[str]) -> dict[str, SeriesInfo]:
     return out
 
 
-def _element_units(graph, el) -> dict[str, tuple[str, str]]:
+def _element_units(el, ports: list) -> dict[str, tuple[str, str]]:
     """``{short name: (unit, description)}`` an element's states and outputs are known to have."""
     known: dict[str, tuple[str, str]] = {}
-    ports = el.port_list()
     if len(ports) == 1 and el.role == "storage":
         dom = ports[0].domain
         if dom.dim == 1:
@@ -118,8 +104,7 @@ def _bond_alias(graph, element: str, port: str, var: str, names: set[str]) -> tu
     return key, 1.0 if var == "e" or bond.head == ref else -1.0
 
 
-def _one_port_aliases(graph, el, names: set[str]) -> dict[str, SeriesInfo]:
-    ports = el.port_list()
+def _one_port_aliases(graph, el, ports: list, names: set[str]) -> dict[str, SeriesInfo]:
     if len(ports) != 1:
         return {}
     dom = ports[0].domain
@@ -146,7 +131,7 @@ def _ref(element: str, port: str):
     return PortRef(element, port)
 
 
-def _node_aliases(graph, names: set[str]) -> dict[str, SeriesInfo]:
+def _node_aliases(graph, ports: dict[str, list], names: set[str]) -> dict[str, SeriesInfo]:
     nodes = getattr(graph, "nodes", None)
     if not isinstance(nodes, dict):
         return {}
@@ -155,7 +140,7 @@ def _node_aliases(graph, names: set[str]) -> dict[str, SeriesInfo]:
         key = f"v({node})"
         if key in names or junction not in graph.elements:
             continue
-        hit = _bond_alias(graph, junction, graph.element(junction).port_list()[0].name, "e", names)
+        hit = _bond_alias(graph, junction, ports[junction][0].name, "e", names)
         if hit is not None:
             out[key] = SeriesInfo(key, "V", f"voltage of node '{node}' against ground (alias)", *hit)
     return out
@@ -173,9 +158,10 @@ def catalog(graph, names: list[str]) -> dict[str, SeriesInfo]:
     """
     have = set(names)
     info: dict[str, SeriesInfo] = {}
-    bond_info = _bond_units(graph, have) if graph is not None else {}
     elements = graph.elements if graph is not None else {}
-    element_units = {n: _element_units(graph, el) for n, el in elements.items()}
+    ports = {n: el.port_list() for n, el in elements.items()}
+    bond_info = _bond_units(graph, ports, have) if graph is not None else {}
+    element_units = {n: _element_units(el, ports[n]) for n, el in elements.items()}
     for name in names:
         if name in bond_info:
             info[name] = bond_info[name]
@@ -184,8 +170,8 @@ def catalog(graph, names: list[str]) -> dict[str, SeriesInfo]:
         info[name] = _element_series(name, owner, short, element_units.get(owner))
     if graph is not None:
         for el in elements.values():
-            info.update(_one_port_aliases(graph, el, have))
-        info.update(_node_aliases(graph, have))
+            info.update(_one_port_aliases(graph, el, ports[el.name], have))
+        info.update(_node_aliases(graph, ports, have))
     return info
 
 
