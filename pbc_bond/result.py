@@ -290,17 +290,3 @@ class Result:
         if self.provenance:
             df.attrs["provenance"] = self.provenance
         return df
-
-    def to_xarray(self, names: Sequence[str] | None = None):
-        """An xarray Dataset on coordinate ``t`` with a ``units`` attribute per variable."""
-        try:
-            import xarray as xr
-        except ImportError:
-            raise ImportError("Result.to_xarray needs xarray: pip install xarray") from None
-        cols = self._columns(names)
-        ds = xr.Dataset({n: ("t", np.asarray(self[n], float), {"units": self.unit(n)}) for n in cols},
-                        coords={"t": ("t", np.asarray(self.t, float), {"units": "s"})})
-        if self.provenance:
-            import json
-            ds.attrs["provenance"] = json.dumps(self.provenance)
-        return ds
