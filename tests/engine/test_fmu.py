@@ -187,3 +187,18 @@ def test_fmu_carries_its_provenance(tmp_path):
     assert {"pbc_bond", "casadi", "python"} <= set(prov)
     md = ET.fromstring(z.read("modelDescription.xml"))
     assert md.get("generationTool").startswith("pbc-bond") and validate_fmu(str(out)) == []
+
+
+def test_relay_events_switch_in_the_fmu_as_in_simulate(tmp_path):
+    """Two gated when-clauses (relay on/off, hysteresis 4-6 V) through five switchings."""
+    from pbc_bond.components.signals import Relay
+    c = Circuit("thermostat")
+    c.add(VoltageSource("V", law=lambda v: 10.0 * v("relay.s")), "a", "0")
+    c.add(Resistor("R", 1e3), "a", "b")
+    c.add(Capacitor("C", 1e-3), "b", "0")
+    c.add(Relay("relay", lambda v: v("C.q") / 1e-3, low=4.0, high=6.0))
+    r, res = _compare(Model(c), tmp_path / "thermostat.fmu", 5.0, 1e-10, 5000,
+                      names=["C.v", "C.q", "R.dissipated", "V.supplied"])
+    assert len(r.event_log) >= 5
+    late = res["time"] > 1.0
+    assert res["C.v"][late].max() < 6.0 + 1e-6 and res["C.v"][late].min() > 4.0 - 1e-6
