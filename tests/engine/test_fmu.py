@@ -202,3 +202,37 @@ def test_relay_events_switch_in_the_fmu_as_in_simulate(tmp_path):
     assert len(r.event_log) >= 5
     late = res["time"] > 1.0
     assert res["C.v"][late].max() < 6.0 + 1e-6 and res["C.v"][late].min() > 4.0 - 1e-6
+
+
+def _sawtooth_circuit(direction):
+    """An RC with a port-less sawtooth element: x' = 1, reset x := 0 as x rises through 1."""
+    from pbc_bond.element import Element, Parameter
+
+    class Saw(Element):
+        kind = "saw"
+        role = "conserving"
+        SERIES_UNITS = {"x": "s"}
+        PARAMS = (Parameter("period", 1.0, "s", (1e-9, np.inf), "reset period"),)
+
+        def port_list(self):
+            return []
+
+        def law(self, ctx):
+            x = ctx.state("x", 0.0, nominal=1.0)
+            ctx.der("x", 1 + 0 * x)
+            ctx.event(x - ctx.param("period"), {"x": 0 * x}, direction=direction, name="saw.reset")
+
+    c = _rc()
+    c.add(Saw("saw", period=0.3))
+    return c
+
+
+def test_upward_event_fires_once_per_crossing(tmp_path):
+    r, res = _compare(Model(_sawtooth_circuit(+1)), tmp_path / "saw.fmu", 1.0, 1e-10, 1000, names=["saw.x"])
+    assert len(r.event_log) == 3 and res["saw.x"].max() < 0.3 + 1e-6
+    assert res["saw.x"][-1] == pytest.approx(0.1, abs=1e-6)
+
+
+def test_two_sided_event_is_refused_naming_the_element(tmp_path):
+    with pytest.raises(FMUExportError, match=r"event 'saw.reset' of element 'saw'.*either crossing"):
+        export_fmu(_sawtooth_circuit(0), tmp_path / "saw.fmu")
