@@ -98,6 +98,13 @@ class Diode(R):
 class Switch(R):
     """Controlled switch: ``i = g(s) v`` with ``g`` from :func:`switch_conductance`.
 
+    A switch must not be the only path of a node with no capacitance: when it opens, that
+    node's voltage is an algebraic unknown scaled by ``1/g_off`` (1e6 V per A here), and the
+    integrator fails at the first edge (IDA_TOO_MUCH_WORK within 10 us at rtol >= 1e-8 in a
+    buck-boost without one).  Give it its output capacitance, a few nF across the switch:
+    ``Circuit(..., switch_capacitance=10e-9)`` adds one to every switch, or place a
+    :func:`Capacitor` at the switch node yourself.  A solver failure on such a node says so.
+
     Parameters
     ----------
     control : callable
@@ -152,12 +159,26 @@ class Circuit(BondGraph):
     current from ``a`` to ``b``; a source (role ``"source"``) delivers power with its plus
     terminal at ``a``.  Node ``"0"`` is ground.  The node ``n`` is the 0-junction
     ``"n_<n>"``; its voltage is ``result.effort("n_<n>", ...)`` or :meth:`node_voltage`.
+
+    Parameters
+    ----------
+    name : str
+    switch_capacitance : float, optional
+        With a value (F), every :class:`Switch` placed gets a capacitor ``C_<switch>`` of that
+        capacitance across its terminals (its output capacitance): it makes the switched
+        node's voltage a state, without which a switch into a node with no other capacitance
+        fails to integrate (see :class:`Switch`).  A few nF is typical; the node's transition
+        then takes ``~C V / I``, which should stay a small part of the switching period.
     """
 
-    def __init__(self, name: str = "circuit") -> None:
+    def __init__(self, name: str = "circuit", switch_capacitance: float | None = None) -> None:
+        if switch_capacitance is not None and not switch_capacitance > 0:
+            raise ValueError(f"Circuit '{name}': switch_capacitance must be a capacitance > 0 F, "
+                             f"got {switch_capacitance!r}")
         super().__init__(name)
         self.nodes: dict[str, str] = {}
         self.branches: dict[str, tuple[str, str]] = {}
+        self.switch_capacitance = switch_capacitance
 
     def node(self, n: str) -> str:
         """The 0-junction of node ``n`` (created on first use)."""
@@ -198,6 +219,8 @@ class Circuit(BondGraph):
                     self.connect(self.node(a), j)
                 self.connect(j, self.node(b))
                 self.connect(j, element)
+        if isinstance(element, Switch) and self.switch_capacitance is not None:
+            self.place(Capacitor(f"C_{element.name}", self.switch_capacitance), a, b)
         return self
 
     def node_voltage(self, result, n: str):

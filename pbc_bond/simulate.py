@@ -22,6 +22,7 @@ import casadi as cs
 import numpy as np
 
 from .equations import DAE, build_dae
+from .diagnostics import failure_message
 from .errors import ParameterError, SolverError
 from .graph import BondGraph
 from .result import Result, Series
@@ -366,10 +367,8 @@ def _locate_failure(model, grid, p, x_init, nom, o, exc):
         try:
             x_new, z, _ = _step(model, o, x, z, p, nom, t0, t1)
         except RuntimeError as e2:
-            raise SolverError(
-                f"{model.solver} failed between t={t0:.6g} s and t={t1:.6g} s; state at t={t0:.6g}: "
-                f"{_state_text(model, x)}. Solver said: {str(e2).splitlines()[-1][:300]}"
-            ) from None
+            step = lambda xx, a, b: _step(model, o, xx, model.consistent_z(xx, p, a), p, nom, a, b)[0]
+            raise SolverError(failure_message(model, (t0, t1), x, str(e2), step)) from None
         x = x_new
     raise SolverError(f"{model.solver} failed ({str(exc)[:300]}) but not when stepping the grid; "
                       f"final state {_state_text(model, x)}")

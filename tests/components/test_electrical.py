@@ -77,3 +77,30 @@ def test_diode_rectifier_charges_to_peak():
     res = simulate(c, 0.04, n_out=401)
     assert res.effort("C", "p")[-1] == pytest.approx(5.0, rel=0.01)
     assert res.effort("C", "p").min() > -1e-3
+
+
+def _buck_boost_without_switch_node_capacitance(**circuit_options):
+    c = Circuit("bb_bare", **circuit_options)
+    c.add(VoltageSource("V_in", 12.0), "in", "0")
+    c.add(Switch("SW", pwm(20e-6, 0.5, 20e-9), r_on=1e-2, r_off=1e6), "in", "sw")
+    c.add(Inductor("L", 100e-6), "sw", "0")
+    c.add(Diode("D", g_on=1e3, g_off=1e-6, v_f=0.0, width=1e-2), "out", "sw")
+    c.add(Capacitor("C_out", 100e-6), "out", "0")
+    c.add(Resistor("R_load", 10.0), "out", "0")
+    return c
+
+
+def test_a_switch_into_a_bare_node_fails_with_the_remedy_in_the_message():
+    from pbc_bond.errors import SolverError
+    with pytest.raises(SolverError, match=r"fails between t=.*Switch 'SW' switches a node with no "
+                                          r"capacitance.*switch_capacitance="):
+        simulate(_buck_boost_without_switch_node_capacitance(), 1e-4, n_out=11, rtol=1e-8, atol=1e-8)
+
+
+def test_circuit_switch_capacitance_option_makes_it_integrate():
+    c = _buck_boost_without_switch_node_capacitance(switch_capacitance=10e-9)
+    assert c.branches["C_SW"] == ("in", "sw") and c.element("C_SW").value_of("c") == 10e-9
+    res = simulate(c, 1e-4, n_out=11, rtol=1e-8, atol=1e-8)
+    assert res.effort("C_out", "p")[-1] < -1.0  # the inverting output builds up
+    with pytest.raises(ValueError, match="switch_capacitance"):
+        Circuit("bad", switch_capacitance=0.0)
