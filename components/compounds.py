@@ -6,6 +6,7 @@ Parameters may be floats or casadi expressions of the parent graph's parameters.
 """
 from __future__ import annotations
 
+import math
 from typing import Mapping
 
 import casadi as cs
@@ -112,6 +113,34 @@ def one_way_orifice(name: str, *, a_max: object, p_crack: object, dp_full: objec
     return g
 
 
+#: stability wedges of BDF1..5: the largest angle (deg) from the negative real axis of an
+#: eigenvalue h*lambda the method is stable for at every step size (A(alpha)-stability)
+BDF_STABLE_ANGLE = {1: 90.0, 2: 90.0, 3: 86.03, 4: 73.35, 5: 51.84}
+
+
+def stable_bdf_order(zeta: float) -> int:
+    """The highest BDF order stable for a mode of damping ratio ``zeta`` at any step size.
+
+    The mode's eigenvalues sit at ``arccos(zeta)`` from the negative real axis; BDF5 is stable
+    only within 51.8 deg (``zeta > 0.62``), BDF4 within 73.4 deg (``zeta > 0.29``).  A stiff
+    mode outside the wedge of the order in use grows whenever the step lands in the unstable
+    band, and the integrator fails with repeated error-test failures.
+    """
+    angle = math.degrees(math.acos(min(max(zeta, 0.0), 1.0)))
+    return max(q for q, alpha in BDF_STABLE_ANGLE.items() if angle < alpha or q <= 2)
+
+
+def _seat_order_hint(m_disk: object, k_stop: object, c_stop: object, b: object) -> int:
+    """BDF order for a disk resting on its compliant seat (a permanently engaged, stiff, lightly
+    damped contact: 2.3e6 rad/s at damping ratio 0.36 in the prototype); 4 if the values are
+    symbolic (graph parameters), BDF4's wedge covering damping ratios above 0.29."""
+    try:
+        zeta = (float(c_stop) + float(b)) / (2 * math.sqrt(float(k_stop) * float(m_disk)))
+    except (TypeError, RuntimeError, ValueError):
+        return 4
+    return stable_bdf_order(zeta)
+
+
 def check_valve(name: str, *, r: object, face_area: object, m_disk: object, k: object, preload: object,
                 b: object, x_max: object, k_stop: object, c_stop: object, cd: object, gas: Gas,
                 closing_force0: object, stop_width: float = 2e-6, quasi_static: bool = False,
@@ -139,6 +168,10 @@ def check_valve(name: str, *, r: object, face_area: object, m_disk: object, k: o
                             stop_width=stop_width, lower="face_up", upper="face_down")
     g.add(Orifice("orifice", area_law=lambda v: 2 * cs.pi * r * ramp(v("disk.z"), stop_width), cd=cd,
                   reg=reg, **gas))
+    # the disk rests on its stiff seat for most of an event: cap the integrator's BDF order so
+    # that its seat mode stays inside the method's stability wedge (1 of 300 prototype design
+    # points failed with CV_ERR_FAILURE at BDF5, see docs/reliability.md)
+    g.elements["seat"].max_order_hint = _seat_order_hint(m_disk, k_stop, c_stop, b)
     g.expose("face_up.p2", "face_in")
     g.expose("face_down.p2", "face_out")
     g.expose("orifice.a", "inlet")

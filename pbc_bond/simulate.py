@@ -74,6 +74,10 @@ class Model:
         self.p_index = {n: i for i, n in enumerate(d.p_names)}
         self.x_index = {n: i for i, n in enumerate(d.x_names)}
         self.solver = "idas" if self.nz else "cvodes"
+        #: highest BDF order: elements whose stiff modes BDF5 cannot step over declare a lower
+        #: ``max_order_hint`` (see :func:`pbc_bond.components.compounds.check_valve`)
+        self.max_order = min((h for el in graph.elements.values()
+                              if (h := getattr(el, "max_order_hint", None)) is not None), default=5)
 
     # output, indicator, reset and energy functions: built on first use (a model that is only
     # integrated, or only fitted, never needs some of them; on a 10 000-section graph each costs
@@ -196,6 +200,8 @@ class Model:
                 "quad_err_con": True, "show_eval_warnings": False, "disable_internal_warnings": True}
         if o.max_step:
             opts["max_step_size"] = o.max_step
+        if self.max_order < 5:
+            opts["max_order"] = self.max_order
         if o.jit or self.jit:
             opts.update(_JIT_OPTS)
         return opts

@@ -182,3 +182,20 @@ def test_a_check_valve_that_does_not_crack_passes_no_gas():
     # p V^gamma = const (measured to 7e-6 of the 6.9e-4 Pa; the tolerance is the integrator's
     # rtol 1e-9 on the ~5e5 Pa tank pressure, ~1e-3 of the change)
     assert ev.dP_tank == pytest.approx(p[0] * ((V[0] / V[-1]) ** gam - 1), rel=1e-3)
+
+
+def test_check_valve_caps_the_bdf_order_for_its_seat_mode():
+    """The disk resting on its seat is a stiff mode at 69 deg from the negative real axis
+    (damping ratio 0.36), outside BDF5's stability wedge (51.8 deg): the check valve caps the
+    integrator at BDF4, and the design point that failed with CV_ERR_FAILURE at BDF5
+    (rtol = atol = 1e-7, n_out = 9) integrates."""
+    from pbc_bond.components.compounds import stable_bdf_order
+    from pbc_bond.models import pbc_prototype as pp
+    from pbc_bond.units import psig_to_pa
+    assert [stable_bdf_order(z) for z in (0.0, 0.2, 0.36, 0.7)] == [2, 3, 4, 5]
+    assert pp.model().max_order == 4
+    assert pp.model(pp.PrototypeOptions(check_valve="quasi_static")).max_order == 5
+    extra = {"A_leak": 4.1403686808130335e-07, "A_inlet": 5.406872309170176e-06,
+             "A_cv_max": 5.044205720403032e-06, "A_sol": 1.1414877996683522e-05}
+    ev = pp.run_event(psig_to_pa(70.0), 0.1043, b=0.3848951131832072, extra=extra, n_out=9, rtol=1e-7)
+    assert ev.ledger.relative_closure < 1e-5
