@@ -22,7 +22,7 @@ import math
 import casadi as cs
 
 from pbc_bond.domains import ELECTRICAL
-from pbc_bond.element import Element, Modulus, Parameter
+from pbc_bond.element import POSITIVE, Element, Modulus, Parameter
 from pbc_bond.graph import BondGraph
 from pbc_bond.smooth import ramp
 
@@ -83,6 +83,7 @@ class Diode(R):
     """
 
     kind = "D"
+    label_units = True
     PARAMS = (Parameter("g_on", 1e3, "S", (0.0, math.inf), "on conductance"),
               Parameter("g_off", 1e-6, "S", (0.0, math.inf), "off conductance"),
               Parameter("v_f", 0.0, "V", (0.0, math.inf), "knee voltage (>= 0: a passive diode)"),
@@ -114,8 +115,9 @@ class Switch(R):
     """
 
     kind = "SW"
-    PARAMS = (Parameter("r_on", 1e-2, "ohm", (0.0, math.inf), "closed resistance"),
-              Parameter("r_off", 1e6, "ohm", (0.0, math.inf), "open resistance"))
+    label_units = True
+    PARAMS = (Parameter("r_on", 1e-2, "ohm", POSITIVE, "closed resistance"),
+              Parameter("r_off", 1e6, "ohm", POSITIVE, "open resistance"))
 
     def __init__(self, name: str, control: Modulus, **params) -> None:
         self.control = control
