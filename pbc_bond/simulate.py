@@ -22,6 +22,7 @@ import casadi as cs
 import numpy as np
 
 from .equations import DAE, build_dae
+from .diagnostics import failure_message
 from .errors import ParameterError, SolverError
 from .interrupt import raise_if_interrupted, sigint_guard
 from .graph import BondGraph
@@ -71,6 +72,10 @@ class Model:
         self.p_index = {n: i for i, n in enumerate(d.p_names)}
         self.x_index = {n: i for i, n in enumerate(d.x_names)}
         self.solver = "idas" if self.nz else "cvodes"
+        #: highest BDF order: elements whose stiff modes BDF5 cannot step over declare a lower
+        #: ``max_order_hint`` (see :func:`pbc_bond.components.compounds.check_valve`)
+        self.max_order = min((h for el in graph.elements.values()
+                              if (h := getattr(el, "max_order_hint", None)) is not None), default=5)
 
     # output, indicator, reset and energy functions: built on first use (a model that is only
     # integrated, or only fitted, never needs some of them; on a 10 000-section graph each costs
@@ -359,6 +364,8 @@ class Model:
                 "quad_err_con": True, "show_eval_warnings": False, "disable_internal_warnings": True}
         if o.max_step:
             opts["max_step_size"] = o.max_step
+        if self.max_order < 5:
+            opts["max_order"] = self.max_order
         if o.jit or self.jit:
             opts.update(_JIT_OPTS)
         return opts
@@ -549,7 +556,13 @@ def _locate_failure(model, grid, p, x_init, nom, o, exc):
     x = x_init
     z = model.consistent_z(x, p, grid[0])
     for t0, t1 in zip(grid[:-1], grid[1:]):
-        x, z, _ = model.step(x, z, p, t0, t1, o, nom)  # raises SolverError naming [t0, t1]
+        try:
+            x_new, z, _ = model.step(x, z, p, t0, t1, o, nom)
+        except SolverError as e2:
+            step = lambda xx, a, b: model.step(xx, model.consistent_z(xx, p, a), p, a, b, o, nom)[0]
+            said = str(e2).rpartition("Solver said: ")[2]
+            raise SolverError(failure_message(model, (t0, t1), x, said, step)) from None
+        x = x_new
     raise SolverError(f"{model.solver} failed ({str(exc)[:300]}) but not when stepping the grid; "
                       f"final state {_state_text(model, x)}")
 
