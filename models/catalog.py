@@ -11,7 +11,7 @@ import math
 from dataclasses import fields
 from typing import Iterable, Mapping
 
-from pbc_bond.registry import REGISTRY, ModelEntry, ModelParameter, ModelRun, Quantity
+from pbc_bond.registry import REGISTRY, ModelEntry, ModelParameter, ModelRun, Quantity, SweepSpec
 from pbc_bond.units import pa_to_psig, si_unit
 
 POSITIVE = ((0.0, math.inf), (True, False))
@@ -94,6 +94,21 @@ def _prototype_run(values: Mapping) -> ModelRun:
                                         f"{values['L2'] * 1e3:.1f} mm, b = {values['b']:g} N s/m")
 
 
+def _prototype_model(values: Mapping):
+    from . import pbc_prototype as pp
+    return pp.model(_prototype_options(values))
+
+
+def _prototype_derive(model, params: Mapping, finals: Mapping) -> dict:
+    from . import pbc_prototype as pp
+    meta = model.graph.meta
+    dP = finals["tank.p"] - params["p_tank0"]
+    E_rec = dP * meta["V_tank"] / (meta["gamma"] - 1)  # eq 29
+    E_exh = pp.exhaust_energy(params["p_supply"], meta["V_exhaust"], meta["P_atm"], meta["gamma"])  # eq 32
+    return {"dP_kPa": dP / 1e3, "E_reclaimed_J": E_rec, "H_check_valve_J": finals["cv.orifice.H_passed"],
+            "eta_pct": 100 * E_rec / E_exh}
+
+
 REGISTRY.register(ModelEntry(
     "pbc_prototype", "Chapter III prototype: one reclamation event from rest (Table 3-2, App. B)",
     _prototype_parameters, _prototype_build, _prototype_run,
@@ -102,7 +117,8 @@ REGISTRY.register(ModelEntry(
                 Quantity("cell.V2.p", "pressure above the ball", "Pa", "kPa")),
     derived={"dP_kPa": "tank pressure rise (kPa)", "E_reclaimed_J": "reclaimed energy, eq 29 (J)",
              "E_exhaust_J": "exhaust energy, eq 32 (J)", "H_check_valve_J": "enthalpy through the check valve (J)",
-             "eta_pct": "efficiency, eq 34 (%)", "ledger_relative_closure": "energy ledger closure (1)"}))
+             "eta_pct": "efficiency, eq 34 (%)", "ledger_relative_closure": "energy ledger closure (1)"},
+    sweep=SweepSpec(_prototype_model, ("tank.p", "cv.orifice.H_passed"), _prototype_derive, rtol=1e-8, max_step=1e-3)))
 
 
 # ---------------------------------------------------------------------------------- lossless
@@ -129,6 +145,19 @@ def _lossless_run(values: Mapping) -> ModelRun:
                                        f"L2 = {values['L2'] * 1e3:.0f} mm")
 
 
+def _lossless_model(values: Mapping):
+    from . import pbc_lossless as pl
+    return pl.model(values["geometry"])
+
+
+def _lossless_derive(model, params: Mapping, finals: Mapping) -> dict:
+    from pbc_bond.components.pneumatic import adiabatic_expansion_energy
+    meta = model.graph.meta
+    E_exh = adiabatic_expansion_energy(params["p_exhaust"], meta["V_exhaust"], meta["P_atm"], meta["gamma"])  # eq 14
+    E_rec = finals["cv.orifice.H_passed"]  # eq 17
+    return {"E_exhaust_J": E_exh, "E_reclaimed_J": E_rec, "efficiency_pct": 100 * E_rec / E_exh}
+
+
 REGISTRY.register(ModelEntry(
     "pbc_lossless", "Chapter II lossless PBC: exhaust energy (eq 14), reclaimed enthalpy (eq 17), efficiency",
     _lossless_parameters, _lossless_build, _lossless_run,
@@ -137,7 +166,8 @@ REGISTRY.register(ModelEntry(
                 Quantity("cell.V2.p", "pressure above the ball", "Pa", "kPa"),
                 Quantity("cv.orifice.H_passed", "reclaimed enthalpy", "J")),
     derived={"E_exhaust_J": "exhaust energy, eq 14 (J)", "E_reclaimed_J": "reclaimed enthalpy, eq 17 (J)",
-             "efficiency_pct": "efficiency (%)", "ledger_relative_closure": "energy ledger closure (1)"}))
+             "efficiency_pct": "efficiency (%)", "ledger_relative_closure": "energy ledger closure (1)"},
+    sweep=SweepSpec(_lossless_model, ("cv.orifice.H_passed",), _lossless_derive, rtol=1e-8)))
 
 
 # ---------------------------------------------------------------------------------- electrical

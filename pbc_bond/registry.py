@@ -123,6 +123,40 @@ class Quantity:
         return values / to_si(1.0, unit, expect=self.unit), unit
 
 
+def _t_end(values: Mapping) -> float:
+    return float(values["t_end"])
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """How a model runs many points at once (:mod:`pbc_bond.studies`).
+
+    Attributes
+    ----------
+    model : callable
+        ``(values) -> Model``: the compiled model for the structural options in ``values``
+        (cached in :mod:`pbc_bond.cache`); its graph parameters vary between points.
+    outputs : tuple of str
+        The series whose final values each point yields.
+    derive : callable
+        ``(model, parameters, finals) -> {quantity: array}``: the derived quantities of every
+        point, from the graph parameters' arrays and the outputs' final values (arrays, SI).
+    t_end : callable
+        ``(values) -> float``: the simulated time (default: the ``t_end`` parameter).
+    rtol : float
+        Relative and absolute tolerance of the sweep's integrations.
+    max_step : float, optional
+        Step bound of the integrations.
+    """
+
+    model: Callable[[dict], object]
+    outputs: tuple[str, ...]
+    derive: Callable[[object, dict, dict], dict]
+    t_end: Callable[[Mapping], float] = _t_end
+    rtol: float = 1e-8
+    max_step: float | None = None
+
+
 @dataclass
 class ModelRun:
     """What :meth:`ModelEntry.run` returns.
@@ -160,6 +194,8 @@ class ModelEntry:
         The series plotted (and exported) by default.
     derived : mapping
         ``{summary key: doc with unit}`` of what the runner's summary reports.
+    sweep : SweepSpec, optional
+        How the model runs many points at once (sweeps, Monte Carlo); ``None``: one at a time.
     """
 
     name: str
@@ -169,6 +205,7 @@ class ModelEntry:
     runner: Callable[[dict], ModelRun]
     quantities: tuple[Quantity, ...] = ()
     derived: Mapping[str, str] = field(default_factory=dict)
+    sweep: SweepSpec | None = None
 
     @property
     def parameters(self) -> dict[str, ModelParameter]:
