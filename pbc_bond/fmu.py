@@ -41,6 +41,7 @@ initial unknowns.
 """
 from __future__ import annotations
 
+import json
 import math
 import os
 import re
@@ -104,10 +105,6 @@ class _Spec:
     outputs: list[SeriesInfo]
     param_info: dict[str, tuple[str, str, tuple[float, float]]]  # name -> (unit, doc, bounds)
     nominals: dict[str, float]  # state or quadrature name -> nominal magnitude
-
-    @property
-    def param_index(self) -> dict[str, int]:
-        return {n: i for i, n in enumerate(self.model.dae.p_names)}
 
 
 def _check_parameter_output(d, name: str, k: int) -> None:
@@ -229,9 +226,10 @@ def _build(spec: _Spec, name: str, t_end: float, tolerance: float) -> cs.DaeBuil
         dae.eq(dae.der(dae.var(n)), ode[k] / scales[k])
     q_mx = _quadratures(dae, d, quad, spec.nominals)
     values = _named_values(d, x_mx, q_mx, y)
+    param_index = {n: i for i, n in enumerate(d.p_names)}
     for info in spec.outputs:
-        if info.name in spec.param_index:
-            _check_parameter_output(d, info.name, spec.param_index[info.name])
+        if info.name in param_index:
+            _check_parameter_output(d, info.name, param_index[info.name])
             continue  # the tunable parameter of that name carries the value
         expr = values[info.name] if info.source is None else info.sign * values[info.source]
         opts = {"description": info.description}
@@ -388,6 +386,28 @@ def _identifier(name: str) -> str:
     return ident if re.match(r"[A-Za-z_]", ident) else f"m_{ident}"
 
 
+def _generate(dae: cs.DaeBuilder, ident: str, units: set[str], prov: Mapping) -> bytes:
+    """Generate, complete, compile and pack the FMU in a private directory; its bytes."""
+    work = tempfile.mkdtemp(prefix="pbc_bond_fmu_")
+    try:
+        with _in_directory(work):
+            try:
+                files = dae.export_fmu({"no_warning": True})
+                complete_model_description(os.path.join(work, "modelDescription.xml"), units, prov)
+                with open(os.path.join(work, "provenance.json"), "w") as fh:  # private scratch file
+                    json.dump(prov, fh, indent=1)
+                files["provenance.json"] = PROVENANCE_FILE
+                files = dae.compile_fmu(files, {"include_dirs": [fmi_headers()]})
+                packed = dae.pack_fmu(files, {"path": os.path.join(work, f"{ident}.fmu")})
+            except RuntimeError as exc:
+                raise FMUExportError(f"casadi could not build the FMU of '{prov['model']}': "
+                                     f"{str(exc).strip().splitlines()[-1][:300]}") from None
+        with open(packed, "rb") as fh:
+            return fh.read()
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
 def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
                outputs: Sequence[str] | None = None, t_end: float = 1.0, tolerance: float = 1e-8,
                name: str | None = None) -> Path:
@@ -430,7 +450,6 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
     OutputPathError
         A bad ``path``.
     """
-    import json
     from .io import check_output_path, provenance, write_bytes
     target = check_output_path(path, (".fmu",), what="export_fmu(path)")
     if not (t_end > 0 and math.isfinite(t_end)):
@@ -446,22 +465,5 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
     units |= {u for u in (_fmi_unit(i[0]) for i in spec.param_info.values()) if u}
     prov = provenance(model.graph.name, {"t_end": t_end, "tolerance": tolerance, "fmi": "3.0 model exchange"},
                       dict(zip(model.dae.p_names, values)))
-    work = tempfile.mkdtemp(prefix="pbc_bond_fmu_")
-    try:
-        with _in_directory(work):
-            try:
-                files = dae.export_fmu({"no_warning": True})
-                complete_model_description(os.path.join(work, "modelDescription.xml"), units, prov)
-                with open(os.path.join(work, "provenance.json"), "w") as fh:
-                    json.dump(prov, fh, indent=1)
-                files["provenance.json"] = PROVENANCE_FILE
-                files = dae.compile_fmu(files, {"include_dirs": [fmi_headers()]})
-                packed = dae.pack_fmu(files, {"path": os.path.join(work, f"{ident}.fmu")})
-            except RuntimeError as exc:
-                raise FMUExportError(f"casadi could not build the FMU of '{model.graph.name}': "
-                                     f"{str(exc).strip().splitlines()[-1][:300]}") from None
-        with open(packed, "rb") as fh:
-            write_bytes(target, fh.read(), what="export_fmu(path)")
-    finally:
-        shutil.rmtree(work, ignore_errors=True)
+    write_bytes(target, _generate(dae, ident, units, prov), what="export_fmu(path)")
     return target
