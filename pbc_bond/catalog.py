@@ -16,7 +16,7 @@ unit and adds the aliases a reader expects:
 An alias never hides a series of the same name (a gas volume's output ``p`` stays the
 pressure).  Units come from the domains (bond variables, aliases), from the generic storage
 rules (a one-port storage's state ``q`` is the time integral of its flow, ``p`` of its effort)
-and from an element's optional ``SERIES_UNITS`` class attribute (``{"p": "Pa", "T": "K"}``)
+and from an element's ``SERIES_UNITS`` class attribute (``{"p": "Pa", "T": "K"}``)
 for its other states and outputs.  A name whose unit nobody declares has unit ``"?"``.
 """
 from __future__ import annotations
@@ -85,7 +85,7 @@ def _element_units(el, ports: list) -> dict[str, tuple[str, str]]:
         if dom.dim == 1:
             known["q"] = (integrated(dom.flow_units[0]), f"time integral of {dom.flows[0]} (state)")
             known["p"] = (integrated(dom.effort_units[0]), f"time integral of {dom.efforts[0]} (state)")
-    for short, unit in getattr(type(el), "SERIES_UNITS", {}).items():
+    for short, unit in el.SERIES_UNITS.items():
         known[short] = (unit, known.get(short, ("", short))[1])
     return known
 
@@ -132,7 +132,7 @@ def _ref(element: str, port: str):
 
 
 def _node_aliases(graph, ports: dict[str, list], names: set[str]) -> dict[str, SeriesInfo]:
-    nodes = getattr(graph, "nodes", None)
+    nodes = getattr(graph, "nodes", None)  # Circuit's {node: junction}; a plain BondGraph has none
     if not isinstance(nodes, dict):
         return {}
     out = {}

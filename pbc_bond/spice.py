@@ -407,7 +407,7 @@ def deck(net: Netlist, t_end: float, data_file: str, t_step: float | None = None
     return "\n".join(lines)
 
 
-def write_deck(graph_or_netlist, path, t_end: float | None = None, data_file: str | None = None,
+def write_deck(graph_or_netlist, path, t_end: float, data_file: str | None = None,
                params: Mapping[str, float] | None = None, **options) -> Path:
     """Write a standalone ngspice deck (:func:`deck`) atomically; returns its path.
 
@@ -417,8 +417,8 @@ def write_deck(graph_or_netlist, path, t_end: float | None = None, data_file: st
         An electrical graph (its netlist is made with ``params``) or a netlist.
     path : str or PathLike
         The deck (``.cir``, ``.sp``, ``.spice``, ``.net``, ``.cki``); checked first.
-    t_end : float, optional
-        End of the transient (s); default: ``graph.meta["t_end"]`` where the model gives it.
+    t_end : float
+        End of the transient (s): the model's time span.
     data_file : str, optional
         Where ``wrdata`` writes the traces; default ``<deck name>.data`` beside the deck when
         ngspice runs in the deck's directory.
@@ -428,10 +428,6 @@ def write_deck(graph_or_netlist, path, t_end: float | None = None, data_file: st
     from .io import check_output_path, write_text
     target = check_output_path(path, (".cir", ".sp", ".spice", ".net", ".cki"), what="--netlist")
     graph = None if isinstance(graph_or_netlist, Netlist) else graph_or_netlist
-    if t_end is None:
-        t_end = (getattr(graph, "meta", None) or {}).get("t_end")
-        if t_end is None:
-            raise BondGraphError("write_deck: give t_end (s); the graph declares no meta['t_end']")
     net = graph_or_netlist if graph is None else netlist(graph, params)
     title = graph.name if graph is not None else ""
     text = deck(net, float(t_end), data_file or f"{target.stem}.data", title=title, **options)

@@ -52,9 +52,9 @@ def test_boost_converter_deck_runs_alone(tmp_path):
     run = bc.run()
     v = run.graph.meta
     T = float(run.t[-1])
-    path = write_deck(run.graph, tmp_path / "boost.cir", t_step=T / 4000,
+    path = write_deck(run.graph, tmp_path / "boost.cir", t_end=T, t_step=T / 4000,
                       max_step=v["period"] * min(v["duty"], 1 - v["duty"]) / 20)
-    assert f"tran {T / 4000:.6g} {T:.6g}" in path.read_text()  # the model's time span (meta t_end)
+    assert f"tran {T / 4000:.6g} {T:.6g}" in path.read_text()
     cols = _run_alone(path, tmp_path)
     assert cols["time"][-1] == pytest.approx(T)
     assert _dev(run.t, run.v_out, cols["time"], cols["e_C_load_p"]) < 0.01
@@ -83,7 +83,7 @@ def test_deck_refuses_bad_paths_and_a_missing_time_span(tmp_path):
     with pytest.raises(OutputPathError, match="--netlist .*\\.cir"):
         write_deck(c, tmp_path / "rc.png", t_end=1.0)
     with pytest.raises(BondGraphError, match="t_end"):
-        write_deck(c, tmp_path / "rc.cir")
+        write_deck(c, tmp_path / "rc.cir", t_end=float("nan"))
     with pytest.raises(BondGraphError, match="t_end"):
         write_deck(netlist(c), tmp_path / "rc.cir", t_end=-1.0)
     assert list(tmp_path.iterdir()) == []
