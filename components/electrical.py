@@ -115,6 +115,7 @@ class Switch(R):
     """
 
     kind = "SW"
+    switching = True
     label_units = True
     PARAMS = (Parameter("r_on", 1e-2, "ohm", POSITIVE, "closed resistance"),
               Parameter("r_off", 1e6, "ohm", POSITIVE, "open resistance"))
@@ -173,6 +174,9 @@ class Circuit(BondGraph):
         then takes ``~C V / I``, which should stay a small part of the switching period.
     """
 
+    def named_nodes(self) -> dict[str, str]:
+        """``{node: 0-junction}`` of every node placed so far (ground excluded)."""
+        return dict(self.nodes)
     def __init__(self, name: str = "circuit", switch_capacitance: float | None = None) -> None:
         if switch_capacitance is not None and not switch_capacitance > 0:
             raise ValueError(f"Circuit '{name}': switch_capacitance must be a capacitance > 0 F, "

@@ -44,7 +44,7 @@ class Mass(Element):
     """
 
     kind = "mass"
-    #: units of the states and outputs (see :mod:`pbc_bond.catalog`)
+    #: units of the states and outputs (see :mod:`pbc_bond.series`)
     SERIES_UNITS = {"p": "kg m/s", "z": "m", "v": "m/s"}
     role = Role.STORAGE
     PARAMS = (

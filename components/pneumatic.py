@@ -126,7 +126,7 @@ class GasVolume(Element):
     """
 
     kind = "gas volume"
-    #: units of the states and outputs (see :mod:`pbc_bond.catalog`)
+    #: units of the states and outputs (see :mod:`pbc_bond.series`)
     SERIES_UNITS = {"m": "kg", "U": "J", "V": "m^3", "p": "Pa", "T": "K"}
     role = Role.STORAGE
     PARAMS = (Parameter("V0", None, "m^3", (1e-15, math.inf), "initial volume"),

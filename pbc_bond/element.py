@@ -295,6 +295,12 @@ class Element:
     PARAMS: tuple[Parameter, ...] = ()
     #: the largest integration step the element tolerates (a clock's pulse), or None
     max_step_hint: float | None = None
+    #: the highest BDF order the integrator may use, or None (5): an element with a stiff,
+    #: lightly damped mode outside BDF5's stability wedge lowers it (a check valve's seat)
+    max_order_hint: int | None = None
+    #: whether the element switches between conducting and blocking (a PWM switch, a switched
+    #: valve): a solver failure on its node suggests a small node capacitance
+    switching: ClassVar[bool] = False
     #: compound prefixes, innermost first (``("cell.V2.", "cell.")``): the element's laws
     #: resolve names in these scopes first.  Set by :meth:`copy` when a compound is flattened.
     scope: tuple[str, ...] = ()
@@ -305,7 +311,7 @@ class Element:
     #: depend on the domain they are used in)
     label_units: ClassVar[bool] = True
     #: SI units of the element's states and outputs by short name (``{"p": "Pa"}``), for
-    #: result catalogs (:mod:`pbc_bond.catalog`)
+    #: result catalogs (:mod:`pbc_bond.series`)
     SERIES_UNITS: ClassVar[Mapping[str, str]] = {}
     #: ``{name: Port}``, built on first use of :attr:`ports` (a class default, not an instance
     #: ``__dict__`` entry: reading ``__dict__`` would make Python 3.11+ materialise one dict

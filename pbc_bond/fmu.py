@@ -19,7 +19,7 @@ What the FMU carries, and how
   FMU export does not support quadratures).
 * **Outputs**: the names of the columns of :meth:`pbc_bond.result.Result.to_csv` (states,
   bond efforts and flows, powers, stored and dissipated energies, element outputs and the
-  aliases of :mod:`pbc_bond.catalog`), with units; ``outputs`` selects some.
+  aliases of :mod:`pbc_bond.series`), with units; ``outputs`` selects some.
 * **Events** (``ctx.event`` state resets, e.g. a floor impact): ``DaeBuilder.when`` with
   ``reinit``, for indicators crossing downwards (``direction=-1``) or upwards (``+1``); the
   condition also asks the indicator to be moving in the crossing direction, so that a reset
@@ -56,7 +56,7 @@ from pathlib import Path
 import casadi as cs
 import numpy as np
 
-from .catalog import SeriesInfo, catalog
+from .series import SeriesInfo, series_catalog
 from .errors import FMUExportError
 
 
@@ -192,7 +192,7 @@ def _check_exportable(model) -> None:
 
 def _select_outputs(model, outputs: Sequence[str] | None) -> list[SeriesInfo]:
     import difflib
-    cat = catalog(model.graph, series_names(model.dae))
+    cat = series_catalog(model.graph, series_names(model.dae))
     if outputs is None:
         return list(cat.values())
     chosen = []

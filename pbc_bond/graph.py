@@ -96,6 +96,12 @@ class BondGraph:
         self._version = 0
         self._derived: dict[str, tuple[int, object]] = {}
 
+    def named_nodes(self) -> dict[str, str]:
+        """``{node: junction element}`` of the graph's named nodes (a node-based builder such as
+        :class:`~pbc_bond.components.electrical.Circuit` overrides this); results alias each
+        node's effort as ``v(<node>)``.  A plain bond graph has none."""
+        return {}
+
     # ------------------------------------------------------------------ verbs
     def add(self, *items: Union[Element, "BondGraph"]) -> "BondGraph":
         """Add elements, or compound components (other BondGraphs, flattened with a prefix)."""

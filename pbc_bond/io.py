@@ -190,9 +190,9 @@ def write_json(path: str | os.PathLike, obj: Any, indent: int = 2, what: str = "
 
 
 def _json_default(value: Any) -> Any:
-    tolist = getattr(value, "tolist", None)
-    if callable(tolist):
-        return tolist()
+    import numpy as np
+    if isinstance(value, (np.ndarray, np.generic)):
+        return value.tolist()
     if isinstance(value, (set, frozenset)):
         return sorted(value)
     if isinstance(value, os.PathLike):
@@ -235,10 +235,12 @@ FIGURE_SUFFIXES = (".png", ".svg", ".pdf", ".jpg", ".jpeg", ".eps", ".ps", ".tif
 
 def _si(value: Any) -> Any:
     """A parameter value as a JSON-safe SI number (non-numbers kept as strings)."""
-    for attr in ("value", "default"):  # a Parameter-like object
-        if not isinstance(value, (int, float, str, bool)) and hasattr(value, attr):
-            value = getattr(value, attr)
-            break
+    from .element import Parameter
+    from .params import ParamEntry
+    if isinstance(value, ParamEntry):
+        value = value.value
+    elif isinstance(value, Parameter):
+        value = value.default
     if isinstance(value, bool):
         return value
     try:
@@ -257,9 +259,9 @@ def _jsonable(value: Any) -> Any:
         return {str(k): _jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
         return [_jsonable(v) for v in value]
-    tolist = getattr(value, "tolist", None)
-    if callable(tolist):
-        return _jsonable(tolist())
+    import numpy as np
+    if isinstance(value, (np.ndarray, np.generic)):
+        return _jsonable(value.tolist())
     return repr(value)
 
 

@@ -146,7 +146,7 @@ class Result:
             return self.series[name]
         except KeyError:
             pass
-        alias = self.catalog().get(name)
+        alias = self.series_info().get(name)
         if alias is not None and alias.source is not None:
             return alias.sign * self.series[alias.source]
         import difflib
@@ -154,35 +154,35 @@ class Result:
         raise KeyError(f"no series '{name}' in this result; close names: {close}") from None
 
     def __contains__(self, name: str) -> bool:
-        return name in self.series or name in self.catalog()
+        return name in self.series or name in self.series_info()
 
     @property
     def names(self) -> list[str]:
         """Every series name: the bond-level and element series, then the aliases
-        (``C1.v``, ``L1.i``, ``v(out)``; see :mod:`pbc_bond.catalog`)."""
-        return list(self.catalog())
+        (``C1.v``, ``L1.i``, ``v(out)``; see :mod:`pbc_bond.series`)."""
+        return list(self.series_info())
 
-    def catalog(self) -> dict:
+    def series_info(self) -> dict:
         """``{name: SeriesInfo(name, unit, description, source, sign)}`` for every series and alias."""
-        cached = self.__dict__.get("_catalog")
+        cached = self.__dict__.get("_series_info")
         if cached is None or cached[0] != len(self.series):
-            from .catalog import catalog
-            cached = (len(self.series), catalog(self.graph, list(self.series)))
-            self.__dict__["_catalog"] = cached
+            from .series import series_catalog
+            cached = (len(self.series), series_catalog(self.graph, list(self.series)))
+            self.__dict__["_series_info"] = cached
         return cached[1]
 
     def unit(self, name: str) -> str:
         """SI unit of a series or alias (``"?"`` where no element declares it)."""
         if name == "t":
             return "s"
-        if name not in self.catalog():
+        if name not in self.series_info():
             self[name]  # raises the KeyError with close names
-        return self.catalog()[name].unit
+        return self.series_info()[name].unit
 
     @property
     def units(self) -> dict[str, str]:
         """``{name: unit}`` for every name of :attr:`names`."""
-        return {n: i.unit for n, i in self.catalog().items()}
+        return {n: i.unit for n, i in self.series_info().items()}
 
     def _port_series(self, element: str, port: str, var: str, index: int | None) -> np.ndarray:
         from .graph import PortRef

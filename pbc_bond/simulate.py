@@ -74,8 +74,8 @@ class Model:
         self.solver = "idas" if self.nz else "cvodes"
         #: highest BDF order: elements whose stiff modes BDF5 cannot step over declare a lower
         #: ``max_order_hint`` (see :func:`pbc_bond.components.compounds.check_valve`)
-        self.max_order = min((h for el in graph.elements.values()
-                              if (h := getattr(el, "max_order_hint", None)) is not None), default=5)
+        self.max_order = min((el.max_order_hint for el in graph.elements.values()
+                              if el.max_order_hint is not None), default=5)
 
     # output, indicator, reset and energy functions: built on first use (a model that is only
     # integrated, or only fitted, never needs some of them; on a 10 000-section graph each costs
@@ -542,12 +542,7 @@ def _model_of(g: BondGraph | Model, jit: bool) -> Model:
         return g
     if not g.elements:
         raise ParameterError(f"graph '{g.name}' has no elements: add elements and bonds before simulating")
-    cached = getattr(g, "_model_cache", None)
-    if cached is not None and cached[0] == g._version and cached[1].jit == jit:
-        return cached[1]
-    m = Model(g, jit=jit)
-    g._model_cache = (g._version, m)
-    return m
+    return g.derived(f"Model(jit={jit})", lambda: Model(g, jit=jit))  # compiled once per graph version
 
 
 def _locate_failure(model, grid, p, x_init, nom, o, exc):

@@ -132,9 +132,7 @@ def _ref(element: str, port: str):
 
 
 def _node_aliases(graph, ports: dict[str, list], names: set[str]) -> dict[str, SeriesInfo]:
-    nodes = getattr(graph, "nodes", None)  # Circuit's {node: junction}; a plain BondGraph has none
-    if not isinstance(nodes, dict):
-        return {}
+    nodes = graph.named_nodes()
     out = {}
     for node, junction in nodes.items():
         key = f"v({node})"
@@ -146,7 +144,7 @@ def _node_aliases(graph, ports: dict[str, list], names: set[str]) -> dict[str, S
     return out
 
 
-def catalog(graph, names: list[str]) -> dict[str, SeriesInfo]:
+def series_catalog(graph, names: list[str]) -> dict[str, SeriesInfo]:
     """Every series of a result (``names``) and every alias, with units, in that order.
 
     Parameters
