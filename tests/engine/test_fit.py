@@ -200,7 +200,7 @@ def test_progress_callback_prints_reach_the_user_while_ipopt_log_is_captured(cap
     assert "EXIT" not in out and "EXIT" in r.log  # IPOPT's own log stays in FitResult.log
 
 
-@pytest.mark.parametrize("budget", [0.5, 2.0])
+@pytest.mark.parametrize("budget", [0.25, 0.6])
 def test_max_wall_s_bounds_the_whole_fit(budget):
     """Set-up, IPOPT and the covariance run all count; an integration running when the budget
     is spent is aborted.  A long experiment on a fine grid makes each evaluation slow."""
