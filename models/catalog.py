@@ -11,7 +11,7 @@ import math
 from dataclasses import fields
 from typing import Iterable, Mapping
 
-from pbc_bond.registry import REGISTRY, ModelEntry, ModelParameter, ModelRun, Quantity, SweepSpec
+from pbc_bond.registry import REGISTRY, ExportHints, ModelEntry, ModelParameter, ModelRun, Quantity, SweepSpec
 from pbc_bond.units import pa_to_psig, si_unit
 
 POSITIVE = ((0.0, math.inf), (True, False))
@@ -118,7 +118,10 @@ REGISTRY.register(ModelEntry(
     derived={"dP_kPa": "tank pressure rise (kPa)", "E_reclaimed_J": "reclaimed energy, eq 29 (J)",
              "E_exhaust_J": "exhaust energy, eq 32 (J)", "H_check_valve_J": "enthalpy through the check valve (J)",
              "eta_pct": "efficiency, eq 34 (%)", "ledger_relative_closure": "energy ledger closure (1)"},
-    sweep=SweepSpec(_prototype_model, ("tank.p", "cv.orifice.H_passed"), _prototype_derive, rtol=1e-8, max_step=1e-3)))
+    sweep=SweepSpec(_prototype_model, ("tank.p", "cv.orifice.H_passed"), _prototype_derive, rtol=1e-8, max_step=1e-3),
+    # FMPy's CVode (BDF up to order 5, which the check-valve seat's stiff mode defeats now and then at
+    # rtol 1e-9) runs the event to its end at 1e-10 with 2 us output intervals (the ball's contacts)
+    export=ExportHints(tolerance=1e-10, intervals=200_000)))
 
 
 # ---------------------------------------------------------------------------------- lossless
@@ -167,7 +170,8 @@ REGISTRY.register(ModelEntry(
                 Quantity("cv.orifice.H_passed", "reclaimed enthalpy", "J")),
     derived={"E_exhaust_J": "exhaust energy, eq 14 (J)", "E_reclaimed_J": "reclaimed enthalpy, eq 17 (J)",
              "efficiency_pct": "efficiency (%)", "ledger_relative_closure": "energy ledger closure (1)"},
-    sweep=SweepSpec(_lossless_model, ("cv.orifice.H_passed",), _lossless_derive, rtol=1e-8)))
+    sweep=SweepSpec(_lossless_model, ("cv.orifice.H_passed",), _lossless_derive, rtol=1e-8),
+    export=ExportHints(tolerance=1e-9)))
 
 
 # ---------------------------------------------------------------------------------- electrical
@@ -208,6 +212,9 @@ _CIRCUIT_QUANTITIES = (Quantity("C_load.v", "output voltage", "V"), Quantity("L.
 REGISTRY.register(ModelEntry(
     "boost", "Chapter II electrical boost converter (Fig 2-1..2-5), parameter sets thesis|steady",
     _boost_parameters, _boost_build, _boost_run, quantities=_CIRCUIT_QUANTITIES,
+    # tighter than boost_converter.run's 1e-7: FMPy's CVode (finite-difference Jacobian) at 1e-7 ends 0.4 % off
+    # in the diode current; at 1e-9 every column but the near-zero switch-node capacitor current agrees to 1e-3
+    export=ExportHints(tolerance=1e-9, intervals=48_000),
     derived={"v_out_peak_V": "peak output voltage (V)", "i_L_peak_A": "peak inductor current (A)",
              "v_out_mean_last20pct_V": "mean output voltage over the last 20 % (V)",
              "ideal_ratio_V": "ideal V_in/(1-D) (V)", "ledger_relative_closure": "energy ledger closure (1)"}))

@@ -53,6 +53,16 @@ def register_cli(sub) -> None:
     dr.add_argument("--params", type=_non_negative_int, default=2, help="parameter values shown per element")
     dr.set_defaults(func=draw_main)
 
+    ex = sub.add_parser("export", help="export a model as an FMI 3.0 Model-Exchange FMU: pbc-bond export MODEL --fmu F.fmu")
+    _model_argument(ex)
+    add_model_params(ex)
+    output_option(ex, "--fmu", (".fmu",), "the FMU file to write", required=True)
+    ex.add_argument("--tolerance", type=_positive_float, default=None,
+                    help="relative tolerance of the FMU's default experiment (default: the one the model runs with)")
+    ex.add_argument("--output-interval", type=_positive_float, default=None, metavar="S",
+                    help="the default experiment's output interval (default: the model's hint, e.g. t_end/40000)")
+    ex.set_defaults(func=export_main)
+
     an = sub.add_parser("analogue", help="emit a model's analogue graph in another domain (and its netlist)")
     _model_argument(an)
     add_model_params(an)
@@ -62,6 +72,17 @@ def register_cli(sub) -> None:
     an.add_argument("--spice", action="store_true", help="pbc_lossless: run the analogue's netlist in ngspice too")
     output_option(an, "--plot", FIGURE_SUFFIXES, "pbc_lossless: PBC vs analogue (and boost) in natural units")
     an.set_defaults(func=analogue_main)
+
+
+def _positive_float(text: str) -> float:
+    import argparse
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (x > 0 and math.isfinite(x)):
+        raise argparse.ArgumentTypeError(f"{x} must be a positive number")
+    return x
 
 
 def _non_negative_int(text: str) -> int:
@@ -210,4 +231,26 @@ def draw_main(args) -> int:
     d = draw(g, layout=args.layout, params=args.params, title=f"{args.model} ({g.name})")
     d.save(args.out)
     print(f"{args.out}: {len(g.elements)} elements, {len(g.bonds)} bonds, layout {d.layout}")
+    return 0
+
+
+def export_main(args) -> int:
+    import fmpy
+    from pbc_bond.fmu import export_fmu
+    entry = catalog().get(args.model)
+    values = model_values(entry, args)
+    graph = entry.build(values)
+    t_end = float(values["t_end"])
+    tolerance = args.tolerance or entry.export.tolerance
+    interval = args.output_interval or t_end / entry.export.intervals
+    path = export_fmu(graph, args.fmu, t_end=t_end, tolerance=tolerance, name=entry.name, output_interval=interval)
+    md = fmpy.read_model_description(str(path))
+    n_par = sum(v.causality == "parameter" for v in md.modelVariables)
+    n_out = sum(v.causality == "output" for v in md.modelVariables)
+    step = md.defaultExperiment.stepSize
+    print(f"{path}: FMI {md.fmiVersion} Model Exchange, {len(md.derivatives)} "
+          f"states, {n_par} tunable parameters, {n_out} outputs (the CSV columns of `pbc-bond run {entry.name} "
+          f"--csv`), default experiment 0..{t_end:g} s")
+    print(f"run it: fmpy.simulate_fmu({str(path)!r}, output_interval={float(step):.3g})  (FMPy's CVode takes at most "
+          f"500 steps per output interval; rtol {md.defaultExperiment.tolerance})")
     return 0

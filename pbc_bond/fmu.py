@@ -148,9 +148,10 @@ def _parameter_info(model) -> dict[str, tuple[str, str, tuple[float, float]]]:
     return info
 
 
-def pilot_nominals(model, values: np.ndarray, t_end: float, tolerance: float) -> dict[str, float]:
-    """Nominal magnitudes of the states and quadratures: their largest |value| over a pilot
-    ``simulate`` to ``t_end``.
+def pilot_run(model, values: np.ndarray, t_end: float, tolerance: float) -> tuple[dict[str, float], int]:
+    """Nominal magnitudes of the states and quadratures (their largest |value| over a pilot
+    ``simulate`` to ``t_end``), and the number of integrator steps the pilot took (0 if it
+    failed).
 
     An FMU importer sets the absolute tolerance of each state to ``rtol * nominal`` (FMPy
     does); the engine's nominals come from initial values (a capacitor starting empty gets its
@@ -164,14 +165,23 @@ def pilot_nominals(model, values: np.ndarray, t_end: float, tolerance: float) ->
         r = simulate(model, t_end, n_out=201, params=dict(zip(d.p_names, values)), rtol=tolerance,
                      atol=tolerance)
     except SolverError:
-        return {}
+        return {}, 0
     out = {}
     for n in (*d.x_names, *d.q_names):
         if n in r.series:
             peak = float(np.max(np.abs(r.series[n])))
             if np.isfinite(peak) and peak > 0:
                 out[n] = peak
-    return out
+    return out, int(r.stats.get("nsteps", 0))
+
+
+def output_interval_for(t_end: float, pilot_steps: int) -> float:
+    """The output interval an importer should use: FMPy's CVode takes at most 500 steps per
+    output interval, and its finite-difference Jacobian needs several times the engine's steps
+    where the model is locally stiff (the boost converter's switching edge fails with
+    ``t_end/8000`` after 308 000 pilot steps; the prototype's ball contact near 40 ms with
+    ``t_end/1000`` after a few thousand): ``t_end / max(40000, steps / 8)``."""
+    return t_end / max(40_000, math.ceil(pilot_steps / 8))
 
 
 def _check_exportable(model) -> None:
@@ -343,10 +353,14 @@ def _in_directory(path: str):
 
 
 def complete_model_description(xml_path: str, units: set[str], provenance: Mapping | None = None) -> None:
-    """Make casadi's ``modelDescription.xml`` pass FMPy's validation (see the module docstring)
-    and name what generated it (``generationTool``, ``description``)."""
+    """Make casadi's ``modelDescription.xml`` pass FMPy's validation (see the module docstring),
+    name what generated it (``generationTool``, ``description``) and give the default
+    experiment the output interval of the provenance's options (``stepSize``)."""
     tree = ET.parse(xml_path)
     root = tree.getroot()
+    experiment = root.find("DefaultExperiment")
+    if provenance and experiment is not None and provenance["options"].get("output_interval"):
+        experiment.set("stepSize", repr(float(provenance["options"]["output_interval"])))
     root.set("variableNamingConvention", "flat")
     if provenance:
         root.set("generationTool", f"pbc-bond {provenance['pbc_bond']} (casadi {provenance['casadi']} DaeBuilder)")
@@ -410,7 +424,7 @@ def _generate(dae: cs.DaeBuilder, ident: str, units: set[str], prov: Mapping) ->
 
 def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
                outputs: Sequence[str] | None = None, t_end: float = 1.0, tolerance: float = 1e-8,
-               name: str | None = None) -> Path:
+               name: str | None = None, output_interval: float | None = None) -> Path:
     """Write an FMI 3.0 Model-Exchange FMU of a bond graph; returns its path.
 
     Parameters
@@ -429,6 +443,9 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
         Relative tolerance of the default experiment.
     name : str, optional
         Model identifier (default: the graph's name, made a C identifier).
+    output_interval : float, optional
+        The default experiment's ``stepSize`` (s): the output interval an importer should use
+        (default: :func:`output_interval_for` the pilot run's steps).
 
     Notes
     -----
@@ -457,13 +474,15 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
     model = _as_model(model_or_graph)
     _check_exportable(model)
     values = np.asarray(model.parameters(params), float)
-    spec = _Spec(model, values, _select_outputs(model, outputs), _parameter_info(model),
-                 pilot_nominals(model, values, t_end, tolerance))
+    nominals, steps = pilot_run(model, values, t_end, tolerance)
+    spec = _Spec(model, values, _select_outputs(model, outputs), _parameter_info(model), nominals)
+    interval = output_interval if output_interval is not None else output_interval_for(t_end, steps)
     ident = _identifier(name or model.graph.name)
     dae = _build(spec, ident, t_end, tolerance)
     units = {u for u in (_fmi_unit(i.unit) for i in spec.outputs) if u}
     units |= {u for u in (_fmi_unit(i[0]) for i in spec.param_info.values()) if u}
-    prov = provenance(model.graph.name, {"t_end": t_end, "tolerance": tolerance, "fmi": "3.0 model exchange"},
+    prov = provenance(model.graph.name, {"t_end": t_end, "tolerance": tolerance, "output_interval": interval,
+                                         "fmi": "3.0 model exchange"},
                       dict(zip(model.dae.p_names, values)))
     write_bytes(target, _generate(dae, ident, units, prov), what="export_fmu(path)")
     return target

@@ -157,6 +157,24 @@ class SweepSpec:
     max_step: float | None = None
 
 
+@dataclass(frozen=True)
+class ExportHints:
+    """How an exported FMU's default experiment should run the model.
+
+    Attributes
+    ----------
+    tolerance : float
+        Relative tolerance (the one the model's runner integrates with, so that an importer
+        reproduces ``pbc-bond run MODEL --csv``).
+    intervals : int
+        Output intervals over ``t_end``: FMPy's CVode takes at most 500 steps per interval, so a
+        model with locally stiff phases (contacts, switching edges) needs many.
+    """
+
+    tolerance: float = 1e-8
+    intervals: int = 40_000
+
+
 @dataclass
 class ModelRun:
     """What :meth:`ModelEntry.run` returns.
@@ -196,6 +214,8 @@ class ModelEntry:
         ``{summary key: doc with unit}`` of what the runner's summary reports.
     sweep : SweepSpec, optional
         How the model runs many points at once (sweeps, Monte Carlo); ``None``: one at a time.
+    export : ExportHints
+        The default experiment of an exported FMU.
     """
 
     name: str
@@ -206,6 +226,7 @@ class ModelEntry:
     quantities: tuple[Quantity, ...] = ()
     derived: Mapping[str, str] = field(default_factory=dict)
     sweep: SweepSpec | None = None
+    export: ExportHints = ExportHints()
 
     @property
     def parameters(self) -> dict[str, ModelParameter]:
