@@ -13,6 +13,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from .errors import SolverError
+
 #: re-integrate the failing interval in this many pieces, twice (resolution 1/PIECES^2)
 PIECES = 16
 #: how many of the fastest-moving unknowns the message names
@@ -36,8 +38,8 @@ def failure_message(model, interval: tuple[float, float], x_good: np.ndarray, er
     error_text : str
         The casadi/SUNDIALS error text.
     step : callable, optional
-        ``step(x, ta, tb) -> x(tb)`` integrating from ``x`` at ``ta`` (raises RuntimeError on
-        failure); with it the failure time is located within ``(t1 - t0)/PIECES^2`` and the
+        ``step(x, ta, tb) -> x(tb)`` integrating from ``x`` at ``ta`` (raises RuntimeError or
+        SolverError on failure); with it the failure time is located within ``(t1 - t0)/PIECES^2`` and the
         running-away states are named.
     """
     t0, t1 = interval
@@ -76,7 +78,7 @@ def _locate(step: Step, x: np.ndarray, t0: float, t1: float):
         for ta, tb in zip(grid[:-1], grid[1:]):
             try:
                 x_next = step(x, ta, tb)
-            except RuntimeError:
+            except (RuntimeError, SolverError):
                 t1, found = tb, True
                 break
             prev, good, x = (ta, x), (tb, x_next), x_next
