@@ -14,7 +14,8 @@ the ones it needs.
   called once for many identical elements);
 * its role in the energy ledger (:class:`Role`) and its structural family (:class:`Family`:
   junction, transformer, gyrator or other), both typed;
-* the simulation's maximum step it imposes (:attr:`Element.max_step_hint`, a clock);
+* the simulation's maximum step it imposes (:attr:`Element.max_step_hint`, a clock) and the
+  highest BDF order its stiff modes allow (:attr:`Element.max_order_hint`);
 * its compound scope (:attr:`Element.scope`), set when a compound is flattened;
 * what a drawing shows for its law (:meth:`Element.drawn_law`, :attr:`Element.label_units`);
 * its SPICE card, the SPICE value of its states and, for junctions, its wiring
@@ -295,6 +296,9 @@ class Element:
     PARAMS: tuple[Parameter, ...] = ()
     #: the largest integration step the element tolerates (a clock's pulse), or None
     max_step_hint: float | None = None
+    #: the highest BDF order whose stability wedge holds the element's stiff modes (a lightly
+    #: damped contact at rest), or None for the integrator's default 5
+    max_order_hint: int | None = None
     #: compound prefixes, innermost first (``("cell.V2.", "cell.")``): the element's laws
     #: resolve names in these scopes first.  Set by :meth:`copy` when a compound is flattened.
     scope: tuple[str, ...] = ()
