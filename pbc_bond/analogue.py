@@ -11,7 +11,8 @@ pressure, current <-> velocity <-> volume flow).  :func:`analogue` works in thre
    ``m -> m/A^2`` (the PBC's "inductor"), damper ``b -> b/A^2``, spring ``c -> c A^2``,
    force ``F -> F/A``.
 2. **Elements with their own rule** (thermofluid elements; any multibond element must have
-   one) are replaced by the one-dimensional sub-graph their ``analogue_part`` hook returns;
+   one) are replaced by the one-dimensional sub-graph their
+   :meth:`~pbc_bond.element.Element.analogue_part` hook returns;
    the rules live with the components: gas volume -> capacitance ``V/(gamma p)`` at its
    operating point (or the adiabatic law with that slope); orifice -> behavioural resistor
    with the same flow law (so a vent whose area follows the ball position becomes a switch
@@ -19,7 +20,10 @@ pressure, current <-> velocity <-> volume flow).  :func:`analogue` works in thre
    inductance ``rho l / A``; reservoir -> effort source.  Operating points default to each
    element's state at t = 0 and can be overridden (``operating_point={"cell.V2": (p, T)}``,
    ``volumes={...}``).
-3. **Domain substitution**: every element keeps its law and parameters, every bond its
+3. **Domain substitution**: every element is copied into the target domain
+   (:meth:`~pbc_bond.element.Element.copy` with ``domain=``, which replaces the attributes its
+   class lists in :attr:`~pbc_bond.element.Element.DOMAIN_ATTRIBUTES`) and keeps its law and
+   parameters, every bond its
    direction (except where a replaced two-port needs its ports oriented through it; only
    bonds whose other end does not care are flipped), so linear graphs give identical
    responses in both domains.
@@ -38,7 +42,8 @@ from .errors import BondGraphError
 from .graph import BondGraph, PortRef
 
 class PartContext:
-    """What an element's ``analogue_part(ctx)`` hook may ask: operating points of the graph."""
+    """What an element's :meth:`~pbc_bond.element.Element.analogue_part` hook may ask:
+    operating points of the graph."""
 
     def __init__(self, graph: BondGraph, points: Mapping[str, tuple], volumes: Mapping[str, object],
                  capacitance: str = "isentropic") -> None:

@@ -1,7 +1,9 @@
 """SPICE netlists from electrical bond graphs, and ngspice runs read back.
 
-Any bond graph whose elements can print themselves (a ``spice(sp)`` method) becomes a
-circuit by the port construction:
+Any bond graph whose elements can print themselves (the hooks
+:meth:`~pbc_bond.element.Element.spice`, :meth:`~pbc_bond.element.Element.spice_state` and,
+for junctions, :meth:`~pbc_bond.element.Element.spice_wiring`) becomes a circuit by the port
+construction:
 
 * every bond ``k`` is a terminal pair ``(P_k, N_k)`` with effort ``e = V(P_k) - V(N_k)`` and
   flow = the current that enters the element's side at ``P_k`` (the engine's power-in
@@ -76,7 +78,7 @@ class Netlist:
 
 
 class SpiceContext:
-    """What an element's ``spice(sp)`` method may use to print itself."""
+    """What an element's :meth:`~pbc_bond.element.Element.spice` hook may use to print itself."""
 
     def __init__(self, emitter: "_Emitter", element) -> None:
         self._em, self.el = emitter, element

@@ -13,7 +13,7 @@ from ..element import Element, EventSpec, Role
 from ..errors import BondGraphError, CausalityError, ParameterError
 from ..graph import BondGraph
 from .collect import Collector
-from .dae import DAE, LedgerRole, LedgerSeries, LedgerSpec
+from .dae import DAE, LedgerRole, LedgerSpec
 from .ordering import substitution_order
 from .variables import cat
 
@@ -77,9 +77,9 @@ def _state_references(b: Collector) -> tuple[list[cs.SX], list[cs.SX]]:
 
 
 def _ledger(b: Collector, elements: list[Element], el_row: dict[str, int], P: cs.SX,
-            ) -> tuple[dict[str, list[str]], list[str], cs.SX, list[LedgerSeries]]:
+            ) -> tuple[dict[str, list[str]], list[str], cs.SX, dict[LedgerRole, tuple[list[str], list[str]]]]:
     """Roles of the elements, the ledger's quadratures (supplied, dissipated, the laws' own
-    integrals) with their names, and the quadratures' ledger series."""
+    integrals) with their names, and the quadratures' ledger groups (names, elements)."""
     roles: dict[str, list[str]] = {r.value: [] for r in Role}
     for el in elements:
         roles.setdefault(el.role, []).append(el.name)
@@ -88,13 +88,14 @@ def _ledger(b: Collector, elements: list[Element], el_row: dict[str, int], P: cs
             roles["dissipator"].append(n)
     plain = [n for n in roles["dissipator"] if n not in b.dissipation]
     lossy = [n for n in roles["dissipator"] if n in b.dissipation]
-    supplied = [LedgerSeries(f"{n}.supplied", n, LedgerRole.SUPPLIED) for n in roles["source"]]
-    dissipated = [LedgerSeries(f"{n}.dissipated", n, LedgerRole.DISSIPATED) for n in plain + lossy]
-    quad_names = [s.name for s in supplied + dissipated] + list(b.integrals)
+    supplied = [f"{n}.supplied" for n in roles["source"]]
+    dissipated = [f"{n}.dissipated" for n in plain + lossy]
+    quad_names = supplied + dissipated + list(b.integrals)
     quad = cat([-P[[el_row[n] for n in roles["source"]]] if roles["source"] else cs.SX(0, 1),
                 P[[el_row[n] for n in plain]] if plain else cs.SX(0, 1),
                 *[b.dissipation[n] for n in lossy], *b.integrals.values()])
-    return roles, quad_names, quad, supplied + dissipated
+    return roles, quad_names, quad, {LedgerRole.SUPPLIED: (supplied, list(roles["source"])),
+                                     LedgerRole.DISSIPATED: (dissipated, plain + lossy)}
 
 
 def _outputs(b: Collector, elements: list[Element], P: cs.SX,
@@ -167,7 +168,7 @@ def _generate(graph: BondGraph, caus: Causality, batch: bool) -> DAE:
     elements = list(graph.elements.values())
     el_row = {el.name: r for r, el in enumerate(elements)}
     P = powers(b, elements, el_row)
-    roles, quad_names, quad, ledger_series = _ledger(b, elements, el_row, P)
+    roles, quad_names, quad, ledger = _ledger(b, elements, el_row, P)
     y_names, Y, energy_names, power_names = _outputs(b, elements, P)
     # substitute the definitions (in order) into everything that uses bond variables
     indicators = [e.indicator for e in b.events]
@@ -199,14 +200,14 @@ def _generate(graph: BondGraph, caus: Causality, batch: bool) -> DAE:
     p = cat(b.p_syms)
     if x.numel() and cs.depends_on(x0, x):
         raise ParameterError("an initial value depends on a state; initial values may use parameters only")
-    ledger_series += [LedgerSeries(energy_names[n], n, LedgerRole.STORED) for n in energy_names]
-    ledger_series += [LedgerSeries(power_names[n], n, LedgerRole.CONSERVING_POWER) for n in roles["conserving"]]
+    ledger[LedgerRole.STORED] = (list(energy_names.values()), list(energy_names))
+    ledger[LedgerRole.CONSERVING_POWER] = ([power_names[n] for n in roles["conserving"]], list(roles["conserving"]))
     dae = DAE(
         x=x, z=z, p=p, t=b.t, ode=ode_v, alg=alg, quad=quads, x0=x0, x_nominal=nom, y=ys,
         x_names=x_names, z_names=z_names, p_names=b.p_names, p_default=b.p_default, q_names=quad_names,
         y_names=y_names, param_checks=b.param_checks, events=events,
         ledger=roles, energy_names=energy_names, power_names=power_names,
-        junctions=list(roles["conserving"]), ledger_spec=LedgerSpec(tuple(ledger_series)),
+        junctions=list(roles["conserving"]), ledger_spec=LedgerSpec(ledger),
     )
     check_free_symbols(b, [x, z, p, b.t], [dae.ode, dae.alg, dae.quad, dae.y, dae.x0, dae.x_nominal,
                                            *inds, *resets])

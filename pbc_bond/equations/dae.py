@@ -4,7 +4,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Mapping
+from typing import Mapping, NamedTuple, Sequence
 
 import casadi as cs
 import numpy as np
@@ -26,8 +26,7 @@ class LedgerRole(str, enum.Enum):
     CONSERVING_POWER = "conserving_power"
 
 
-@dataclass(frozen=True)
-class LedgerSeries:
+class LedgerSeries(NamedTuple):
     """One series of the energy ledger.
 
     Attributes
@@ -51,20 +50,29 @@ class LedgerSpec:
 
     Attributes
     ----------
-    series : tuple of LedgerSeries
+    groups : mapping
+        ``{LedgerRole: (series names, elements)}``, two parallel sequences per role (kept
+        compact: a 10 000-section ladder has 50 000 series; :meth:`of` and :attr:`series`
+        give them as :class:`LedgerSeries`).
     event_losses : mapping
     """
 
-    series: tuple[LedgerSeries, ...]
+    groups: Mapping[LedgerRole, tuple[Sequence[str], Sequence[str]]]
     event_losses: Mapping[str, float] = field(default_factory=dict)
 
     def of(self, role: LedgerRole) -> list[LedgerSeries]:
         """The series of one role, in DAE order."""
-        return [s for s in self.series if s.role is role]
+        names, elements = self.groups.get(role, ((), ()))
+        return [LedgerSeries(n, e, role) for n, e in zip(names, elements)]
+
+    @property
+    def series(self) -> list[LedgerSeries]:
+        """Every series, role by role."""
+        return [s for role in LedgerRole for s in self.of(role)]
 
     def with_event_losses(self, losses: Mapping[str, float]) -> "LedgerSpec":
         """This specification with the event losses of one simulation."""
-        return LedgerSpec(self.series, dict(losses))
+        return LedgerSpec(self.groups, dict(losses))
 
 
 class ParameterRanges:
@@ -132,7 +140,7 @@ class DAE:
     power_names: dict[str, str]  # element -> output name of its power in
     junctions: list[str] = field(default_factory=list)
     #: every series the energy ledger reads, by name (:class:`LedgerSpec`)
-    ledger_spec: "LedgerSpec" = field(default_factory=lambda: LedgerSpec(()))
+    ledger_spec: "LedgerSpec" = field(default_factory=lambda: LedgerSpec({}))
 
     @cached_property
     def parameter_ranges(self) -> ParameterRanges:
