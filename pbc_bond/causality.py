@@ -170,6 +170,19 @@ def _scap(graph: BondGraph) -> Causality:
                 for p, c in forced.items():
                     set_port((name, p), c, why)
 
+    _run_phases(graph, hooked, port_c, result, set_port, propagate)
+    # No final pass over the rules is needed: every assignment queues the ruled elements at
+    # both ends, and the queue is drained after each one, so each rule has seen its complete
+    # assignment (and raised on a conflict).
+    _check_derivative(graph, result)
+    return result
+
+
+def _run_phases(graph: BondGraph, hooked: dict[str, list[Element]], port_c: dict[PortRef, str],
+                result: Causality, set_port, propagate) -> None:
+    """SCAP's four passes, each assignment followed by its propagation: fixed causalities,
+    storages in integral causality (one already forced the other way is *derivative*),
+    free resistor ports, and any bond still free (loops of junctions, TF, GY)."""
     # 1. fixed causalities
     for el in hooked["fixed_causality"]:
         for p, c in el.fixed_causality().items():
@@ -201,11 +214,6 @@ def _scap(graph: BondGraph) -> Causality:
             set_port(b.tail, EFFORT_OUT, ("free", b.name, ""))
             result.arbitrary.append(b.name)
             propagate()
-    # No final pass over the rules is needed: every assignment queues the ruled elements at
-    # both ends, and the queue is drained after each one, so each rule has seen its complete
-    # assignment (and raised on a conflict).
-    _check_derivative(graph, result)
-    return result
 
 
 def _describe(why: tuple[str, str, str]) -> str:
