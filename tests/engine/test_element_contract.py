@@ -274,3 +274,41 @@ def test_engine_modules_probe_no_element_attributes():
         calls += [f"{rel}:{n.lineno}" for n in ast.walk(tree)
                   if isinstance(n, ast.Call) and isinstance(n.func, ast.Name) and n.func.id in ("getattr", "hasattr")]
     assert calls == []
+
+
+def test_names_resolve_in_the_compound_scope_then_at_graph_level():
+    from pbc_bond.names import RefKind, candidates, resolve
+    sub = BondGraph("cell")
+    sub.add(Cavity("cav"), Zero("n", ACOUSTIC))
+    sub.connect("n", "cav")
+    sub.expose(("n", sub.elements["n"].grow_port()), "port")
+    g = BondGraph("top")
+    k = g.param("k_top", 2.0)
+    g.add(sub, Se("src", ACOUSTIC, e=k))
+    g.connect("src", "cell.port")
+    scope = g.elements["cell.cav"].scope
+    assert resolve(g, "t") == (RefKind.TIME, "t", "", "", "")
+    assert resolve(g, "k_top", scope).kind is RefKind.GRAPH_PARAM
+    assert resolve(g, "cav.k", scope) == (RefKind.ELEMENT_PARAM, "cell.cav.k", "cell.cav", "k", "")
+    assert resolve(g, "cav.p.e", scope) == (RefKind.PORT, "cell.cav.p.e", "cell.cav", "p", "e")
+    assert resolve(g, "cav.q", scope) == (RefKind.MEMBER, "cell.cav.q", "cell.cav", "q", "")
+    # an exposed port of a compound, through its alias
+    assert resolve(g, "cell.port.f") == (RefKind.PORT, "cell.port.f", "cell.n", "p2", "f")
+    assert resolve(g, "nothing.q", scope).kind is RefKind.UNKNOWN
+    # inside the scope first: "src.e" is no name in "cell.", so the graph's element parameter
+    assert [h.name for h in candidates(g, "src.e", scope)] == ["src.e"]
+
+
+def test_the_ledger_is_read_from_the_typed_specification():
+    from pbc_bond.equations import LedgerRole, build_dae
+    g = _graph()
+    spec = build_dae(g).ledger_spec
+    assert [(s.name, s.element) for s in spec.of(LedgerRole.SUPPLIED)] == [("src.supplied", "src")]
+    assert {s.element for s in spec.of(LedgerRole.DISSIPATED)} == {"r", "leak"}
+    assert [(s.name, s.element) for s in spec.of(LedgerRole.STORED)] == [("cav.E", "cav")]
+    assert {s.element for s in spec.of(LedgerRole.CONSERVING_POWER)} == {"j", "n"}
+    res = simulate(g, 1.0, n_out=11, rtol=1e-10, atol=1e-12)
+    assert all(s.name in res for s in spec.series)
+    led = res.ledger()
+    assert led.supplied["src"] == pytest.approx(res["src.supplied"][-1])
+    assert set(led.dissipated) == {"r", "leak"} and set(led.stored) == {"cav"}
