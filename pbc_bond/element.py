@@ -276,7 +276,29 @@ class Element:
     """Base class of all bond-graph elements.
 
     Subclasses set :attr:`kind`, :attr:`role`, :attr:`PARAMS` and implement :meth:`port_list`,
-    :meth:`law` and the causality hooks.
+    :meth:`law` and the causality hooks they need; every other hook below has a default that
+    the engine relies on (it never looks for an attribute an element might lack), so a
+    component overrides only what it does differently:
+
+    ============================  =====================================  ====================
+    hook                          asked by                               default
+    ============================  =====================================  ====================
+    :meth:`grow_port`             :meth:`BondGraph.connect`              None (fixed ports)
+    :attr:`family`                analogues, drawings                    ``Family.OTHER``
+    :attr:`max_step_hint`         :func:`pbc_bond.simulate.simulate`     None
+    :attr:`scope`                 :mod:`pbc_bond.names`                  ``()``
+    :meth:`batch_signature`       :mod:`pbc_bond.equations.batching`     None (not batched)
+    :meth:`spice`                 :func:`pbc_bond.spice.netlist`         no card (refused)
+    :meth:`spice_state`           netlists of laws that read a state     None
+    :meth:`spice_wiring`          netlists (junctions)                   None
+    :meth:`reflected`             :func:`pbc_bond.analogue.analogue`     refused
+    :meth:`analogue_part`         analogues (multibond elements)         None (keep the law)
+    :meth:`operating_point`       analogue rules                         None
+    :attr:`DOMAIN_ATTRIBUTES`     :meth:`copy` (``domain=``)             ``()``
+    :meth:`drawn_law`             :func:`pbc_bond.draw.element_label`    None
+    :attr:`label_units`           drawings                               True
+    :attr:`SERIES_UNITS`          result catalogs                        ``{}``
+    ============================  =====================================  ====================
 
     Parameters
     ----------
