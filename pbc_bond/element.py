@@ -286,6 +286,7 @@ class Element:
     :meth:`grow_port`             :meth:`BondGraph.connect`              None (fixed ports)
     :attr:`family`                analogues, drawings                    ``Family.OTHER``
     :attr:`max_step_hint`         :func:`pbc_bond.simulate.simulate`     None
+    :attr:`max_order_hint`        :class:`pbc_bond.simulate.Model`       None
     :attr:`scope`                 :mod:`pbc_bond.names`                  ``()``
     :meth:`batch_signature`       :mod:`pbc_bond.equations.batching`     None (not batched)
     :meth:`spice`                 :func:`pbc_bond.spice.netlist`         no card (refused)
@@ -317,6 +318,9 @@ class Element:
     PARAMS: tuple[Parameter, ...] = ()
     #: the largest integration step the element tolerates (a clock's pulse), or None
     max_step_hint: float | None = None
+    #: the highest BDF order the integrator may use for this element (a stiff contact whose
+    #: mode higher orders make unstable), or None
+    max_order_hint: int | None = None
     #: compound prefixes, innermost first (``("cell.V2.", "cell.")``): the element's laws
     #: resolve names in these scopes first.  Set by :meth:`copy` when a compound is flattened.
     scope: tuple[str, ...] = ()

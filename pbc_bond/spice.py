@@ -27,6 +27,7 @@ import shutil
 import subprocess
 import tempfile
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Mapping
 
 import casadi as cs
@@ -431,7 +432,7 @@ def write_deck(graph_or_netlist, path, t_end: float | None = None, data_file: st
     target = check_output_path(path, (".cir", ".sp", ".spice", ".net", ".cki"), what="--netlist")
     graph = None if isinstance(graph_or_netlist, Netlist) else graph_or_netlist
     if t_end is None:
-        t_end = (getattr(graph, "meta", None) or {}).get("t_end")
+        t_end = graph.meta.get("t_end") if graph is not None else None
         if t_end is None:
             raise BondGraphError("write_deck: give t_end (s); the graph declares no meta['t_end']")
     net = graph_or_netlist if graph is None else netlist(graph, params)
