@@ -85,7 +85,7 @@ def _element_units(el, ports: list) -> dict[str, tuple[str, str]]:
         if dom.dim == 1:
             known["q"] = (integrated(dom.flow_units[0]), f"time integral of {dom.flows[0]} (state)")
             known["p"] = (integrated(dom.effort_units[0]), f"time integral of {dom.efforts[0]} (state)")
-    for short, unit in getattr(type(el), "SERIES_UNITS", {}).items():
+    for short, unit in el.SERIES_UNITS.items():
         known[short] = (unit, known.get(short, ("", short))[1])
     return known
 

@@ -133,7 +133,7 @@ def _neighbourhood(graph, name: str, hops: int = 3) -> set[str]:
 
 
 def _is_switch(element) -> bool:
-    return element.kind == "SW" or getattr(element, "max_step_hint", None) is not None
+    return element.kind == "SW" or element.max_step_hint is not None
 
 
 def switch_node_hint(graph, elements: Sequence[str]) -> str:

@@ -75,7 +75,7 @@ class Model:
         #: highest BDF order: elements whose stiff modes BDF5 cannot step over declare a lower
         #: ``max_order_hint`` (see :func:`pbc_bond.components.compounds.check_valve`)
         self.max_order = min((h for el in graph.elements.values()
-                              if (h := getattr(el, "max_order_hint", None)) is not None), default=5)
+                              if (h := el.max_order_hint) is not None), default=5)
 
     # output, indicator, reset and energy functions: built on first use (a model that is only
     # integrated, or only fitted, never needs some of them; on a 10 000-section graph each costs
