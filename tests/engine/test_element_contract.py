@@ -20,15 +20,10 @@ ACOUSTIC = Domain("acoustic", ("sound_pressure",), ("volume_velocity",), ("Pa",)
                   lambda e, f: e * f)
 
 
-class Cavity(Element):
-    """A toy acoustic compliance ``e = q / k`` that overrides only declared hooks."""
+class _AcousticOnePort(Element):
+    """A one-port whose domain is chosen at construction (and moved by analogues)."""
 
-    kind = "cavity"
-    role = Role.STORAGE
-    PARAMS = (Parameter("k", 1.0, "m^3/Pa", POSITIVE, "compliance"),
-              Parameter("q0", 0.0, "m^3", doc="initial volume displacement"))
     DOMAIN_ATTRIBUTES = ("domain",)
-    max_step_hint = 0.25
 
     def __init__(self, name, domain=ACOUSTIC, **params):
         self.domain = domain
@@ -36,6 +31,16 @@ class Cavity(Element):
 
     def port_list(self):
         return [Port("p", self.domain)]
+
+
+class Cavity(_AcousticOnePort):
+    """A toy acoustic compliance ``e = q / k`` that overrides only declared hooks."""
+
+    kind = "cavity"
+    role = Role.STORAGE
+    PARAMS = (Parameter("k", 1.0, "m^3/Pa", POSITIVE, "compliance"),
+              Parameter("q0", 0.0, "m^3", doc="initial volume displacement"))
+    max_step_hint = 0.25
 
     def preferred_causality(self):
         return {"p": EFFORT_OUT}
@@ -57,20 +62,12 @@ class Cavity(Element):
         return sp.param("k") * sp.e("p") if state == "q" else None
 
 
-class Leak(Element):
+class Leak(_AcousticOnePort):
     """A toy modulated resistor ``f = g(t) e`` in whatever domain it is given."""
 
     kind = "leak"
     role = Role.DISSIPATOR
     PARAMS = (Parameter("g", 1.0, "m^3/(Pa s)", POSITIVE, "conductance"),)
-    DOMAIN_ATTRIBUTES = ("domain",)
-
-    def __init__(self, name, domain=ACOUSTIC, **params):
-        self.domain = domain
-        super().__init__(name, **params)
-
-    def port_list(self):
-        return [Port("p", self.domain)]
 
     def fixed_causality(self):
         return {"p": "flow_out"}
@@ -223,11 +220,17 @@ def test_copy_renames_into_a_scope_and_owns_its_containers():
     assert moved.ports["p"].domain is ELECTRICAL and c.ports["p"].domain is ACOUSTIC
 
 
-def test_flattening_a_compound_sets_the_scope_its_laws_resolve_in():
+def _cell() -> BondGraph:
+    """A compound: a cavity on a 0-junction, the junction's second port exposed."""
     sub = BondGraph("cell")
     sub.add(Cavity("cav"), Zero("n", ACOUSTIC))
     sub.connect("n", "cav")
     sub.expose(("n", sub.elements["n"].grow_port()), "port")
+    return sub
+
+
+def test_flattening_a_compound_sets_the_scope_its_laws_resolve_in():
+    sub = _cell()
     g = BondGraph("top")
     g.add(sub)
     assert g.elements["cell.cav"].scope == ("cell.",)
@@ -278,10 +281,7 @@ def test_engine_modules_probe_no_element_attributes():
 
 def test_names_resolve_in_the_compound_scope_then_at_graph_level():
     from pbc_bond.names import RefKind, candidates, resolve
-    sub = BondGraph("cell")
-    sub.add(Cavity("cav"), Zero("n", ACOUSTIC))
-    sub.connect("n", "cav")
-    sub.expose(("n", sub.elements["n"].grow_port()), "port")
+    sub = _cell()
     g = BondGraph("top")
     k = g.param("k_top", 2.0)
     g.add(sub, Se("src", ACOUSTIC, e=k))
