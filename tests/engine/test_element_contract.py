@@ -20,15 +20,10 @@ ACOUSTIC = Domain("acoustic", ("sound_pressure",), ("volume_velocity",), ("Pa",)
                   lambda e, f: e * f)
 
 
-class Cavity(Element):
-    """A toy acoustic compliance ``e = q / k`` that overrides only declared hooks."""
+class _AcousticOnePort(Element):
+    """A one-port whose domain is chosen at construction (and moved by analogues)."""
 
-    kind = "cavity"
-    role = Role.STORAGE
-    PARAMS = (Parameter("k", 1.0, "m^3/Pa", POSITIVE, "compliance"),
-              Parameter("q0", 0.0, "m^3", doc="initial volume displacement"))
     DOMAIN_ATTRIBUTES = ("domain",)
-    max_step_hint = 0.25
 
     def __init__(self, name, domain=ACOUSTIC, **params):
         self.domain = domain
@@ -36,6 +31,16 @@ class Cavity(Element):
 
     def port_list(self):
         return [Port("p", self.domain)]
+
+
+class Cavity(_AcousticOnePort):
+    """A toy acoustic compliance ``e = q / k`` that overrides only declared hooks."""
+
+    kind = "cavity"
+    role = Role.STORAGE
+    PARAMS = (Parameter("k", 1.0, "m^3/Pa", POSITIVE, "compliance"),
+              Parameter("q0", 0.0, "m^3", doc="initial volume displacement"))
+    max_step_hint = 0.25
 
     def preferred_causality(self):
         return {"p": EFFORT_OUT}
@@ -57,20 +62,12 @@ class Cavity(Element):
         return sp.param("k") * sp.e("p") if state == "q" else None
 
 
-class Leak(Element):
+class Leak(_AcousticOnePort):
     """A toy modulated resistor ``f = g(t) e`` in whatever domain it is given."""
 
     kind = "leak"
     role = Role.DISSIPATOR
     PARAMS = (Parameter("g", 1.0, "m^3/(Pa s)", POSITIVE, "conductance"),)
-    DOMAIN_ATTRIBUTES = ("domain",)
-
-    def __init__(self, name, domain=ACOUSTIC, **params):
-        self.domain = domain
-        super().__init__(name, **params)
-
-    def port_list(self):
-        return [Port("p", self.domain)]
 
     def fixed_causality(self):
         return {"p": "flow_out"}
@@ -223,11 +220,17 @@ def test_copy_renames_into_a_scope_and_owns_its_containers():
     assert moved.ports["p"].domain is ELECTRICAL and c.ports["p"].domain is ACOUSTIC
 
 
-def test_flattening_a_compound_sets_the_scope_its_laws_resolve_in():
+def _cell() -> BondGraph:
+    """A compound: a cavity on a 0-junction, the junction's second port exposed."""
     sub = BondGraph("cell")
     sub.add(Cavity("cav"), Zero("n", ACOUSTIC))
     sub.connect("n", "cav")
     sub.expose(("n", sub.elements["n"].grow_port()), "port")
+    return sub
+
+
+def test_flattening_a_compound_sets_the_scope_its_laws_resolve_in():
+    sub = _cell()
     g = BondGraph("top")
     g.add(sub)
     assert g.elements["cell.cav"].scope == ("cell.",)
@@ -274,3 +277,38 @@ def test_engine_modules_probe_no_element_attributes():
         calls += [f"{rel}:{n.lineno}" for n in ast.walk(tree)
                   if isinstance(n, ast.Call) and isinstance(n.func, ast.Name) and n.func.id in ("getattr", "hasattr")]
     assert calls == []
+
+
+def test_names_resolve_in_the_compound_scope_then_at_graph_level():
+    from pbc_bond.names import RefKind, candidates, resolve
+    sub = _cell()
+    g = BondGraph("top")
+    k = g.param("k_top", 2.0)
+    g.add(sub, Se("src", ACOUSTIC, e=k))
+    g.connect("src", "cell.port")
+    scope = g.elements["cell.cav"].scope
+    assert resolve(g, "t") == (RefKind.TIME, "t", "", "", "")
+    assert resolve(g, "k_top", scope).kind is RefKind.GRAPH_PARAM
+    assert resolve(g, "cav.k", scope) == (RefKind.ELEMENT_PARAM, "cell.cav.k", "cell.cav", "k", "")
+    assert resolve(g, "cav.p.e", scope) == (RefKind.PORT, "cell.cav.p.e", "cell.cav", "p", "e")
+    assert resolve(g, "cav.q", scope) == (RefKind.MEMBER, "cell.cav.q", "cell.cav", "q", "")
+    # an exposed port of a compound, through its alias
+    assert resolve(g, "cell.port.f") == (RefKind.PORT, "cell.port.f", "cell.n", "p2", "f")
+    assert resolve(g, "nothing.q", scope).kind is RefKind.UNKNOWN
+    # inside the scope first: "src.e" is no name in "cell.", so the graph's element parameter
+    assert [h.name for h in candidates(g, "src.e", scope)] == ["src.e"]
+
+
+def test_the_ledger_is_read_from_the_typed_specification():
+    from pbc_bond.equations import LedgerRole, build_dae
+    g = _graph()
+    spec = build_dae(g).ledger_spec
+    assert [(s.name, s.element) for s in spec.of(LedgerRole.SUPPLIED)] == [("src.supplied", "src")]
+    assert {s.element for s in spec.of(LedgerRole.DISSIPATED)} == {"r", "leak"}
+    assert [(s.name, s.element) for s in spec.of(LedgerRole.STORED)] == [("cav.E", "cav")]
+    assert {s.element for s in spec.of(LedgerRole.CONSERVING_POWER)} == {"j", "n"}
+    res = simulate(g, 1.0, n_out=11, rtol=1e-10, atol=1e-12)
+    assert all(s.name in res for s in spec.series)
+    led = res.ledger()
+    assert led.supplied["src"] == pytest.approx(res["src.supplied"][-1])
+    assert set(led.dissipated) == {"r", "leak"} and set(led.stored) == {"cav"}
