@@ -48,7 +48,8 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
         ipopt: Mapping[str, object] | None = None, max_iter: int = 100, verbose: bool = False,
         stop_step_se: float = 0.01, progress=None, max_step: float | None = None,
         segment: float | None = None, retry_segment: float | None = None,
-        max_wall_s: float | None = None) -> FitResult:
+        max_wall_s: float | None = None, strategy: str = "local", starts: int = 16, polish: int = 3,
+        seed: int = 0) -> FitResult:
     """Estimate parameters by weighted least squares.
 
     The objective is ``1/2 sum(r^2)``, ``r = (model - data) / sigma``.  Derivatives come from
@@ -103,6 +104,12 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
     parallel : str
         ``"thread"``: experiments with the same sampling structure are evaluated with
         ``Function.map(n, "thread", workers)``; ``"serial"`` otherwise.
+    strategy : str
+        ``"local"``: IPOPT from the start values.  ``"multistart"``: global search
+        (:mod:`pbc_bond.fit.multistart`): ``starts`` Latin-hypercube starts inside the bounds
+        screened on ``workers`` processes, IPOPT (or, where IPOPT does not converge, a bounded
+        Nelder-Mead) from the ``polish`` best, every local optimum in ``local_optima``; the
+        whole run within ``max_wall_s``.  ``seed`` fixes the starts.
 
     Returns
     -------
@@ -113,6 +120,16 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
         raise ParameterError(f"fit: method must be single_shooting|multiple_shooting, not {method!r}")
     if max_wall_s is not None and not (isinstance(max_wall_s, (int, float)) and max_wall_s > 0):
         raise ParameterError(f"fit: max_wall_s must be a positive number of seconds (or None), not {max_wall_s!r}")
+    if strategy not in ("local", "multistart"):
+        raise ParameterError(f"fit: strategy must be local|multistart, not {strategy!r}")
+    if strategy == "multistart":
+        from .multistart import multistart
+        with sigint_guard():
+            return multistart(model, estimate, experiments, starts, workers, polish, max_wall_s, seed,
+                              method=method, n_intervals=n_intervals, rtol=rtol, atol=atol, sigma_known=sigma_known,
+                              parallel=parallel, ipopt=ipopt, max_iter=max_iter, verbose=verbose,
+                              stop_step_se=stop_step_se, progress=progress, max_step=max_step, segment=segment,
+                              retry_segment=retry_segment)
     o = SolverOptions(rtol, atol, 200000, max_step, False)
     pr = build_problem(model, estimate, experiments, o, sigma_known)
     with sigint_guard():

@@ -39,6 +39,10 @@ class FitResult:
     newton_step_over_se: np.ndarray = field(default_factory=lambda: np.zeros(0))
     #: why there are no statistics (None when there are)
     statistics_note: str | None = "the fit did not run"
+    #: multistart: every distinct local optimum found, best first (LocalOptimum)
+    local_optima: list = field(default_factory=list)
+    #: multistart: the objective at each screened start (the user's start first)
+    starts_objective: np.ndarray | None = None
 
     def set_statistics(self, cov: Covariance | None, note: str | None = None) -> None:
         """Attach the covariance statistics, or clear them with the reason."""
@@ -61,4 +65,5 @@ class FitResult:
                 "ci95": tolist(self.ci95), "correlation": tolist(self.correlation), "status": self.status,
                 "success": self.success, "iterations": self.iterations, "wall_s": self.wall_s,
                 "objective": self.objective, "dof": self.dof, "method": self.method,
-                "statistics_note": self.statistics_note}
+                "statistics_note": self.statistics_note,
+                "local_optima": [o.as_dict() for o in self.local_optima]}
