@@ -9,6 +9,7 @@ draw                    render a graph as a bond graph (matplotlib)
 Model, simulate         compile once, simulate with cvodes/idas; Result with a Ledger
 domains, smooth, units  energy domains, smooth regularisations, unit helpers at the edges
 io                      the one writer of every output file (atomic), provenance
+optimise                design optimisation with exact sensitivities, multistart (pbc_bond.optimise)
 """
 from . import domains, io, smooth, units
 from .causality import Causality, assign_causality
@@ -20,12 +21,13 @@ from .errors import (BondConnectionError, BondGraphError, CausalityError, Output
 from .graph import BondGraph, PortRef, new
 from .result import Ledger, Result
 from .simulate import Model, simulate
+from .optimise import OptimiseResult, optimise, verify_grid  # noqa: E402  (the function shadows its module name)
 
 __all__ = [
     "BondGraph", "new", "PortRef", "Element", "Parameter", "Port", "EFFORT_OUT", "FLOW_OUT",
     "assign_causality", "Causality", "build_dae", "DAE", "Model", "simulate", "Result", "Ledger",
     "BondGraphError", "BondConnectionError", "CausalityError", "OutputPathError", "ParameterError",
     "SolverError",
-    "draw", "Drawing", "domains", "io", "smooth", "units",
+    "draw", "Drawing", "domains", "io", "smooth", "units", "optimise", "OptimiseResult", "verify_grid",
 ]
 __version__ = "0.1.0"

@@ -5,21 +5,14 @@ from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 import numpy as np
 import pytest
 
-from pbc_bond import Model, ParameterError, simulate
-from pbc_bond.components.electrical import Capacitor, Circuit, Resistor, VoltageSource
+from pbc_bond import ParameterError, simulate
 from pbc_bond.sweep import sweep
+
+from ._circuits import rc as _rc
 
 R = np.array([1e-3, 1e3, 2e3, 1e-2, 5e3, 700.0, 1.0])
 FAILS = [0, 3, 6]  # R <= 10 ohm needs > 200 steps at these tolerances (CV_TOO_MUCH_WORK)
 KW = dict(max_num_steps=200, rtol=1e-10, atol=1e-12, quiet=True)
-
-
-def _rc():
-    c = Circuit("rc")
-    c.add(VoltageSource("V", 1.0), "a", "0")
-    c.add(Resistor("R", 1e3), "a", "b")
-    c.add(Capacitor("C", 1e-6), "b", "0")
-    return Model(c)
 
 
 def _exact(r):

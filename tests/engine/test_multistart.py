@@ -7,21 +7,14 @@ import time
 import numpy as np
 import pytest
 
-from pbc_bond import Model, ParameterError
-from pbc_bond.components.electrical import Capacitor, Circuit, Inductor, VoltageSource
+from pbc_bond import ParameterError
 from pbc_bond.fit import Experiment, Measurement, fit
 from pbc_bond.fit.multistart import latin_hypercube, nelder_mead, profile
 
+from ._circuits import lc as _lc
+
 TS = np.linspace(0.25, 30.0, 120)
 KW = dict(rtol=1e-9, atol=1e-10)
-
-
-def _lc():
-    c = Circuit("lc")
-    c.add(VoltageSource("V", 1.0), "a", "0")
-    c.add(Inductor("L", 1.0), "a", "b")
-    c.add(Capacitor("C", 1.0), "b", "0")
-    return Model(c)
 
 
 def _ring(noise=0.0, seed=0):

@@ -2,17 +2,10 @@
 import numpy as np
 import pytest
 
-from pbc_bond import Model, ParameterError, simulate
-from pbc_bond.components.electrical import Capacitor, Circuit, Resistor, VoltageSource
+from pbc_bond import ParameterError, simulate
 from pbc_bond.sweep import sweep
 
-
-def _rc():
-    c = Circuit("rc")
-    c.add(VoltageSource("V", 1.0), "a", "0")
-    c.add(Resistor("R", 1e3), "a", "b")
-    c.add(Capacitor("C", 1e-6), "b", "0")
-    return Model(c)
+from ._circuits import rc as _rc
 
 
 def test_sweep_modes_agree_with_each_other_and_with_simulate():

@@ -8,17 +8,11 @@ import casadi as cs
 import numpy as np
 import pytest
 
-from pbc_bond import Model, ParameterError, simulate
-from pbc_bond.components.electrical import Capacitor, Circuit, Inductor, Resistor, VoltageSource
+from pbc_bond import ParameterError, simulate
+from pbc_bond.components.electrical import Circuit, Resistor, VoltageSource
 from pbc_bond.simulate import SolverOptions
 
-
-def _rc():
-    c = Circuit("rc")
-    c.add(VoltageSource("V", 1.0), "a", "0")
-    c.add(Resistor("R", 1e3), "a", "b")
-    c.add(Capacitor("C", 1e-6), "b", "0")
-    return Model(c)
+from ._circuits import lc, rc as _rc
 
 
 def test_locate_names_every_kind_and_suggests_close_names():
@@ -88,11 +82,7 @@ def test_an_empty_graph_is_an_error_naming_it():
 
 
 def test_ctrl_c_during_an_integration_is_a_keyboard_interrupt():
-    c = Circuit("lc")
-    c.add(VoltageSource("V", 1.0), "a", "0")
-    c.add(Inductor("L", 1e-6), "a", "b")
-    c.add(Capacitor("C", 1e-6), "b", "0")
-    m = Model(c)
+    m = lc(1e-6, 1e-6)
     timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
     timer.start()
     try:

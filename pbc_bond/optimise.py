@@ -1,0 +1,209 @@
+"""Design optimisation: the best parameters of a model for an objective, with exact sensitivities.
+
+:func:`optimise` maximises (or minimises) a function of the model's series at ``t_end`` over a
+box of design parameters, subject to constraints on other such functions.  The objective is a
+casadi expression of the parameters through the integrator, so IPOPT gets exact first
+derivatives (CVODES/IDAS forward sensitivities) and a limited-memory Hessian.  Global search is
+the calibration's machinery (:mod:`pbc_bond.fit.multistart`): Latin-hypercube starts screened on
+worker processes, IPOPT from the best few, every distinct local optimum reported.
+:func:`verify_grid` evaluates the same objective on a brute-force grid inside the same bounds.
+"""
+from __future__ import annotations
+
+import io
+import math
+import time
+from contextlib import redirect_stdout
+from dataclasses import dataclass, field
+from typing import Callable, Mapping, Sequence
+
+import casadi as cs
+import numpy as np
+
+from .errors import ParameterError
+from .fit.multistart import latin_hypercube, screen
+from .fit.shooting import FORWARD
+from .interrupt import Deadline, raise_if_interrupted, sigint_guard
+from .simulate import Model, SolverOptions
+
+Expr = Callable[[Mapping[str, cs.MX]], cs.MX]
+
+
+@dataclass
+class DesignOptimum:
+    """One local optimum: the design (SI), the objective there, IPOPT's status, which bounds it
+    sits on."""
+
+    design: dict
+    objective: float
+    status: str
+    success: bool
+    on_bound: list[str]
+
+    def as_dict(self) -> dict:
+        return {"design": self.design, "objective": self.objective, "status": self.status,
+                "success": self.success, "on_bound": self.on_bound}
+
+
+@dataclass
+class OptimiseResult:
+    """Outcome of :func:`optimise`: the best optimum, every local optimum (best first)."""
+
+    design: dict
+    objective_value: float
+    success: bool
+    status: str
+    on_bound: list[str]
+    local_optima: list[DesignOptimum]
+    wall_s: float
+    maximise: bool
+    objective_function: cs.Function = field(repr=False, default=None)
+    names: list[str] = field(default_factory=list)
+    bounds: np.ndarray | None = None
+
+    def verify_grid(self, n: int = 225, workers: int = 2) -> dict:
+        """The objective on a full-factorial grid of about ``n`` points inside the same bounds:
+        ``{"grid_best_objective", "grid_best_design", "points"}`` (failed points skipped)."""
+        return verify_grid(self.objective_function, self.names, self.bounds, n, self.maximise, workers)
+
+    def as_dict(self) -> dict:
+        return {"design": self.design, "objective_value": self.objective_value, "success": self.success,
+                "status": self.status, "on_bound": self.on_bound, "wall_s": self.wall_s,
+                "local_optima": [o.as_dict() for o in self.local_optima]}
+
+
+def design_function(model: Model, objective: str | Expr, design: Sequence[str], t_end: float,
+                    fixed: Mapping[str, float] | None = None, outputs: Sequence[str] = (),
+                    constraints: Sequence[tuple[str | Expr, float, float]] = (), rtol: float = 1e-8,
+                    atol: float = 1e-8, max_step: float | None = None) -> tuple[cs.Function, cs.Function | None]:
+    """``(J, G)``: the objective and the constraint functions of the design vector (SI).
+
+    ``objective`` and each constraint expression are a series name (its value at ``t_end``) or a
+    callable ``f(values) -> MX`` of ``{name: value at t_end}`` for the names in ``outputs``."""
+    exprs = [objective] + [c[0] for c in constraints]
+    names = sorted({e for e in exprs if isinstance(e, str)} | set(outputs))
+    if not names:
+        raise ParameterError("optimise: name the outputs the objective uses (outputs=[...])")
+    kinds = [model.locate(n)[0] for n in names]
+    th = cs.MX.sym("design", len(design))
+    cols = [cs.MX(float(v)) for v in model.parameters(fixed)]
+    for k, n in enumerate(design):
+        cols[model.p_index[n]] = th[k]
+    P = cs.vertcat(*cols)
+    traj = model.trajectory(P, [0.0, t_end], SolverOptions(rtol, atol, 200000, max_step), quad="quadrature" in kinds)
+    values = {n: r[-1] for n, r in zip(names, model.series(traj, P, names))}
+    ev = lambda e: values[e] if isinstance(e, str) else e(values)
+    J = cs.Function("objective", [th], [ev(objective)], FORWARD)
+    G = cs.Function("constraints", [th], [cs.vertcat(*[ev(c[0]) for c in constraints])], FORWARD) \
+        if constraints else None
+    return J, G
+
+
+def optimise(model: Model, objective: str | Expr, design: Mapping[str, tuple[float, float]], t_end: float,
+             fixed: Mapping[str, float] | None = None, outputs: Sequence[str] = (),
+             constraints: Sequence[tuple[str | Expr, float, float]] = (), maximise: bool = True,
+             starts: int = 8, polish: int = 3, workers: int = 2, max_wall_s: float | None = None,
+             seed: int = 0, rtol: float = 1e-8, atol: float = 1e-8, max_step: float | None = None,
+             max_iter: int = 100) -> OptimiseResult:
+    """Optimise ``objective`` over the box ``design`` (``{parameter: (lo, hi)}``, SI).
+
+    Parameters
+    ----------
+    objective : str or callable
+        A series name (its value at ``t_end``: a state, an output, a quadrature such as
+        ``"cv.orifice.H_passed"``) or ``f(values) -> MX`` of ``{name: value}`` for ``outputs``.
+    constraints : sequence of (expression, lo, hi)
+        Each expression as ``objective``, kept within ``[lo, hi]``.
+    maximise : bool
+        Maximise (default) or minimise.
+    starts, polish, workers : int
+        ``starts`` Latin-hypercube points (plus the box centre) screened on ``workers``
+        processes; IPOPT from the ``polish`` best.
+    max_wall_s : float, optional
+        Wall-time bound of the whole run (IPOPT runs get what remains).
+
+    Returns
+    -------
+    OptimiseResult
+        The best design, every distinct local optimum, which bounds the optimum sits on.
+    """
+    names = list(design)
+    for n in names:
+        if n not in model.p_index:
+            raise ParameterError(f"optimise: '{n}' is not a parameter of the model; parameters: {model.dae.p_names}")
+    box = np.array([design[n] for n in names], float).reshape(-1, 2)
+    if np.any(~np.isfinite(box)) or np.any(box[:, 0] >= box[:, 1]):
+        raise ParameterError(f"optimise: every design bound needs finite lo < hi; got {dict(zip(names, box.tolist()))}")
+    for n, (a, b) in zip(names, box):
+        model.parameters({**(fixed or {}), n: a})
+        model.parameters({**(fixed or {}), n: b})
+    t0 = time.perf_counter()
+    wall = Deadline(max_wall_s)
+    with sigint_guard():
+        J, G = design_function(model, objective, names, t_end, fixed, outputs, constraints, rtol, atol, max_step)
+        sign = -1.0 if maximise else 1.0
+        X = np.vstack([box.mean(axis=1), latin_hypercube(starts, box[:, 0], box[:, 1], seed)])
+        f0 = screen(J, X, workers, wall) if len(X) > 1 else np.array([float(J(X[0]))])
+        order = np.argsort(np.where(np.isfinite(f0), sign * f0, np.inf))[:polish]
+        optima = [_polish(J, G, constraints, X[i], box, sign, max_iter, wall, names)
+                  for i in order if np.isfinite(f0[i]) and wall.remaining() > 0]
+    optima = _distinct([o for o in optima if o is not None], names, box, sign)
+    if not optima:
+        return OptimiseResult({}, math.nan, False, "no start could be optimised (wall time, or the model failed)",
+                              [], [], time.perf_counter() - t0, maximise, J, names, box)
+    best = optima[0]
+    return OptimiseResult(best.design, best.objective, best.success, best.status, best.on_bound, optima,
+                          time.perf_counter() - t0, maximise, J, names, box)
+
+
+def _polish(J, G, constraints, x0, box, sign, max_iter, wall: Deadline, names) -> DesignOptimum | None:
+    """IPOPT from ``x0`` (exact gradient, limited-memory Hessian); None if it produced no point."""
+    th = cs.MX.sym("x", len(x0))
+    nlp = {"x": th, "f": sign * J(th)}
+    opts = {"ipopt.max_iter": max_iter, "ipopt.hessian_approximation": "limited-memory", "ipopt.print_level": 0,
+            "print_time": False, "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-5}
+    if math.isfinite(wall.seconds):
+        opts["ipopt.max_wall_time"] = max(wall.remaining(), 1e-3)
+    args = {"x0": x0, "lbx": box[:, 0], "ubx": box[:, 1]}
+    if G is not None:
+        nlp["g"] = G(th)
+        args.update(lbg=[c[1] for c in constraints], ubg=[c[2] for c in constraints])
+    solver = cs.nlpsol("optimise", "ipopt", nlp, opts)
+    try:
+        with redirect_stdout(io.StringIO()):
+            sol = solver(**args)
+    except RuntimeError as exc:
+        raise_if_interrupted(exc)
+        return None
+    st = solver.stats()
+    x = np.clip(np.array(sol["x"]).ravel(), box[:, 0], box[:, 1])
+    span = box[:, 1] - box[:, 0]
+    on = [n for n, v, (a, b), s in zip(names, x, box, span) if min(v - a, b - v) <= 1e-6 * s]
+    return DesignOptimum(dict(zip(names, x.tolist())), float(sign * float(sol["f"])), st.get("return_status", "?"),
+                         bool(st.get("success", False)), on)
+
+
+def _distinct(optima: list[DesignOptimum], names, box, sign, tol: float = 1e-3) -> list[DesignOptimum]:
+    out: list[DesignOptimum] = []
+    span = box[:, 1] - box[:, 0]
+    for o in sorted(optima, key=lambda o: sign * o.objective):
+        x = np.array([o.design[n] for n in names])
+        if all(np.max(np.abs(x - np.array([q.design[n] for n in names])) / span) > tol for q in out):
+            out.append(o)
+    return out
+
+
+def verify_grid(J: cs.Function, names: Sequence[str], box: np.ndarray, n: int = 225, maximise: bool = True,
+                workers: int = 2) -> dict:
+    """Brute force: ``J`` on a full-factorial grid of about ``n`` points in ``box`` (rows lo, hi)."""
+    k = len(names)
+    m = max(2, int(math.ceil(n ** (1.0 / k))))
+    axes = [np.linspace(a, b, m) for a, b in box]
+    X = np.column_stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")])
+    f = screen(J, X, workers, Deadline(None))
+    ok = np.isfinite(f)
+    if not np.any(ok):
+        return {"grid_best_objective": None, "grid_best_design": None, "points": int(len(X)), "failed": int(len(X))}
+    i = int(np.nanargmax(np.where(ok, f, -np.inf)) if maximise else np.nanargmin(np.where(ok, f, np.inf)))
+    return {"grid_best_objective": float(f[i]), "grid_best_design": dict(zip(names, X[i].tolist())),
+            "points": int(len(X)), "failed": int(np.sum(~ok))}

@@ -1,0 +1,41 @@
+"""Design optimisation: maximum power transfer (a static source-resistor-load chain: the load
+takes most power at R_load = R_source), with a constraint that moves the optimum onto a bound,
+checked against a brute-force grid."""
+import numpy as np
+import pytest
+
+import pbc_bond
+from pbc_bond import ParameterError
+from pbc_bond.components.electrical import Circuit, Resistor, VoltageSource
+
+
+def _divider():
+    c = Circuit("divider")
+    c.add(VoltageSource("V", 2.0), "a", "0")
+    c.add(Resistor("Rs", 1.0), "a", "b")
+    c.add(Resistor("RL", 3.0), "b", "0")
+    return pbc_bond.Model(c)
+
+
+def test_maximum_power_transfer_and_the_grid_agree():
+    m = _divider()
+    r = pbc_bond.optimise(m, "RL.dissipated", {"RL.r": (0.1, 10.0)}, t_end=1.0, starts=4, workers=1)
+    # P = V^2 RL / (Rs + RL)^2, maximal (1 W) at RL = Rs = 1 ohm
+    assert r.success and r.design["RL.r"] == pytest.approx(1.0, rel=1e-4)
+    assert r.objective_value == pytest.approx(1.0, rel=1e-8) and r.on_bound == []
+    g = r.verify_grid(200, workers=1)
+    assert g["points"] >= 200 and g["failed"] == 0
+    assert r.objective_value >= g["grid_best_objective"] and g["grid_best_objective"] > 0.99
+
+
+def test_a_constraint_puts_the_optimum_on_it_and_bounds_are_reported():
+    m = _divider()
+    cap = lambda v: v["RL.P_in"]  # the load's power, at most 0.5 W
+    r = pbc_bond.optimise(m, "RL.dissipated", {"RL.r": (2.0, 10.0)}, t_end=1.0, outputs=["RL.P_in"],
+                          starts=3, workers=1)
+    assert r.design["RL.r"] == pytest.approx(2.0, abs=1e-6) and r.on_bound == ["RL.r"]
+    c = pbc_bond.optimise(m, "RL.dissipated", {"RL.r": (0.1, 10.0)}, t_end=1.0, outputs=["RL.P_in"],
+                          constraints=[(cap, 0.0, 0.5)], starts=3, workers=1)
+    assert c.objective_value == pytest.approx(0.5, rel=1e-6)
+    with pytest.raises(ParameterError, match="'R.x' is not a parameter"):
+        pbc_bond.optimise(m, "RL.dissipated", {"R.x": (0.1, 1.0)}, t_end=1.0)
