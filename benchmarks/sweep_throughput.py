@@ -40,17 +40,34 @@ def timed(model, points, fixed, executor, workers=None, parallel="serial") -> tu
             "events_per_s_incl_startup": n / r.wall_s, "failed": len(r.failed), "workers": r.workers}, r.values
 
 
+def l2_speedup(m, fixed) -> dict:
+    """The issue's check: L2 = 50..150 mm in 128 points on 1 and 2 worker processes."""
+    l2 = {"L2": np.linspace(0.05, 0.15, 128)}
+    one, v1 = timed(m, l2, fixed, "processes", 1)
+    two, v2 = timed(m, l2, fixed, "processes", 2)
+    return {"workers_1_wall_s": one["wall_s"], "workers_2_wall_s": two["wall_s"],
+            "speedup": one["wall_s"] / two["wall_s"], "identical": bool(np.array_equal(v1, v2, equal_nan=True)),
+            "failed": one["failed"]}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--points", type=int, default=1000)
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--skip-dask", action="store_true")
+    ap.add_argument("--only-l2", action="store_true", help="only the 128-point L2 sweep on 1 and 2 workers")
     a = ap.parse_args()
     m = pp.model()
     p = psig_to_pa(80)
     fixed = {"p_supply": p, "p_tank0": p}
+    # the machine is shared: the load average says whether a second core was free at all
+    out = {"cores": os.cpu_count(), "points": a.points, "load_average_at_start": os.getloadavg()[0]}
+    if a.only_l2:
+        out["L2_128"] = l2_speedup(m, fixed)
+        out["load_average_at_end"] = os.getloadavg()[0]
+        print(json.dumps(out, indent=2))
+        return
     pts = grid(a.points)
-    out = {"cores": os.cpu_count(), "points": a.points}
     out["serial"], ref = timed(m, pts, fixed, None)
     for k in (1, 2):
         out[f"processes_{k}"], vals = timed(m, pts, fixed, "processes", k)
@@ -64,12 +81,8 @@ def main() -> None:
             out["dask_2"], vals = timed(m, pts, fixed, client)
         out["dask_2"]["cluster_startup_s"] = cluster_s
         out["dask_2"]["max_rel_diff_vs_serial"] = float(np.nanmax(np.abs(vals / ref - 1)))
-    l2 = {"L2": np.linspace(0.05, 0.15, 128)}
-    one, v1 = timed(m, l2, fixed, "processes", 1)
-    two, v2 = timed(m, l2, fixed, "processes", 2)
-    out["L2_128"] = {"workers_1_wall_s": one["wall_s"], "workers_2_wall_s": two["wall_s"],
-                     "speedup": one["wall_s"] / two["wall_s"], "identical": bool(np.array_equal(v1, v2, equal_nan=True)),
-                     "failed": one["failed"]}
+    out["L2_128"] = l2_speedup(m, fixed)
+    out["load_average_at_end"] = os.getloadavg()[0]
     r1 = out["processes_1"]["events_per_s"]
     eff = out["processes_2"]["events_per_s"] / (2 * r1)
     out["projection_1e6_events"] = {
