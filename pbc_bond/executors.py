@@ -115,7 +115,7 @@ def _is_dask_client(obj) -> bool:
     return type(obj).__module__.split(".")[0] == "distributed" and hasattr(obj, "get_executor")
 
 
-def resolve(executor, payload: Payload, workers: int | None = None) -> Pool:
+def resolve(executor, payload: Payload | None, workers: int | None = None) -> Pool:
     """Turn ``executor`` (None, ``"serial"``, ``"processes"``, an Executor or a dask Client) into a Pool.
 
     ``"processes"`` starts ``workers`` (default: all cores) processes, each of which

@@ -157,7 +157,7 @@ def sweep(model: Model, points: Mapping[str, Sequence[float]], t_end: float, out
         executor = "processes" if n >= AUTO_PROCESSES_MIN_POINTS and (os.cpu_count() or 1) > 1 else "serial"
     if parallel not in ("serial", "map", "thread"):
         raise ParameterError(f"sweep: parallel must be serial|map|thread, not {parallel!r}")
-    payload = ex.Payload.of(F)
+    payload = None if executor in (None, "serial") else ex.Payload.of(F)
     t0 = time.perf_counter()
     pool = ex.resolve(executor, payload, workers)
     size = chunk_size or (n if pool.kind == "serial" and parallel != "serial"
@@ -181,8 +181,9 @@ def sweep(model: Model, points: Mapping[str, Sequence[float]], t_end: float, out
     wall = time.perf_counter() - t0
     failed.sort(key=lambda f: f[0])
     k = len(outputs)
-    res = SweepResult(np.column_stack(cols), np.zeros((n, k)), names, list(outputs), wall, pool.kind
-                      if pool.kind != "serial" else parallel, failed, pool.workers, pool.startup_s)
+    mode = parallel if pool.kind == "serial" else pool.kind
+    res = SweepResult(np.column_stack(cols), np.zeros((n, k)), names, list(outputs), wall, mode, failed,
+                      pool.workers, pool.startup_s)
     if trajectories:
         res.trajectories = Y.T.reshape(n, k, n_out)
         res.times = np.linspace(0.0, t_end, n_out)
