@@ -146,48 +146,43 @@ class Result:
             return self.series[name]
         except KeyError:
             pass
-        alias = self.catalog().get(name)
-        if alias is not None and alias.compute is not None:
-            return alias.compute(self)
+        alias = self.series_info().get(name)
+        if alias is not None and alias.source is not None:
+            return alias.sign * self.series[alias.source]
         import difflib
         close = difflib.get_close_matches(name, self.names, n=5)
         raise KeyError(f"no series '{name}' in this result; close names: {close}") from None
 
     def __contains__(self, name: str) -> bool:
-        return name in self.series or name in self.catalog()
+        return name in self.series or name in self.series_info()
 
     @property
     def names(self) -> list[str]:
         """Every series name: the bond-level and element series, then the aliases
-        (``C1.v``, ``L1.i``, ``v(out)``; see :mod:`pbc_bond.catalog`)."""
-        return list(self.catalog())
+        (``C1.v``, ``L1.i``, ``v(out)``; see :mod:`pbc_bond.series`)."""
+        return list(self.series_info())
 
-    def __getstate__(self) -> dict:  # the catalog holds closures: rebuilt after unpickling
-        state = dict(self.__dict__)
-        state.pop("_catalog", None)
-        return state
-
-    def catalog(self) -> dict:
-        """``{name: SeriesInfo(name, unit, description, compute)}`` for every series and alias."""
-        cached = self.__dict__.get("_catalog")
+    def series_info(self) -> dict:
+        """``{name: SeriesInfo(name, unit, description, source, sign)}`` for every series and alias."""
+        cached = self.__dict__.get("_series_info")
         if cached is None or cached[0] != len(self.series):
-            from .catalog import catalog
-            cached = (len(self.series), catalog(self.graph, list(self.series)))
-            self.__dict__["_catalog"] = cached
+            from .series import series_catalog
+            cached = (len(self.series), series_catalog(self.graph, list(self.series)))
+            self.__dict__["_series_info"] = cached
         return cached[1]
 
     def unit(self, name: str) -> str:
         """SI unit of a series or alias (``"?"`` where no element declares it)."""
         if name == "t":
             return "s"
-        if name not in self.catalog():
+        if name not in self.series_info():
             self[name]  # raises the KeyError with close names
-        return self.catalog()[name].unit
+        return self.series_info()[name].unit
 
     @property
     def units(self) -> dict[str, str]:
         """``{name: unit}`` for every name of :attr:`names`."""
-        return {n: i.unit for n, i in self.catalog().items()}
+        return {n: i.unit for n, i in self.series_info().items()}
 
     def _port_series(self, element: str, port: str, var: str, index: int | None) -> np.ndarray:
         from .graph import PortRef
@@ -303,17 +298,3 @@ class Result:
         if self.provenance:
             df.attrs["provenance"] = self.provenance
         return df
-
-    def to_xarray(self, names: Sequence[str] | None = None):
-        """An xarray Dataset on coordinate ``t`` with a ``units`` attribute per variable."""
-        try:
-            import xarray as xr
-        except ImportError:
-            raise ImportError("Result.to_xarray needs xarray: pip install xarray") from None
-        cols = self._columns(names)
-        ds = xr.Dataset({n: ("t", np.asarray(self[n], float), {"units": self.unit(n)}) for n in cols},
-                        coords={"t": ("t", np.asarray(self.t, float), {"units": "s"})})
-        if self.provenance:
-            import json
-            ds.attrs["provenance"] = json.dumps(self.provenance)
-        return ds
