@@ -49,7 +49,14 @@ class AnalogueComparison:
         return out
 
 
-def compare(t_end: float = 0.025, n_out: int = 5001, spice: bool = True, rtol: float = 1e-10) -> AnalogueComparison:
+#: the ngspice settings the analogue needs (a 1 us step bound through the vent's switching; the
+#: analogue's tiny charges need a tight abstol and no shunt conductance)
+SPICE_OPTIONS = {"max_step": 1e-6, "reltol": 1e-5, "rshunt": 1e15, "abstol": 1e-15}
+#: the first exchange cycle, where the comparison is made
+T_EXCHANGE = 0.025
+
+
+def compare(t_end: float = T_EXCHANGE, n_out: int = 5001, spice: bool = True, rtol: float = 1e-10) -> AnalogueComparison:
     """Run the three over ``[0, t_end]`` (default: the first exchange cycle, 25 ms)."""
     pn = simulate(pl.model(), t_end, n_out=n_out, rtol=rtol, atol=rtol)
     graph = pl.electrical_analogue()
@@ -60,8 +67,7 @@ def compare(t_end: float = 0.025, n_out: int = 5001, spice: bool = True, rtol: f
     t_vent = float(pn.t[np.argmax(frac >= 0)])
     cmp = AnalogueComparison(pn.t, pn, el, None, A, t_vent)
     if spice:
-        sr = run_ngspice(netlist(graph), t_end, t_end / (n_out - 1), max_step=1e-6, reltol=1e-5,
-                         rshunt=1e15, abstol=1e-15)
+        sr = run_ngspice(netlist(graph), t_end, t_end / (n_out - 1), **SPICE_OPTIONS)
         cmp.spice = sr
         s = cmp.series()
         for key in ("v", "P2", "P1"):

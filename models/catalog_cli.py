@@ -15,7 +15,7 @@ from pbc_bond.io import FIGURE_SUFFIXES, provenance
 from pbc_bond.registry import Quantity, catalog
 
 #: file types of a SPICE deck
-NETLIST_SUFFIXES = (".cir", ".sp", ".spice", ".net", ".txt")
+NETLIST_SUFFIXES = (".cir", ".sp", ".spice", ".net", ".cki")
 
 
 def _model_argument(parser) -> None:
@@ -68,7 +68,9 @@ def register_cli(sub) -> None:
     add_model_params(an)
     an.add_argument("--to", default="electrical", choices=("electrical", "mechanical_translation", "volume_flow"),
                     help="target domain")
-    output_option(an, "--netlist", NETLIST_SUFFIXES, "write the SPICE netlist of the (electrical) analogue here")
+    output_option(an, "--netlist", NETLIST_SUFFIXES, "write a standalone SPICE deck of the (electrical) analogue here "
+                                                     "(circuit, .tran over the model's time span, traces saved with "
+                                                     "wrdata to FILE with the suffix .data): `ngspice -b FILE` runs it alone")
     an.add_argument("--spice", action="store_true", help="pbc_lossless: run the analogue's netlist in ngspice too")
     output_option(an, "--plot", FIGURE_SUFFIXES, "pbc_lossless: PBC vs analogue (and boost) in natural units")
     an.set_defaults(func=analogue_main)
@@ -189,22 +191,26 @@ def _plot_run(entry, run, names, path: str) -> None:
 
 def analogue_main(args) -> int:
     from pbc_bond.analogue import analogue
-    from pbc_bond.spice import netlist
+    from pbc_bond.spice import write_deck
     entry = catalog().get(args.model)
     values = model_values(entry, args)
     if args.netlist and args.to != "electrical":
         raise UsageError("analogue: --netlist needs --to electrical")
     if (args.spice or args.plot) and (args.model != "pbc_lossless" or args.to != "electrical"):
         raise UsageError("analogue: --spice/--plot compare pbc_lossless with its electrical analogue")
+    t_end, options = float(values["t_end"]), {}
     if args.model == "pbc_lossless" and args.to == "electrical":
+        from . import analogue_comparison as ac
         from . import pbc_lossless as pl
         g = pl.electrical_analogue(values["geometry"])  # with the operating points the model documents
+        t_end, options = ac.T_EXCHANGE, ac.SPICE_OPTIONS
     else:
         g = analogue(entry.build(values), args.to)
     print(f"{g.name}: {len(g.elements)} elements, {len(g.bonds)} bonds in domain '{args.to}'")
     if args.netlist:
-        netlist(g).write(args.netlist)
-        print(f"netlist written to {args.netlist}")
+        path = write_deck(g, args.netlist, t_end=t_end, t_step=t_end / 2000, **options)
+        print(f"deck written to {path} (0..{t_end:g} s; `ngspice -b {path}` writes its traces to "
+              f"{path.with_suffix('.data').name})")
     if args.spice or args.plot:
         _lossless_comparison(args)
     return 0

@@ -90,6 +90,9 @@ def factorial_grid(entry: ModelEntry, items: Sequence[str], flag: str = "--param
         if len(parsed) == 2:
             axes[name] = [parsed[1]]
             continue
+        if p.choices:
+            raise ParameterError(f"{flag} {item!r}: '{name}' is an option ({'|'.join(p.choices)}): give one "
+                                 f"value, {name}=VALUE")
         lo, hi = (p.parse(x, entry.name) for x in parsed[1:3])
         axes[name] = list(np.linspace(lo, hi, parsed[3]))
     names = list(axes)
