@@ -118,7 +118,10 @@ REGISTRY.register(ModelEntry(
     derived={"dP_kPa": "tank pressure rise (kPa)", "E_reclaimed_J": "reclaimed energy, eq 29 (J)",
              "E_exhaust_J": "exhaust energy, eq 32 (J)", "H_check_valve_J": "enthalpy through the check valve (J)",
              "eta_pct": "efficiency, eq 34 (%)", "ledger_relative_closure": "energy ledger closure (1)"},
-    sweep=SweepSpec(_prototype_model, ("tank.p", "cv.orifice.H_passed"), _prototype_derive, rtol=1e-8, max_step=1e-3),
+    sweep=SweepSpec(_prototype_model, ("tank.p", "cv.orifice.H_passed"), _prototype_derive, rtol=1e-8, max_step=1e-3,
+                    objective="E_reclaimed_J", derive_uses=("p_tank0", "p_supply"),
+                    design_bounds={"L2": (0.0533, 0.1422),  # Table 3-3's range
+                                   "A_cv_max": (0.5e-6, 11.82e-6)}),  # up to the seat's cross-section
     # FMPy's CVode (BDF up to order 5, which the check-valve seat's stiff mode defeats now and then at
     # rtol 1e-9) runs the event to its end at 1e-10 with 2 us output intervals (the ball's contacts)
     export=ExportHints(tolerance=1e-10, intervals=200_000)))
@@ -170,7 +173,9 @@ REGISTRY.register(ModelEntry(
                 Quantity("cv.orifice.H_passed", "reclaimed enthalpy", "J")),
     derived={"E_exhaust_J": "exhaust energy, eq 14 (J)", "E_reclaimed_J": "reclaimed enthalpy, eq 17 (J)",
              "efficiency_pct": "efficiency (%)", "ledger_relative_closure": "energy ledger closure (1)"},
-    sweep=SweepSpec(_lossless_model, ("cv.orifice.H_passed",), _lossless_derive, rtol=1e-8),
+    sweep=SweepSpec(_lossless_model, ("cv.orifice.H_passed",), _lossless_derive, rtol=1e-8,
+                    objective="efficiency_pct", derive_uses=("p_exhaust",),
+                    design_bounds={"L1": (0.125, 0.35), "L2": (0.025, 0.035)}),  # Fig 2-9's map
     export=ExportHints(tolerance=1e-9)))
 
 

@@ -62,6 +62,100 @@ def register_cli(sub) -> None:
     output_option(mc, "--out", (".csv",), "write every sample (parameters and outputs) as CSV")
     output_option(mc, "--plot", FIGURE_SUFFIXES, "histograms of the outputs")
     mc.set_defaults(func=mc_main)
+    register_optimise(sub)
+
+
+def register_optimise(sub) -> None:
+    op = sub.add_parser("optimise", help="design optimisation: the best design of a model (IPOPT, exact "
+                                         "sensitivities, multistart)")
+    op.add_argument("model", metavar="MODEL")
+    op.add_argument("--design", required=True, metavar="NAME[=LO:HI],...",
+                    help="the design parameters, with their box (default: the range the model declares a builder "
+                         "can change, else the parameter's bounds)")
+    op.add_argument("--objective", default=None, help="the derived quantity to maximise (default: the model's)")
+    op.add_argument("--minimise", action="store_true", help="minimise instead")
+    op.add_argument("--param", action="append", default=[], metavar="NAME=VALUE", help="a fixed parameter")
+    op.add_argument("--starts", type=_positive_int, default=8, help="Latin-hypercube starts (plus the box centre)")
+    op.add_argument("--verify", action="store_true", help="also evaluate the objective on a brute-force grid of "
+                                                          "at least 200 points in the same box")
+    op.add_argument("--grid", type=_positive_int, default=225, help="points of the --verify grid (at least 200)")
+    op.add_argument("--workers", type=_positive_int, default=2, help="processes that screen the starts")
+    op.add_argument("--max-wall-s", type=float, default=600.0, help="wall-time bound of the optimisation")
+    op.add_argument("--json", action="store_true", help="print one JSON object")
+    op.set_defaults(func=optimise_main)
+
+
+def _design_box(entry, text: str) -> dict[str, tuple[float, float]]:
+    spec = entry.sweep
+    box = {}
+    for item in (t.strip() for t in text.split(",") if t.strip()):
+        name, sep, rng = item.partition("=")
+        p = entry.parameter(name.strip())
+        if sep:
+            lo, colon, hi = rng.partition(":")
+            if not colon:
+                raise UsageError(f"--design {item!r}: a box is NAME=LO:HI")
+            box[p.name] = (p.parse(lo, entry.name), p.parse(hi, entry.name))
+        elif p.name in spec.design_bounds:
+            box[p.name] = tuple(spec.design_bounds[p.name])
+        elif all(np.isfinite(p.bounds)):
+            box[p.name] = tuple(p.bounds)
+        else:
+            raise UsageError(f"--design {p.name}: give its box, {p.name}=LO:HI (its allowed range "
+                             f"{p.interval()} is not finite)")
+    if not box:
+        raise UsageError("--design needs at least one parameter name")
+    return box
+
+
+def optimise_main(args) -> int:
+    from pbc_bond.optimise import optimise
+    entry = catalog().get(args.model)
+    spec = entry.sweep
+    if spec is None:
+        raise UsageError(f"model '{entry.name}' has no compiled form for design studies (see `pbc-bond list-models`)")
+    if args.verify and args.grid < 200:
+        raise UsageError("--grid: --verify evaluates at least 200 points")
+    if not args.max_wall_s > 0:
+        raise UsageError("--max-wall-s must be positive")
+    fixed = dict(item.partition("=")[::2] for item in args.param)
+    values = entry.values(fixed)
+    box = _design_box(entry, args.design)
+    model = spec.model(values)
+    bad = [n for n in box if n not in model.p_index or n in spec.derive_uses]
+    if bad:
+        raise UsageError(f"--design: {', '.join(bad)} cannot be designed (fixed when the model is compiled, or read by "
+                         f"the objective as a constant); these can: "
+                         f"{', '.join(n for n in model.p_index if n not in spec.derive_uses)}")
+    objective = args.objective or spec.objective
+    known = spec.derive(model, {n: 1.0 for n in model.p_index}, {o: 1.0 for o in spec.outputs})
+    if objective not in known:
+        raise UsageError(f"--objective {objective!r}: model '{entry.name}' derives {', '.join(known)}")
+    params = {n: values[n] for n in model.p_index if n in values and n not in box}
+    expr = lambda out: spec.derive(model, params, out)[objective]
+    res = optimise(model, expr, box, spec.t_end(values), fixed=params, outputs=spec.outputs,
+                   maximise=not args.minimise, starts=args.starts, workers=args.workers, max_wall_s=args.max_wall_s,
+                   rtol=spec.rtol, atol=spec.rtol, max_step=spec.max_step)
+    out = {"model": entry.name, "design": res.design, "objective": objective, "objective_value": res.objective_value,
+           "maximise": not args.minimise, "box": {n: list(b) for n, b in box.items()}, "success": res.success,
+           "status": res.status, "on_bound": res.on_bound, "local_optima": [o.as_dict() for o in res.local_optima],
+           "wall_s": res.wall_s}
+    if args.verify:
+        grid = res.verify_grid(args.grid, args.workers)
+        out.update({"grid_best_objective": grid["grid_best_objective"], "grid_best_design": grid["grid_best_design"],
+                    "grid_points": grid["points"], "grid_failed": grid["failed"]})
+    out["provenance"] = provenance(entry.name, {"objective": objective, "box": out["box"]}, params)
+    if args.json:
+        print(json.dumps(out, indent=2, default=_json_default))
+        return 0
+    word = "maximum" if not args.minimise else "minimum"
+    print(f"{entry.name}: {word} of {objective} = {res.objective_value:.6g} at "
+          + ", ".join(f"{k} = {v:.6g}" for k, v in res.design.items())
+          + (f" (on the bound of {', '.join(res.on_bound)})" if res.on_bound else " (inside the box)")
+          + f"; {len(res.local_optima)} local optim{'um' if len(res.local_optima) == 1 else 'a'}, {res.wall_s:.1f} s")
+    if args.verify:
+        print(f"  brute-force grid of {out['grid_points']} points: best {out['grid_best_objective']:.6g}")
+    return 0
 
 
 def _executor(args):

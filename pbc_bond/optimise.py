@@ -157,14 +157,23 @@ def optimise(model: Model, objective: str | Expr, design: Mapping[str, tuple[flo
 
 
 def _polish(J, G, constraints, x0, box, sign, max_iter, wall: Deadline, names) -> DesignOptimum | None:
-    """IPOPT from ``x0`` (exact gradient, limited-memory Hessian); None if it produced no point."""
-    th = cs.MX.sym("x", len(x0))
-    nlp = {"x": th, "f": sign * J(th)}
+    """IPOPT from ``x0`` (exact gradient, limited-memory Hessian); None if it produced no point.
+
+    IPOPT works on the box mapped to ``[0, 1]`` and on the objective divided by its magnitude at
+    ``x0``: the design's parameters differ by orders of magnitude (a length, an area), and an
+    objective integrated at ``rtol`` 1e-8 cannot meet an absolute tolerance of 1e-8 on a value of
+    order 100, so the tolerance is relative (``1e-6``, acceptable ``1e-4``)."""
+    lo, span = box[:, 0], box[:, 1] - box[:, 0]
+    f0 = float(J(x0))
+    scale = abs(f0) if math.isfinite(f0) and f0 != 0 else 1.0
+    u = cs.MX.sym("u", len(x0))
+    th = lo + span * u
+    nlp = {"x": u, "f": sign * J(th) / scale}
     opts = {"ipopt.max_iter": max_iter, "ipopt.hessian_approximation": "limited-memory", "ipopt.print_level": 0,
-            "print_time": False, "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-5}
+            "print_time": False, "ipopt.tol": 1e-6, "ipopt.acceptable_tol": 1e-4, "ipopt.acceptable_iter": 5}
     if math.isfinite(wall.seconds):
         opts["ipopt.max_wall_time"] = max(wall.remaining(), 1e-3)
-    args = {"x0": x0, "lbx": box[:, 0], "ubx": box[:, 1]}
+    args = {"x0": (np.asarray(x0, float) - lo) / span, "lbx": 0.0, "ubx": 1.0}
     if G is not None:
         nlp["g"] = G(th)
         args.update(lbg=[c[1] for c in constraints], ubg=[c[2] for c in constraints])
@@ -176,11 +185,10 @@ def _polish(J, G, constraints, x0, box, sign, max_iter, wall: Deadline, names) -
         raise_if_interrupted(exc)
         return None
     st = solver.stats()
-    x = np.clip(np.array(sol["x"]).ravel(), box[:, 0], box[:, 1])
-    span = box[:, 1] - box[:, 0]
+    x = np.clip(lo + span * np.array(sol["x"]).ravel(), box[:, 0], box[:, 1])
     on = [n for n, v, (a, b), s in zip(names, x, box, span) if min(v - a, b - v) <= 1e-6 * s]
-    return DesignOptimum(dict(zip(names, x.tolist())), float(sign * float(sol["f"])), st.get("return_status", "?"),
-                         bool(st.get("success", False)), on)
+    return DesignOptimum(dict(zip(names, x.tolist())), float(sign * scale * float(sol["f"])),
+                         st.get("return_status", "?"), bool(st.get("success", False)), on)
 
 
 def _distinct(optima: list[DesignOptimum], names, box, sign, tol: float = 1e-3) -> list[DesignOptimum]:

@@ -147,6 +147,14 @@ class SweepSpec:
         Relative and absolute tolerance of the sweep's integrations.
     max_step : float, optional
         Step bound of the integrations.
+    objective : str
+        The derived quantity a design study maximises by default.
+    derive_uses : tuple of str
+        The parameters :attr:`derive` reads (a design study cannot vary them: the objective would
+        treat them as constants).
+    design_bounds : mapping
+        ``{parameter: (lo, hi)}`` (SI): the range a builder can change, the default box of a
+        design study (a parameter not listed uses its declared bounds, if finite).
     """
 
     model: Callable[[dict], object]
@@ -155,6 +163,9 @@ class SweepSpec:
     t_end: Callable[[Mapping], float] = _t_end
     rtol: float = 1e-8
     max_step: float | None = None
+    objective: str = ""
+    derive_uses: tuple[str, ...] = ()
+    design_bounds: Mapping[str, tuple[float, float]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)

@@ -200,15 +200,15 @@ def test_progress_callback_prints_reach_the_user_while_ipopt_log_is_captured(cap
     assert "EXIT" not in out and "EXIT" in r.log  # IPOPT's own log stays in FitResult.log
 
 
-@pytest.mark.parametrize("budget", [0.6, 2.0])
+@pytest.mark.parametrize("budget", [0.3, 0.6])
 def test_max_wall_s_bounds_the_whole_fit(budget):
     """Set-up, IPOPT and the covariance run all count; an integration running when the budget
     is spent is aborted.  A long experiment on a fine grid makes each evaluation slow (the fit
-    would take longer than both budgets)."""
+    takes about 2 s unbounded)."""
     import time
     m = _rlc()
-    ts = np.linspace(0.01, 4000.0, 20000)
-    exps = [Experiment("long", {}, 4000.0, [Measurement("C.q", np.full(ts.size, 0.5), 1e-3, "series", ts)])]
+    ts = np.linspace(0.01, 400.0, 4000)
+    exps = [Experiment("long", {}, 400.0, [Measurement("C.q", np.full(ts.size, 0.5), 1e-3, "series", ts)])]
     spec = {"R.r": (5.0, 0.1, 10.0), "L.m": (1.0, 0.05, 5.0), "C.c": (0.5, 0.05, 5.0)}
     t0 = time.perf_counter()
     r = fit(m, spec, exps, rtol=1e-12, atol=1e-12, max_wall_s=budget)
