@@ -267,6 +267,8 @@ class BondGraph:
             return PortRef(name, grown)
         if len(el.ports) == 1:
             return PortRef(name, next(iter(el.ports)))
+        if not el.ports:
+            raise ConnectionError_(f"element '{name}' ({el.kind}) has no ports: it cannot be bonded")
         raise ConnectionError_(
             f"element '{name}' has ports {list(el.ports)}; name one, e.g. '{name}.{next(iter(el.ports))}'"
         )

@@ -229,3 +229,11 @@ def test_an_empty_graph_is_named():
     from pbc_bond import BondGraphError
     with pytest.raises(BondGraphError, match=r"graph 'nothing' has no elements"):
         simulate(BondGraph("nothing"), 1.0)
+
+
+def test_bonding_an_element_without_ports_is_named():
+    from pbc_bond.components.signals import Relay
+    g = _rc()
+    g.add(Relay("relay", input=lambda v: v("C.q")))
+    with pytest.raises(BondConnectionError, match=r"'relay' \(relay\) has no ports"):
+        g.connect("relay", "j")
