@@ -370,6 +370,9 @@ class TF(_TwoPort):
     def drawn_law(self):
         return "m" if self.modulus is not None else None
 
+    def constant_modulus(self):
+        return self.value_of("m") if self.modulus is None else None
+
     def batch_signature(self):
         return None if self.modulus else ()
 
@@ -416,6 +419,9 @@ class GY(_TwoPort):
 
     def drawn_law(self):
         return "r" if self.modulus is not None else None
+
+    def constant_modulus(self):
+        return self.value_of("r") if self.modulus is None else None
 
     def batch_signature(self):
         return None if self.modulus else ()

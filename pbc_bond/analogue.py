@@ -139,7 +139,7 @@ def _is_tf_to_volume_flow(el: Element) -> bool:
     """A constant transformer from translation (p1) to volume flow (p2): a piston face."""
     ports = el.port_list()
     return (el.family is Family.TRANSFORMER and len(ports) == 2 and ports[0].domain is TRANSLATION
-            and ports[1].domain is VOLUME_FLOW and el.drawn_law() is None)
+            and ports[1].domain is VOLUME_FLOW and el.constant_modulus() is not None)
 
 
 def _reflect_mechanics(graph: BondGraph) -> BondGraph:
@@ -169,7 +169,7 @@ def _reflect_mechanics(graph: BondGraph) -> BondGraph:
             raise BondGraphError(
                 f"analogue: mechanical part {sorted(island)} meets {[str(o) for o in other]} other than "
                 "through transformers to the volume-flow domain; it cannot be reflected")
-        moduli = [graph.elements[t.element].value_of("m") for t in tfs]
+        moduli = [graph.elements[t.element].constant_modulus() for t in tfs]
         A = moduli[0]
         if any(str(m) != str(A) for m in moduli[1:]):
             raise BondGraphError(f"analogue: mechanical part {sorted(island)} sits behind transformers of "

@@ -295,6 +295,7 @@ class Element:
     :meth:`reflected`             :func:`pbc_bond.analogue.analogue`     refused
     :meth:`analogue_part`         analogues (multibond elements)         None (keep the law)
     :meth:`operating_point`       analogue rules                         None
+    :meth:`constant_modulus`      analogues (reflection through a TF)    None
     :attr:`DOMAIN_ATTRIBUTES`     :meth:`copy` (``domain=``)             ``()``
     :meth:`drawn_law`             :func:`pbc_bond.draw.element_label`    None
     :attr:`label_units`           drawings                               True
@@ -502,6 +503,12 @@ class Element:
     def operating_point(self) -> tuple | None:
         """The element's own operating point ``(p, T)`` for analogues (a gas volume's state
         at t = 0, a reservoir's pressure); None (the default) if it has none."""
+        return None
+
+    def constant_modulus(self) -> ParamValue | None:
+        """A transformer's or gyrator's modulus if it is constant (a parameter), None if it
+        is modulated or the element has none (the default).  Analogues reflect mechanics
+        through constant transformers only."""
         return None
 
     # ---------------------------------------------------------------- SPICE hooks
