@@ -250,6 +250,9 @@ def test_default_hooks_are_declared_with_neutral_answers():
     assert el.grow_port() is None and el.operating_point() is None and el.spice_wiring() is None
     assert Element.drawn_law(el) is None and Element.analogue_part(el, None) is None
     assert el.scope == () and Element.DOMAIN_ATTRIBUTES == ()
+    from pbc_bond.components.generic import GY, MTF, TF
+    assert el.constant_modulus() is None and TF("t", m=2.0).constant_modulus() == 2.0
+    assert GY("g", r=3.0).constant_modulus() == 3.0 and MTF("m", lambda v: v("t")).constant_modulus() is None
 
 
 def test_law_context_lists_the_whole_vocabulary_the_engine_offers():
