@@ -130,8 +130,11 @@ class Bounds(tuple):
         return bool(lo_ok and hi_ok and not (self.nonzero and value == 0))
 
     def __str__(self) -> str:
+        """The interval, e.g. ``(0, inf)`` or ``[0, 1]`` (an infinite end is always open)."""
         lo, hi = self
-        text = f"{'(' if self.open[0] else '['}{lo:g}, {hi:g}{')' if self.open[1] else ']'}"
+        left = "(" if self.open[0] or lo == -math.inf else "["
+        right = ")" if self.open[1] or hi == math.inf else "]"
+        text = f"{left}{lo:g}, {hi:g}{right}"
         return text + " except 0" if self.nonzero else text
 
     def __repr__(self) -> str:

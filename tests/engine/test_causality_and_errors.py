@@ -168,7 +168,7 @@ def _rc(**over):
     (lambda: _rc(r=0.0), None, "R.r"),  # R is flow-out on this 1-junction: the law divides by r
 ])
 def test_impossible_zeros_are_refused_before_integrating(build, params, culprit):
-    with pytest.raises(ParameterError, match=rf"'{culprit}' = 0 .*outside its allowed range \(0, inf\]"):
+    with pytest.raises(ParameterError, match=rf"'{culprit}' = 0 .*outside its allowed range \(0, inf\)"):
         simulate(build(), 1.0, params=params)
 
 
@@ -179,7 +179,7 @@ def test_zero_inertance_transformer_modulus_and_temperature_are_refused_by_name(
     g = BondGraph("rl")
     g.add(Se("V", e=1.0), R("R", r=1.0), I("L", m=0.0), One("j"))
     g.connect("V", "j"); g.connect("j", "R"); g.connect("j", "L")
-    with pytest.raises(ParameterError, match=r"'L.m' = 0 .*\(0, inf\]"):
+    with pytest.raises(ParameterError, match=r"'L.m' = 0 .*\(0, inf\)"):
         simulate(g, 1.0)
     for two_port in (TF("T", m=0.0), GY("T", r=0.0)):
         h = BondGraph("tf")
@@ -191,7 +191,7 @@ def test_zero_inertance_transformer_modulus_and_temperature_are_refused_by_name(
     f.add(PressureSource("src", p=2e5, T=0.0), Orifice("o", area=1e-6),
           GasVolume("V", ("in",), V0=1e-6, p0=1e5, T0=293.0))
     f.connect("src", "o.a"); f.connect("o.b", "V.in")
-    with pytest.raises(ParameterError, match=r"'src.T' = 0 K .*\(0, inf\]"):
+    with pytest.raises(ParameterError, match=r"'src.T' = 0 K .*\(0, inf\)"):
         simulate(f, 1e-3)
 
 
@@ -209,10 +209,10 @@ def test_a_zero_resistance_that_no_law_divides_by_is_allowed():
 
 def test_bounds_say_open_or_closed():
     from pbc_bond.element import NONZERO, POSITIVE, Bounds, Parameter
-    assert str(POSITIVE) == "(0, inf]" and not POSITIVE.admits(0.0) and POSITIVE.admits(1e-300)
+    assert str(POSITIVE) == "(0, inf)" and not POSITIVE.admits(0.0) and POSITIVE.admits(1e-300)
     assert str(Bounds(0, 1)) == "[0, 1]" and Bounds(0, 1).admits(0.0) and Bounds(0, 1).admits(1.0)
     assert not Bounds(0, 1, open=(False, True)).admits(1.0)
-    assert not NONZERO.admits(0.0) and NONZERO.admits(-2.0) and str(NONZERO) == "[-inf, inf] except 0"
+    assert not NONZERO.admits(0.0) and NONZERO.admits(-2.0) and str(NONZERO) == "(-inf, inf) except 0"
     assert not POSITIVE.admits(float("nan"))
     p = Parameter("x", 1.0, "m", (0.0, 2.0))
     assert isinstance(p.bounds, Bounds) and p.bounds.open == (False, False) and tuple(p.bounds) == (0.0, 2.0)
