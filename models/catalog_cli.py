@@ -15,7 +15,7 @@ from pbc_bond.io import FIGURE_SUFFIXES, provenance
 from pbc_bond.registry import Quantity, catalog
 
 #: file types of a SPICE deck
-NETLIST_SUFFIXES = (".cir", ".sp", ".spice", ".net", ".txt")
+NETLIST_SUFFIXES = (".cir", ".sp", ".spice", ".net", ".cki")
 
 
 def _model_argument(parser) -> None:
@@ -53,15 +53,38 @@ def register_cli(sub) -> None:
     dr.add_argument("--params", type=_non_negative_int, default=2, help="parameter values shown per element")
     dr.set_defaults(func=draw_main)
 
+    ex = sub.add_parser("export", help="export a model as an FMI 3.0 Model-Exchange FMU: pbc-bond export MODEL --fmu F.fmu")
+    _model_argument(ex)
+    add_model_params(ex)
+    output_option(ex, "--fmu", (".fmu",), "the FMU file to write", required=True)
+    ex.add_argument("--tolerance", type=_positive_float, default=None,
+                    help="relative tolerance of the FMU's default experiment (default: the one the model runs with)")
+    ex.add_argument("--output-interval", type=_positive_float, default=None, metavar="S",
+                    help="the default experiment's output interval (default: the model's hint, e.g. t_end/40000)")
+    ex.set_defaults(func=export_main)
+
     an = sub.add_parser("analogue", help="emit a model's analogue graph in another domain (and its netlist)")
     _model_argument(an)
     add_model_params(an)
     an.add_argument("--to", default="electrical", choices=("electrical", "mechanical_translation", "volume_flow"),
                     help="target domain")
-    output_option(an, "--netlist", NETLIST_SUFFIXES, "write the SPICE netlist of the (electrical) analogue here")
+    output_option(an, "--netlist", NETLIST_SUFFIXES, "write a standalone SPICE deck of the (electrical) analogue here "
+                                                     "(circuit, .tran over the model's time span, traces saved with "
+                                                     "wrdata to FILE with the suffix .data): `ngspice -b FILE` runs it alone")
     an.add_argument("--spice", action="store_true", help="pbc_lossless: run the analogue's netlist in ngspice too")
     output_option(an, "--plot", FIGURE_SUFFIXES, "pbc_lossless: PBC vs analogue (and boost) in natural units")
     an.set_defaults(func=analogue_main)
+
+
+def _positive_float(text: str) -> float:
+    import argparse
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (x > 0 and math.isfinite(x)):
+        raise argparse.ArgumentTypeError(f"{x} must be a positive number")
+    return x
 
 
 def _non_negative_int(text: str) -> int:
@@ -168,22 +191,26 @@ def _plot_run(entry, run, names, path: str) -> None:
 
 def analogue_main(args) -> int:
     from pbc_bond.analogue import analogue
-    from pbc_bond.spice import netlist
+    from pbc_bond.spice import write_deck
     entry = catalog().get(args.model)
     values = model_values(entry, args)
     if args.netlist and args.to != "electrical":
         raise UsageError("analogue: --netlist needs --to electrical")
     if (args.spice or args.plot) and (args.model != "pbc_lossless" or args.to != "electrical"):
         raise UsageError("analogue: --spice/--plot compare pbc_lossless with its electrical analogue")
+    t_end, options = float(values["t_end"]), {}
     if args.model == "pbc_lossless" and args.to == "electrical":
+        from . import analogue_comparison as ac
         from . import pbc_lossless as pl
         g = pl.electrical_analogue(values["geometry"])  # with the operating points the model documents
+        t_end, options = ac.T_EXCHANGE, ac.SPICE_OPTIONS
     else:
         g = analogue(entry.build(values), args.to)
     print(f"{g.name}: {len(g.elements)} elements, {len(g.bonds)} bonds in domain '{args.to}'")
     if args.netlist:
-        netlist(g).write(args.netlist)
-        print(f"netlist written to {args.netlist}")
+        path = write_deck(g, args.netlist, t_end=t_end, t_step=t_end / 2000, **options)
+        print(f"deck written to {path} (0..{t_end:g} s; `ngspice -b {path}` writes its traces to "
+              f"{path.with_suffix('.data').name})")
     if args.spice or args.plot:
         _lossless_comparison(args)
     return 0
@@ -210,4 +237,26 @@ def draw_main(args) -> int:
     d = draw(g, layout=args.layout, params=args.params, title=f"{args.model} ({g.name})")
     d.save(args.out)
     print(f"{args.out}: {len(g.elements)} elements, {len(g.bonds)} bonds, layout {d.layout}")
+    return 0
+
+
+def export_main(args) -> int:
+    import fmpy
+    from pbc_bond.fmu import export_fmu
+    entry = catalog().get(args.model)
+    values = model_values(entry, args)
+    graph = entry.build(values)
+    t_end = float(values["t_end"])
+    tolerance = args.tolerance or entry.export.tolerance
+    interval = args.output_interval or t_end / entry.export.intervals
+    path = export_fmu(graph, args.fmu, t_end=t_end, tolerance=tolerance, name=entry.name, output_interval=interval)
+    md = fmpy.read_model_description(str(path))
+    n_par = sum(v.causality == "parameter" for v in md.modelVariables)
+    n_out = sum(v.causality == "output" for v in md.modelVariables)
+    step = md.defaultExperiment.stepSize
+    print(f"{path}: FMI {md.fmiVersion} Model Exchange, {len(md.derivatives)} "
+          f"states, {n_par} tunable parameters, {n_out} outputs (the CSV columns of `pbc-bond run {entry.name} "
+          f"--csv`), default experiment 0..{t_end:g} s")
+    print(f"run it: fmpy.simulate_fmu({str(path)!r}, output_interval={float(step):.3g})  (FMPy's CVode takes at most "
+          f"500 steps per output interval; rtol {md.defaultExperiment.tolerance})")
     return 0

@@ -19,7 +19,7 @@ What the FMU carries, and how
   FMU export does not support quadratures).
 * **Outputs**: the names of the columns of :meth:`pbc_bond.result.Result.to_csv` (states,
   bond efforts and flows, powers, stored and dissipated energies, element outputs and the
-  aliases of :mod:`pbc_bond.catalog`), with units; ``outputs`` selects some.
+  aliases of :mod:`pbc_bond.series`), with units; ``outputs`` selects some.
 * **Events** (``ctx.event`` state resets, e.g. a floor impact): ``DaeBuilder.when`` with
   ``reinit``, for indicators crossing downwards (``direction=-1``) or upwards (``+1``); the
   condition also asks the indicator to be moving in the crossing direction, so that a reset
@@ -41,6 +41,7 @@ initial unknowns.
 """
 from __future__ import annotations
 
+import json
 import math
 import os
 import re
@@ -55,7 +56,7 @@ from pathlib import Path
 import casadi as cs
 import numpy as np
 
-from .catalog import SeriesInfo, catalog
+from .series import SeriesInfo, series_catalog
 from .errors import FMUExportError
 
 
@@ -105,10 +106,6 @@ class _Spec:
     param_info: dict[str, tuple[str, str, tuple[float, float]]]  # name -> (unit, doc, bounds)
     nominals: dict[str, float]  # state or quadrature name -> nominal magnitude
 
-    @property
-    def param_index(self) -> dict[str, int]:
-        return {n: i for i, n in enumerate(self.model.dae.p_names)}
-
 
 def _check_parameter_output(d, name: str, k: int) -> None:
     """An output named like a parameter must be that parameter (an orifice's constant area)."""
@@ -151,9 +148,10 @@ def _parameter_info(model) -> dict[str, tuple[str, str, tuple[float, float]]]:
     return info
 
 
-def pilot_nominals(model, values: np.ndarray, t_end: float, tolerance: float) -> dict[str, float]:
-    """Nominal magnitudes of the states and quadratures: their largest |value| over a pilot
-    ``simulate`` to ``t_end``.
+def pilot_run(model, values: np.ndarray, t_end: float, tolerance: float) -> tuple[dict[str, float], int]:
+    """Nominal magnitudes of the states and quadratures (their largest |value| over a pilot
+    ``simulate`` to ``t_end``), and the number of integrator steps the pilot took (0 if it
+    failed).
 
     An FMU importer sets the absolute tolerance of each state to ``rtol * nominal`` (FMPy
     does); the engine's nominals come from initial values (a capacitor starting empty gets its
@@ -167,14 +165,23 @@ def pilot_nominals(model, values: np.ndarray, t_end: float, tolerance: float) ->
         r = simulate(model, t_end, n_out=201, params=dict(zip(d.p_names, values)), rtol=tolerance,
                      atol=tolerance)
     except SolverError:
-        return {}
+        return {}, 0
     out = {}
     for n in (*d.x_names, *d.q_names):
         if n in r.series:
             peak = float(np.max(np.abs(r.series[n])))
             if np.isfinite(peak) and peak > 0:
                 out[n] = peak
-    return out
+    return out, int(r.stats.get("nsteps", 0))
+
+
+def output_interval_for(t_end: float, pilot_steps: int) -> float:
+    """The output interval an importer should use: FMPy's CVode takes at most 500 steps per
+    output interval, and its finite-difference Jacobian needs several times the engine's steps
+    where the model is locally stiff (the boost converter's switching edge fails with
+    ``t_end/8000`` after 308 000 pilot steps; the prototype's ball contact near 40 ms with
+    ``t_end/1000`` after a few thousand): ``t_end / max(40000, steps / 8)``."""
+    return t_end / max(40_000, math.ceil(pilot_steps / 8))
 
 
 def _check_exportable(model) -> None:
@@ -195,7 +202,7 @@ def _check_exportable(model) -> None:
 
 def _select_outputs(model, outputs: Sequence[str] | None) -> list[SeriesInfo]:
     import difflib
-    cat = catalog(model.graph, series_names(model.dae))
+    cat = series_catalog(model.graph, series_names(model.dae))
     if outputs is None:
         return list(cat.values())
     chosen = []
@@ -229,9 +236,10 @@ def _build(spec: _Spec, name: str, t_end: float, tolerance: float) -> cs.DaeBuil
         dae.eq(dae.der(dae.var(n)), ode[k] / scales[k])
     q_mx = _quadratures(dae, d, quad, spec.nominals)
     values = _named_values(d, x_mx, q_mx, y)
+    param_index = {n: i for i, n in enumerate(d.p_names)}
     for info in spec.outputs:
-        if info.name in spec.param_index:
-            _check_parameter_output(d, info.name, spec.param_index[info.name])
+        if info.name in param_index:
+            _check_parameter_output(d, info.name, param_index[info.name])
             continue  # the tunable parameter of that name carries the value
         expr = values[info.name] if info.source is None else info.sign * values[info.source]
         opts = {"description": info.description}
@@ -345,10 +353,14 @@ def _in_directory(path: str):
 
 
 def complete_model_description(xml_path: str, units: set[str], provenance: Mapping | None = None) -> None:
-    """Make casadi's ``modelDescription.xml`` pass FMPy's validation (see the module docstring)
-    and name what generated it (``generationTool``, ``description``)."""
+    """Make casadi's ``modelDescription.xml`` pass FMPy's validation (see the module docstring),
+    name what generated it (``generationTool``, ``description``) and give the default
+    experiment the output interval of the provenance's options (``stepSize``)."""
     tree = ET.parse(xml_path)
     root = tree.getroot()
+    experiment = root.find("DefaultExperiment")
+    if provenance and experiment is not None and provenance["options"].get("output_interval"):
+        experiment.set("stepSize", repr(float(provenance["options"]["output_interval"])))
     root.set("variableNamingConvention", "flat")
     if provenance:
         root.set("generationTool", f"pbc-bond {provenance['pbc_bond']} (casadi {provenance['casadi']} DaeBuilder)")
@@ -388,9 +400,31 @@ def _identifier(name: str) -> str:
     return ident if re.match(r"[A-Za-z_]", ident) else f"m_{ident}"
 
 
+def _generate(dae: cs.DaeBuilder, ident: str, units: set[str], prov: Mapping) -> bytes:
+    """Generate, complete, compile and pack the FMU in a private directory; its bytes."""
+    work = tempfile.mkdtemp(prefix="pbc_bond_fmu_")
+    try:
+        with _in_directory(work):
+            try:
+                files = dae.export_fmu({"no_warning": True})
+                complete_model_description(os.path.join(work, "modelDescription.xml"), units, prov)
+                with open(os.path.join(work, "provenance.json"), "w") as fh:  # private scratch file
+                    json.dump(prov, fh, indent=1)
+                files["provenance.json"] = PROVENANCE_FILE
+                files = dae.compile_fmu(files, {"include_dirs": [fmi_headers()]})
+                packed = dae.pack_fmu(files, {"path": os.path.join(work, f"{ident}.fmu")})
+            except RuntimeError as exc:
+                raise FMUExportError(f"casadi could not build the FMU of '{prov['model']}': "
+                                     f"{str(exc).strip().splitlines()[-1][:300]}") from None
+        with open(packed, "rb") as fh:
+            return fh.read()
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
 def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
                outputs: Sequence[str] | None = None, t_end: float = 1.0, tolerance: float = 1e-8,
-               name: str | None = None) -> Path:
+               name: str | None = None, output_interval: float | None = None) -> Path:
     """Write an FMI 3.0 Model-Exchange FMU of a bond graph; returns its path.
 
     Parameters
@@ -409,6 +443,9 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
         Relative tolerance of the default experiment.
     name : str, optional
         Model identifier (default: the graph's name, made a C identifier).
+    output_interval : float, optional
+        The default experiment's ``stepSize`` (s): the output interval an importer should use
+        (default: :func:`output_interval_for` the pilot run's steps).
 
     Notes
     -----
@@ -430,7 +467,6 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
     OutputPathError
         A bad ``path``.
     """
-    import json
     from .io import check_output_path, provenance, write_bytes
     target = check_output_path(path, (".fmu",), what="export_fmu(path)")
     if not (t_end > 0 and math.isfinite(t_end)):
@@ -438,30 +474,15 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
     model = _as_model(model_or_graph)
     _check_exportable(model)
     values = np.asarray(model.parameters(params), float)
-    spec = _Spec(model, values, _select_outputs(model, outputs), _parameter_info(model),
-                 pilot_nominals(model, values, t_end, tolerance))
+    nominals, steps = pilot_run(model, values, t_end, tolerance)
+    spec = _Spec(model, values, _select_outputs(model, outputs), _parameter_info(model), nominals)
+    interval = output_interval if output_interval is not None else output_interval_for(t_end, steps)
     ident = _identifier(name or model.graph.name)
     dae = _build(spec, ident, t_end, tolerance)
     units = {u for u in (_fmi_unit(i.unit) for i in spec.outputs) if u}
     units |= {u for u in (_fmi_unit(i[0]) for i in spec.param_info.values()) if u}
-    prov = provenance(model.graph.name, {"t_end": t_end, "tolerance": tolerance, "fmi": "3.0 model exchange"},
+    prov = provenance(model.graph.name, {"t_end": t_end, "tolerance": tolerance, "output_interval": interval,
+                                         "fmi": "3.0 model exchange"},
                       dict(zip(model.dae.p_names, values)))
-    work = tempfile.mkdtemp(prefix="pbc_bond_fmu_")
-    try:
-        with _in_directory(work):
-            try:
-                files = dae.export_fmu({"no_warning": True})
-                complete_model_description(os.path.join(work, "modelDescription.xml"), units, prov)
-                with open(os.path.join(work, "provenance.json"), "w") as fh:
-                    json.dump(prov, fh, indent=1)
-                files["provenance.json"] = PROVENANCE_FILE
-                files = dae.compile_fmu(files, {"include_dirs": [fmi_headers()]})
-                packed = dae.pack_fmu(files, {"path": os.path.join(work, f"{ident}.fmu")})
-            except RuntimeError as exc:
-                raise FMUExportError(f"casadi could not build the FMU of '{model.graph.name}': "
-                                     f"{str(exc).strip().splitlines()[-1][:300]}") from None
-        with open(packed, "rb") as fh:
-            write_bytes(target, fh.read(), what="export_fmu(path)")
-    finally:
-        shutil.rmtree(work, ignore_errors=True)
+    write_bytes(target, _generate(dae, ident, units, prov), what="export_fmu(path)")
     return target
