@@ -131,8 +131,11 @@ class Bounds(tuple):
         return bool(lo_ok and hi_ok and not (self.nonzero and value == 0))
 
     def __str__(self) -> str:
+        """The interval, e.g. ``(0, inf)`` or ``[0, 1]`` (an infinite end is always open)."""
         lo, hi = self
-        text = f"{'(' if self.open[0] else '['}{lo:g}, {hi:g}{')' if self.open[1] else ']'}"
+        left = "(" if self.open[0] or lo == -math.inf else "["
+        right = ")" if self.open[1] or hi == math.inf else "]"
+        text = f"{left}{lo:g}, {hi:g}{right}"
         return text + " except 0" if self.nonzero else text
 
     def __repr__(self) -> str:
@@ -296,6 +299,7 @@ class Element:
     :meth:`reflected`             :func:`pbc_bond.analogue.analogue`     refused
     :meth:`analogue_part`         analogues (multibond elements)         None (keep the law)
     :meth:`operating_point`       analogue rules                         None
+    :meth:`constant_modulus`      analogues (reflection through a TF)    None
     :attr:`DOMAIN_ATTRIBUTES`     :meth:`copy` (``domain=``)             ``()``
     :meth:`drawn_law`             :func:`pbc_bond.draw.element_label`    None
     :attr:`label_units`           drawings                               True
@@ -506,6 +510,12 @@ class Element:
     def operating_point(self) -> tuple | None:
         """The element's own operating point ``(p, T)`` for analogues (a gas volume's state
         at t = 0, a reservoir's pressure); None (the default) if it has none."""
+        return None
+
+    def constant_modulus(self) -> ParamValue | None:
+        """A transformer's or gyrator's modulus if it is constant (a parameter), None if it
+        is modulated or the element has none (the default).  Analogues reflect mechanics
+        through constant transformers only."""
         return None
 
     # ---------------------------------------------------------------- SPICE hooks
