@@ -1,4 +1,5 @@
-"""``pbc-bond fit``: fit the prototype's uncertain parameters to Table 3-3 with IPOPT."""
+"""``pbc-bond fit`` (IPOPT on the printed model's uncertain parameters) and ``pbc-bond calibrate``
+(the actuator-piston model fitted to the measurements, :mod:`pbc_bond.models.calibration`)."""
 from __future__ import annotations
 
 import json
@@ -18,6 +19,20 @@ def register_cli(sub) -> None:
     f.add_argument("--json", action="store_true")
     f.add_argument("--quiet", action="store_true")
     f.set_defaults(func=main)
+
+    c = sub.add_parser("calibrate", help="calibrate the prototype (actuator piston) to the measurements: "
+                       "multistart search, leave-one-row-out CV, 70 psig hold-out")
+    c.add_argument("--starts", type=int, default=16, help="space-filling starts (default 16)")
+    c.add_argument("--polish", type=int, default=2, help="starts polished by the simplex (default 2)")
+    c.add_argument("--max-evals", type=int, default=100, help="simplex evaluations per polish (default 100)")
+    c.add_argument("--workers", type=int, default=1, help="threads evaluating the starts (default 1)")
+    c.add_argument("--max-wall-s", type=float, default=540.0,
+                   help="wall-time budget in s (default 540); a stage cut short is reported as not converged")
+    c.add_argument("--no-jit", action="store_true", help="do not compile the model with gcc")
+    c.add_argument("--plot", default=None, help="measured vs calibrated vs thesis Sim vs b-only fit, to this file")
+    c.add_argument("--json", action="store_true")
+    c.add_argument("--quiet", action="store_true")
+    c.set_defaults(func=calibrate_main)
 
 
 def main(args) -> int:
@@ -51,4 +66,34 @@ def main(args) -> int:
     if e["all"] is not None:
         print(f"mean |(Exp-Sim)/Sim| after the fit: recommended {e['recommended']:.2f} % (thesis 4.04 %), "
               f"all {e['all']:.2f} % (thesis 12.05 %)")
+    return 0 if out["success"] else 1
+
+
+def calibrate_main(args) -> int:
+    from . import calibration as cal
+    for flag, v in (("--starts", args.starts), ("--polish", args.polish), ("--max-evals", args.max_evals),
+                    ("--workers", args.workers)):
+        if v < 1:
+            print(f"pbc-bond calibrate: {flag} must be at least 1, not {v}", file=sys.stderr)
+            return 2
+    say = None if (args.quiet or args.json) else (lambda s: print(s, file=sys.stderr, flush=True))
+    c = cal.calibrate(starts=args.starts, polish=min(args.polish, args.starts), max_evals=args.max_evals,
+                      max_wall_s=args.max_wall_s, workers=args.workers, jit=not args.no_jit, progress=say)
+    out = cal.report(c)
+    if args.plot:
+        cal.figure(c, cal.b_only_rises(jit=not args.no_jit), path=args.plot)
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0 if out["success"] else 1
+    print(f"status: {out['status']}, {out['wall_s']:.0f} s, {out['evaluations']} model evaluations")
+    for n in out["params"]:
+        ci = out["ci95"][n]
+        print(f"  {n} = {out['estimate'][n]:.5g}" + (f"  (95 % CI {ci[0]:.4g} .. {ci[1]:.4g})" if ci else ""))
+    e, v = out["mean_abs_err_vs_exp_pct"], out["cv_mean_abs_err_pct"]
+    fmt = lambda x: "n/m" if x is None else f"{x:.2f} %"
+    print(f"mean |(Exp-Sim)/Sim|: fitted {fmt(e['recommended'])} recommended, {fmt(e['all'])} all "
+          f"(thesis 4.04 %, 12.05 %); cross-validated {fmt(v['recommended'])}, {fmt(v['all'])}; "
+          f"70 psig hold-out {fmt(out['holdout_70psig_mean_abs_err_pct'])}")
+    if args.plot:
+        print(f"plot written to {args.plot}")
     return 0 if out["success"] else 1

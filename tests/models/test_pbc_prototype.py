@@ -163,3 +163,20 @@ def test_table33_per_row_supply_json(capsys):
         assert r["err_meaningful"] == (r["err_pct"] is not None)
         assert r["abs_err_rel_exp_pct"] == pytest.approx(100 * abs(r["exp_kPa"] - r["dP_kPa"]) / r["exp_kPa"])
     assert set(out["mean_abs_err_rel_exp_pct"]) == {"recommended", "all"}
+
+
+def test_piston_exhaust_holds_the_drive_up_and_flattens_the_L2_trend():
+    """Option exhaust="piston": the supply drives the actuator's piston through the exhaust
+    chamber, so the exhaust pressure stays up while it drains, and the long-L2 row reclaims
+    nearly as much as the middle one (the fixed chamber loses most of it there)."""
+    opt = pp.PrototypeOptions(exhaust="piston")
+    fixed_long, fixed_mid = pp.run_event(SUPPLY, 0.1422), pp.run_event(SUPPLY, 0.0914)
+    long_, mid = pp.run_event(SUPPLY, 0.1422, options=opt), pp.run_event(SUPPLY, 0.0914, options=opt)
+    i = int(np.searchsorted(mid.result.t, 0.1))
+    assert mid.result["exhaust.p"][i] > fixed_mid.result["exhaust.p"][i] + 100e3
+    assert long_.dP_tank / mid.dP_tank > 0.8 > 2 * fixed_long.dP_tank / fixed_mid.dP_tank
+    for ev in (long_, mid):
+        assert ev.ledger.relative_closure <= 1e-6
+    assert mid.result["piston.z"].max() < 0.1524  # stopped within its stroke
+    with pytest.raises(ParameterError, match="exhaust='piston' needs a solenoid path"):
+        pp.build(pp.PrototypeOptions(exhaust="piston", drive="eq3"))
