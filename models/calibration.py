@@ -17,9 +17,10 @@ bounds) is evaluated first and the best few are polished by a bounded Nelder-Mea
 changes, which is where the optimum lies).  :func:`multistart` is the one place that does this;
 the engine's ``fit(..., strategy="multistart")`` can replace it once it exists.
 
-Validation: leave-one-row-out cross-validation (each refit starts from the full-data optimum,
-a few simplex iterations; the left-out row is predicted) and a hold-out (fit to the nine 80
-psig rows, predict the three 70 psig rows).  Errors are the thesis's ``(Exp - Sim)/Sim``.
+Validation: leave-one-row-out cross-validation (each refit starts from the full-data optimum:
+one Levenberg-Marquardt step on the optimum's Jacobian, kept if it improves the fold; the
+left-out row is predicted) and a hold-out (a fresh search, half the starts, on the 80 psig rows
+only, predicting the three 70 psig rows: it never sees them).  Errors are the thesis's ``(Exp - Sim)/Sim``.
 """
 from __future__ import annotations
 
@@ -219,12 +220,19 @@ def halton(n: int, d: int, seed: int = 0) -> np.ndarray:
 
 
 def nelder_mead(f: Callable[[np.ndarray], float], u0: np.ndarray, step: float = 0.1, max_evals: int = 60,
-                xtol: float = 5e-3, deadline: float = math.inf) -> tuple[np.ndarray, float, int, bool]:
+                xtol: float = 5e-3, deadline: float = math.inf, ftol: float = 1e-3) -> tuple[np.ndarray, float, int, bool]:
     """Bounded Nelder-Mead on the unit cube (points clipped into it); returns (u, f, evals, converged).
 
-    Converged: the simplex spans less than ``xtol`` in every coordinate.
+    Converged: the simplex spans less than ``xtol`` in every coordinate, or less than
+    ``10 xtol`` with its objective values within ``ftol`` (relative) of each other: on a rugged
+    objective the simplex can stall at that size without contracting further.
     """
     d = len(u0)
+
+    def done(simplex, vals) -> bool:
+        span = float(np.max(np.ptp(np.array(simplex), axis=0)))
+        spread = (max(vals) - min(vals)) / max(abs(min(vals)), 1e-300)
+        return span < xtol or (span < 10 * xtol and spread < ftol)
     simplex = [np.clip(u0, 0, 1)]
     for j in range(d):
         e = np.zeros(d)
@@ -235,7 +243,7 @@ def nelder_mead(f: Callable[[np.ndarray], float], u0: np.ndarray, step: float = 
     while n < max_evals and time.perf_counter() < deadline:
         order = np.argsort(vals)
         simplex, vals = [simplex[i] for i in order], [vals[i] for i in order]
-        if np.max(np.ptp(np.array(simplex), axis=0)) < xtol:
+        if done(simplex, vals):
             return simplex[0], vals[0], n, True
         c = np.mean(simplex[:-1], axis=0)
         xr = np.clip(c + (c - simplex[-1]), 0, 1)
@@ -260,7 +268,7 @@ def nelder_mead(f: Callable[[np.ndarray], float], u0: np.ndarray, step: float = 
                     vals[i] = f(simplex[i])
                 n += d
     i = int(np.argmin(vals))
-    return simplex[i], vals[i], n, bool(np.max(np.ptp(np.array(simplex), axis=0)) < xtol)
+    return simplex[i], vals[i], n, done(simplex, vals)
 
 
 def multistart(sim: Simulator, space: Space, use: Sequence[bool] | None, starts: int, polish: int,
@@ -276,6 +284,9 @@ def multistart(sim: Simulator, space: Space, use: Sequence[bool] | None, starts:
             break
         u, fv, n, ok = nelder_mead(fun, U[i], step=0.08, max_evals=max_evals, deadline=deadline)
         out.append(LocalOptimum(space.to_theta(u), fv, n, ok))
+    if not out:  # the budget ended before any polish: the best start, not converged
+        i = int(np.argmin(f0))
+        out.append(LocalOptimum(space.to_theta(U[i]), float(f0[i]), 0, False))
     return sorted(out, key=lambda o: o.objective)
 
 
@@ -335,30 +346,31 @@ def t_quantile_975(dof: int) -> float:
         (3 * z**7 + 19 * z**5 + 17 * z**3 - 15 * z) / (384 * v**3)
 
 
-def confidence_intervals(sim: Simulator, space: Space, theta: np.ndarray, dY: np.ndarray) -> np.ndarray | None:
+def confidence_intervals(sim: Simulator, space: Space, theta: np.ndarray, dY: np.ndarray,
+                         at_bound: float = 1e-3) -> np.ndarray | None:
     """95 % intervals from the Gauss-Newton covariance ``s^2 (J^T J)^-1`` of the per-trial residuals.
 
-    ``dY`` from :func:`jacobian`; None if ``J^T J`` is singular (a direction the data do not
-    determine).
+    ``dY`` from :func:`jacobian`.  A parameter at one of its bounds (within ``at_bound`` of
+    the unit cube's edge) gets no interval (NaN) and is held fixed for the others'; None if
+    ``J^T J`` of the free ones is singular (a direction the data do not determine).
     """
     rows = sim.rows
     J_u = np.vstack([np.repeat(dY[i:i + 1] / r.mean_kPa, len(r.trials_kPa), axis=0) for i, r in enumerate(rows)])
     u = space.to_unit(theta)
+    free = (u > at_bound) & (u < 1 - at_bound)
     span = space.hi - space.lo
-    dtheta_du = np.where(space.log, theta * span, span)  # chain rule to SI
-    J = J_u / dtheta_du
+    J = (J_u / np.where(space.log, theta * span, span))[:, free]  # chain rule to SI
     r0 = residuals(sim(theta), rows)
-    dof = len(r0) - len(theta)
-    s2 = float(r0 @ r0) / dof
+    dof = len(r0) - int(free.sum())
     try:
-        cov = s2 * np.linalg.inv(J.T @ J)
+        cov = float(r0 @ r0) / dof * np.linalg.inv(J.T @ J)
     except np.linalg.LinAlgError:
         return None
-    if not np.all(np.isfinite(cov)) or np.any(np.diag(cov) < 0) or u is None:
+    if not np.all(np.isfinite(cov)) or np.any(np.diag(cov) <= 0):
         return None
-    se = np.sqrt(np.diag(cov))
-    t = t_quantile_975(dof)
-    return np.column_stack([theta - t * se, theta + t * se])
+    half = np.full(len(theta), np.nan)
+    half[free] = t_quantile_975(dof) * np.sqrt(np.diag(cov))
+    return np.column_stack([theta - half, theta + half])
 
 
 # ----------------------------------------------------------------------------- the calibration
@@ -383,7 +395,7 @@ class Calibration:
 
 
 def calibrate(names: Sequence[str] = PARAMS, starts: int = 16, polish: int = 2, max_evals: int = 100,
-              cv_evals: int = 0, holdout_evals: int = 20, max_wall_s: float = 540.0, workers: int = 1, jit: bool = True,
+              cv_evals: int = 0, holdout_evals: int | None = None, max_wall_s: float = 540.0, workers: int = 1, jit: bool = True,
               progress: Callable[[str], None] | None = None) -> Calibration:
     """Fit ``names`` to the measurements, then cross-validate and hold out the 70 psig rows.
 
@@ -418,7 +430,9 @@ def calibrate(names: Sequence[str] = PARAMS, starts: int = 16, polish: int = 2, 
         say(f"  CV: row {i + 1}/{len(rows)} ({rows[i].supply_psig:.0f} psig, {rows[i].L2_mm} mm) predicted "
             f"{cv[i]:.3f} kPa, measured {rows[i].mean_kPa:.3f}")
     use80 = [r.supply_psig == 80 for r in rows]
-    th80 = refit(sim, space, best.theta, dY, use80, holdout_evals, deadline)
+    say(f"hold-out: a fresh search on the 80 psig rows ({max(starts // 2, 1)} starts), predicting 70 psig")
+    th80 = multistart(sim, space, use80, max(starts // 2, 1), 1, deadline,
+                      max_evals // 2 if holdout_evals is None else holdout_evals, seed=1)[0].theta
     hold = sim(th80)
     ci = confidence_intervals(sim, space, best.theta, dY) if (best.converged and dY is not None) else None
     timed_out = time.perf_counter() >= deadline
@@ -437,7 +451,9 @@ def report(c: Calibration) -> dict:
     return {
         "params": c.names,
         "estimate": dict(zip(c.names, c.estimate.tolist())),
-        "ci95": {n: (c.ci95[i].tolist() if c.ci95 is not None else None) for i, n in enumerate(c.names)},
+        "ci95": {n: (c.ci95[i].tolist() if c.ci95 is not None and np.all(np.isfinite(c.ci95[i])) else None)
+                 for i, n in enumerate(c.names)},
+        "at_bound": [n for i, n in enumerate(c.names) if c.ci95 is not None and not np.all(np.isfinite(c.ci95[i]))],
         "status": c.status, "success": c.success, "wall_s": c.wall_s,
         "mean_abs_err_vs_exp_pct": mean_abs_errors(c.sim_kPa, c.rows),
         "cv_mean_abs_err_pct": mean_abs_errors(c.cv_sim_kPa, c.rows),
