@@ -3,7 +3,7 @@
 The linear parts are the generic elements in the electrical domain.  The switching parts
 are resistors with a law:
 
-* :class:`Diode` — smooth piecewise-linear diode, eq :func:`diode_current`; its ideal
+* :class:`Diode` — passive C1 piecewise-linear diode, eq :func:`diode_current`; its ideal
   limit is ``g_on -> inf, g_off -> 0, width -> 0``;
 * :class:`Switch` — a conductance moved between ``1/r_off`` and ``1/r_on`` by a control
   signal ``s in [0, 1]`` that is any expression of the graph (:func:`pwm` for a clocked
@@ -22,9 +22,9 @@ import math
 import casadi as cs
 
 from pbc_bond.domains import ELECTRICAL
-from pbc_bond.element import Element, Modulus, Parameter
+from pbc_bond.element import POSITIVE, Element, Modulus, Parameter
 from pbc_bond.graph import BondGraph
-from pbc_bond.smooth import smooth_pos, smooth_step
+from pbc_bond.smooth import ramp
 
 from .generic import C, I, One, R, Se, Sf, Zero
 from .signals import pwm  # noqa: F401  (re-exported: the switch clock)
@@ -34,13 +34,26 @@ GROUND = "0"
 
 # ---------------------------------------------------------------------------- laws
 def diode_current(v, g_on, g_off, v_f, width):
-    """Smooth piecewise-linear diode ``i = g_off v + (g_on - g_off) pos(v - v_f)``.
+    """Passive smooth diode ``i = g_off v + (g_on - g_off) ramp(v - v_on, width)``.
 
-    ``pos`` is :func:`pbc_bond.smooth.smooth_pos` with transition ``width`` (V): C-infinity, so
-    the Jacobian is exact; with ``width -> 0`` it is the ideal-switch diode of the thesis's
-    eq (1)-(4) regime change (conducting when the switch opens).
+    ``ramp`` is :func:`pbc_bond.smooth.ramp` (exactly 0 below 0, ``x^2/(2 width)`` across the
+    knee, ``x - width/2`` beyond: C1 with exact piecewise derivatives).  The knee starts at
+    ``v_on = max(v_f - width/2, 0)``:
+
+    * ``v_f >= width/2``: the ramp is centred on the knee, so above ``v_f + width/2`` the
+      current is exactly the ideal asymptote ``g_off v + (g_on - g_off)(v - v_f)`` and the slope
+      at ``v_f`` is ``(g_on + g_off)/2``;
+    * ``v_f < width/2`` (the ideal ``v_f = 0`` diode): conduction cannot start below 0 V, so
+      the knee begins at 0 and the asymptote is that of a knee voltage ``width/2``.
+
+    Passive for every ``v`` (``i v >= 0``, ``i(0) = 0``): the forward term is exactly zero for
+    ``v <= v_on`` with ``v_on >= 0``, the reverse current is ``g_off v``.  With ``width -> 0`` it
+    is the ideal-switch diode of the thesis's eq (1)-(4) regime change (conducting when the
+    switch opens).  A centred knee of a C-infinity ``max`` (``(x + sqrt(x^2 + w^2))/2``) is not
+    passive: it conducts ``g_on w/2`` at 0 V and forward current at negative voltages.
     """
-    return g_off * v + (g_on - g_off) * smooth_pos(v - v_f, width)
+    v_on = cs.fmax(v_f - width / 2, 0.0)
+    return g_off * v + (g_on - g_off) * ramp(v - v_on, width)
 
 
 def switch_conductance(s, g_on, g_off):
@@ -70,9 +83,10 @@ class Diode(R):
     """
 
     kind = "D"
+    label_units = True
     PARAMS = (Parameter("g_on", 1e3, "S", (0.0, math.inf), "on conductance"),
               Parameter("g_off", 1e-6, "S", (0.0, math.inf), "off conductance"),
-              Parameter("v_f", 0.0, "V", (-math.inf, math.inf), "knee voltage"),
+              Parameter("v_f", 0.0, "V", (0.0, math.inf), "knee voltage (>= 0: a passive diode)"),
               Parameter("width", 1e-3, "V", (0.0, math.inf), "knee width"))
 
     def __init__(self, name: str, **params) -> None:
@@ -85,6 +99,13 @@ class Diode(R):
 class Switch(R):
     """Controlled switch: ``i = g(s) v`` with ``g`` from :func:`switch_conductance`.
 
+    A switch must not be the only path of a node with no capacitance: when it opens, that
+    node's voltage is an algebraic unknown scaled by ``1/g_off`` (1e6 V per A here), and the
+    integrator fails at the first edge (IDA_TOO_MUCH_WORK within 10 us at rtol >= 1e-8 in a
+    buck-boost without one).  Give it its output capacitance, a few nF across the switch:
+    ``Circuit(..., switch_capacitance=10e-9)`` adds one to every switch, or place a
+    :func:`Capacitor` at the switch node yourself.  A solver failure on such a node says so.
+
     Parameters
     ----------
     control : callable
@@ -94,8 +115,9 @@ class Switch(R):
     """
 
     kind = "SW"
-    PARAMS = (Parameter("r_on", 1e-2, "ohm", (0.0, math.inf), "closed resistance"),
-              Parameter("r_off", 1e6, "ohm", (0.0, math.inf), "open resistance"))
+    label_units = True
+    PARAMS = (Parameter("r_on", 1e-2, "ohm", POSITIVE, "closed resistance"),
+              Parameter("r_off", 1e6, "ohm", POSITIVE, "open resistance"))
 
     def __init__(self, name: str, control: Modulus, **params) -> None:
         self.control = control
@@ -139,12 +161,26 @@ class Circuit(BondGraph):
     current from ``a`` to ``b``; a source (role ``"source"``) delivers power with its plus
     terminal at ``a``.  Node ``"0"`` is ground.  The node ``n`` is the 0-junction
     ``"n_<n>"``; its voltage is ``result.effort("n_<n>", ...)`` or :meth:`node_voltage`.
+
+    Parameters
+    ----------
+    name : str
+    switch_capacitance : float, optional
+        With a value (F), every :class:`Switch` placed gets a capacitor ``C_<switch>`` of that
+        capacitance across its terminals (its output capacitance): it makes the switched
+        node's voltage a state, without which a switch into a node with no other capacitance
+        fails to integrate (see :class:`Switch`).  A few nF is typical; the node's transition
+        then takes ``~C V / I``, which should stay a small part of the switching period.
     """
 
-    def __init__(self, name: str = "circuit") -> None:
+    def __init__(self, name: str = "circuit", switch_capacitance: float | None = None) -> None:
+        if switch_capacitance is not None and not switch_capacitance > 0:
+            raise ValueError(f"Circuit '{name}': switch_capacitance must be a capacitance > 0 F, "
+                             f"got {switch_capacitance!r}")
         super().__init__(name)
         self.nodes: dict[str, str] = {}
         self.branches: dict[str, tuple[str, str]] = {}
+        self.switch_capacitance = switch_capacitance
 
     def node(self, n: str) -> str:
         """The 0-junction of node ``n`` (created on first use)."""
@@ -185,6 +221,8 @@ class Circuit(BondGraph):
                     self.connect(self.node(a), j)
                 self.connect(j, self.node(b))
                 self.connect(j, element)
+        if isinstance(element, Switch) and self.switch_capacitance is not None:
+            self.place(Capacitor(f"C_{element.name}", self.switch_capacitance), a, b)
         return self
 
     def node_voltage(self, result, n: str):

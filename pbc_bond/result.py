@@ -1,10 +1,14 @@
 """Simulation results: named time series and the energy ledger."""
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .equations.dae import LedgerSpec
 
 
 class Series(Mapping):
@@ -76,6 +80,9 @@ class Ledger:
         The largest energy flow in the ledger, against which ``closure`` is relative.
     junction_power : float
         Largest instantaneous |power in| of any junction/TF/GY on the output grid (W).
+    peak_swing : float
+        Largest excursion ``max_t |E(t) - E(t0)|`` of any one storage's energy on the output
+        grid (J): the energy that moved through the system even if it came back.
     """
 
     supplied: dict[str, float]
@@ -84,10 +91,22 @@ class Ledger:
     closure: float
     scale: float
     junction_power: float
+    peak_swing: float = 0.0
 
     @property
     def relative_closure(self) -> float:
-        return abs(self.closure) / self.scale if self.scale > 0 else abs(self.closure)
+        """``|closure|`` over the energy that moved: ``max(scale, peak_swing)``.
+
+        The largest net entry alone (``scale``) is no measure for a run that returns to its
+        start: a lossless oscillator's net entries are all ~0, so its integration error (4e-6
+        of the energy it exchanged) read as a closure of 1.7.  The peak stored-energy swing is
+        a lower bound of the throughput ``sum int |P| dt`` (each joule that swings through a
+        storage passes its port) that needs no extra quadrature, so adding it changes no
+        integration; with ``scale`` it covers runs where energy goes straight from a source
+        to a resistor and nothing is stored.
+        """
+        ref = max(self.scale, self.peak_swing)
+        return abs(self.closure) / ref if ref > 0 else abs(self.closure)
 
     def table(self) -> str:
         """A printable table of the ledger."""
@@ -114,24 +133,56 @@ class Result:
     t: np.ndarray
     series: Mapping[str, np.ndarray]
     stats: dict = field(default_factory=dict)
-    ledger_spec: dict = field(default_factory=dict)
+    #: which series make the energy ledger (:class:`~pbc_bond.equations.LedgerSpec`)
+    ledger_spec: "LedgerSpec | None" = None
     event_log: list = field(default_factory=list)
     graph: object = None
+    #: what produced this result (:func:`pbc_bond.io.provenance`); written on top of
+    #: :meth:`to_csv`.  Attach it with :meth:`attach_provenance` or by assignment.
+    provenance: dict | None = None
 
     def __getitem__(self, name: str) -> np.ndarray:
         try:
             return self.series[name]
         except KeyError:
-            import difflib
-            close = difflib.get_close_matches(name, list(self.series), n=5)
-            raise KeyError(f"no series '{name}' in this result; close names: {close}") from None
+            pass
+        alias = self.catalog().get(name)
+        if alias is not None and alias.source is not None:
+            return alias.sign * self.series[alias.source]
+        import difflib
+        close = difflib.get_close_matches(name, self.names, n=5)
+        raise KeyError(f"no series '{name}' in this result; close names: {close}") from None
 
     def __contains__(self, name: str) -> bool:
-        return name in self.series
+        return name in self.series or name in self.catalog()
 
     @property
     def names(self) -> list[str]:
-        return list(self.series)
+        """Every series name: the bond-level and element series, then the aliases
+        (``C1.v``, ``L1.i``, ``v(out)``; see :mod:`pbc_bond.catalog`)."""
+        return list(self.catalog())
+
+    def catalog(self) -> dict:
+        """``{name: SeriesInfo(name, unit, description, source, sign)}`` for every series and alias."""
+        cached = self.__dict__.get("_catalog")
+        if cached is None or cached[0] != len(self.series):
+            from .catalog import catalog
+            cached = (len(self.series), catalog(self.graph, list(self.series)))
+            self.__dict__["_catalog"] = cached
+        return cached[1]
+
+    def unit(self, name: str) -> str:
+        """SI unit of a series or alias (``"?"`` where no element declares it)."""
+        if name == "t":
+            return "s"
+        if name not in self.catalog():
+            self[name]  # raises the KeyError with close names
+        return self.catalog()[name].unit
+
+    @property
+    def units(self) -> dict[str, str]:
+        """``{name: unit}`` for every name of :attr:`names`."""
+        return {n: i.unit for n, i in self.catalog().items()}
 
     def _port_series(self, element: str, port: str, var: str, index: int | None) -> np.ndarray:
         from .graph import PortRef
@@ -154,22 +205,96 @@ class Result:
         return self._port_series(element, port, "f", index)
 
     def ledger(self) -> Ledger:
-        """The energy ledger from ``t[0]`` to ``t[-1]`` (see :class:`Ledger`)."""
+        """The energy ledger from ``t[0]`` to ``t[-1]`` (see :class:`Ledger`), from the series
+        its :class:`~pbc_bond.equations.LedgerSpec` names."""
+        from .equations.dae import LedgerRole
         spec = self.ledger_spec
-        supplied = {n: float(self.series[f"{n}.supplied"][-1]) for n in spec.get("source", [])}
-        dissipated = {n: float(self.series[f"{n}.dissipated"][-1]) for n in spec.get("dissipator", [])}
-        for name, loss in spec.get("event_losses", {}).items():
+        if spec is None:
+            raise ValueError("this result carries no ledger specification (it was not made by simulate)")
+        supplied = {s.element: float(self.series[s.name][-1]) for s in spec.of(LedgerRole.SUPPLIED)}
+        dissipated = {s.element: float(self.series[s.name][-1]) for s in spec.of(LedgerRole.DISSIPATED)}
+        for name, loss in spec.event_losses.items():
             dissipated[name] = loss
-        stored = {}
-        for n, key in spec.get("energy", {}).items():
-            e = self.series[key]
-            stored[n] = float(e[-1] - e[0])
+        stored, swing = {}, 0.0
+        for s in spec.of(LedgerRole.STORED):
+            e = self.series[s.name]
+            stored[s.element] = float(e[-1] - e[0])
+            swing = max(swing, float(np.max(np.abs(e - e[0]))))
         total = sum(supplied.values()) - sum(dissipated.values()) - sum(stored.values())
         mags = [abs(v) for v in (*supplied.values(), *dissipated.values(), *stored.values())]
         scale = max(mags) if mags else 0.0
         jp = 0.0
-        for n in spec.get("conserving", []):
-            key = f"{n}.P_in"
-            if key in self.series:
-                jp = max(jp, float(np.max(np.abs(self.series[key]))))
-        return Ledger(supplied, dissipated, stored, total, scale, jp)
+        for s in spec.of(LedgerRole.CONSERVING_POWER):
+            if s.name in self.series:
+                jp = max(jp, float(np.max(np.abs(self.series[s.name]))))
+        return Ledger(supplied, dissipated, stored, total, scale, jp, swing)
+
+    # ------------------------------------------------------------------ trajectories out
+    def attach_provenance(self, model_name: str, options: Mapping | None = None,
+                          parameters: Mapping | None = None) -> "Result":
+        """Set :attr:`provenance` (:func:`pbc_bond.io.provenance`) and return ``self``.
+
+        ``parameters`` are the SI values the simulation used; without them, the simulated
+        graph's stored parameter values (``graph.parameter_table()``) are recorded, which are
+        the values used unless ``simulate(..., params=...)`` overrode some: pass those.
+        """
+        from .io import provenance
+        if parameters is None and self.graph is not None:
+            parameters = {k: v for k, (v, _) in self.graph.parameter_table().items() if v is not None}
+        self.provenance = provenance(model_name, options, parameters)
+        return self
+
+    def _columns(self, names: Sequence[str] | None) -> list[str]:
+        chosen = self.names if names is None else list(names)
+        for n in chosen:
+            if n not in self:
+                self[n]  # raises the KeyError with close names
+        return chosen
+
+    def column_header(self, name: str) -> str:
+        """``"name [unit]"``, the CSV/DataFrame column label of a series (``"t [s]"`` for time)."""
+        return f"{name} [{self.unit(name)}]"
+
+    def to_csv(self, path, names: Sequence[str] | None = None, provenance: bool = True) -> str:
+        """Write the trajectories as CSV, atomically; returns ``path``.
+
+        The first column is ``t [s]``, then one column ``name [unit]`` per series (all of
+        :attr:`names` by default).  If :attr:`provenance` is set and ``provenance`` is true,
+        the first line is ``# provenance: {json}``: read the file with
+        ``pandas.read_csv(path, comment="#")`` or ``numpy.genfromtxt(..., names=True)``.
+        Values are SI, printed with 17 significant digits (round-trip exact).
+        """
+        import csv
+        import io as _io
+        import json
+        from .io import check_output_path, write_text
+        check_output_path(path, (".csv", ".txt"), what="to_csv(path)")
+        cols = self._columns(names)
+        data = np.column_stack([self.t] + [np.broadcast_to(np.asarray(self[n], float), self.t.shape)
+                                           for n in cols])
+        buf = _io.StringIO()
+        if provenance and self.provenance:
+            buf.write("# provenance: " + json.dumps(self.provenance, separators=(",", ":")) + "\n")
+        writer = csv.writer(buf, lineterminator="\n")
+        writer.writerow([self.column_header("t")] + [self.column_header(n) for n in cols])
+        writer.writerows([[repr(float(v)) for v in row] for row in data])
+        write_text(path, buf.getvalue(), what="to_csv(path)")
+        return path
+
+    def to_dataframe(self, names: Sequence[str] | None = None, units_in_columns: bool = False):
+        """A pandas DataFrame indexed by ``t`` (s), one column per series (the optional extra
+        ``pbc-bond[data]``).  Column labels are the names, or ``name [unit]`` with
+        ``units_in_columns``; ``df.attrs["units"]`` maps names to units and
+        ``df.attrs["provenance"]`` carries :attr:`provenance`."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("Result.to_dataframe needs pandas: pip install 'pbc-bond[data]'") from None
+        cols = self._columns(names)
+        label = self.column_header if units_in_columns else (lambda n: n)
+        df = pd.DataFrame({label(n): np.asarray(self[n], float) for n in cols},
+                          index=pd.Index(np.asarray(self.t, float), name="t"))
+        df.attrs["units"] = {"t": "s", **{n: self.unit(n) for n in cols}}
+        if self.provenance:
+            df.attrs["provenance"] = self.provenance
+        return df

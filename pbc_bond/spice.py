@@ -30,9 +30,11 @@ from typing import Mapping
 import casadi as cs
 import numpy as np
 
+from .element import Element, Role
 from .errors import BondGraphError, SolverError
 from .graph import BondGraph, PortRef
 from .infix import to_infix
+from .names import RefKind, candidates
 
 
 class _UnionFind:
@@ -69,8 +71,8 @@ class Netlist:
     t_end: float = 0.0
 
     def write(self, path: str) -> None:
-        with open(path, "w") as fh:
-            fh.write(self.text)
+        from .io import write_text
+        write_text(path, self.text, what="--netlist")
 
 
 class SpiceContext:
@@ -153,32 +155,27 @@ class _Emitter:
             v = cs.evalf(cs.substitute(cs.SX(v), self.param_syms, self.param_vals))
         return float(v)
 
-    def ref(self, name: str, who):
-        if name == "t":
-            return self.t
-        scopes = [*getattr(who, "_scope", []), ""]
-        for sc in scopes:
-            full = sc + name
-            if full in self.g.params:
-                return float(self.overrides.get(full, self.g.params[full].value))
-            head, _, last = full.rpartition(".")
-            if head in self.g.elements:
-                el = self.g.elements[head]
-                if last in el.parameters:
-                    return self.param_value(el, last)
-                hook = getattr(el, "spice_state", None)
-                if hook is not None:
-                    out = hook(last, SpiceContext(self, el))
-                    if out is not None:
-                        return out
-            pel, _, port = head.rpartition(".")
-            if last in ("e", "f") and head in self.g.aliases:  # an exposed port of a compound
-                pel, port = self.g.aliases[head].element, self.g.aliases[head].port
-            if last in ("e", "f") and pel in self.g.elements and port in self.g.elements[pel].ports:
-                if pel in self.junctions:
-                    return self._junction_port(pel, port, last)
-                sp = SpiceContext(self, self.g.elements[pel])
-                return sp.e(port) if last == "e" else sp.f(port)
+    def ref(self, name: str, who: Element):
+        """The SPICE value or symbol of graph variable ``name`` referred to by ``who``'s law
+        (:func:`pbc_bond.names.candidates`: in its scope first; a state through the
+        owner's :meth:`~pbc_bond.element.Element.spice_state`)."""
+        for hit in candidates(self.g, name, who.scope):
+            kind = hit.kind
+            if kind is RefKind.TIME:
+                return self.t
+            if kind is RefKind.GRAPH_PARAM:
+                return float(self.overrides.get(hit.name, self.g.params[hit.name].value))
+            if kind is RefKind.ELEMENT_PARAM:
+                return self.param_value(self.g.elements[hit.element], hit.item)
+            if kind is RefKind.PORT:
+                if hit.element in self.junctions:
+                    return self._junction_port(hit.element, hit.item, hit.var)
+                sp = SpiceContext(self, self.g.elements[hit.element])
+                return sp.e(hit.item) if hit.var == "e" else sp.f(hit.item)
+            el = self.g.elements[hit.element]
+            out = el.spice_state(hit.item, SpiceContext(self, el))
+            if out is not None:
+                return out
         raise BondGraphError(
             f"element '{who.name}' refers to '{name}', which has no SPICE equivalent; a netlist can "
             "use time, parameters, port efforts/flows and the states of C and I elements")
@@ -209,7 +206,7 @@ class _Emitter:
             uf.find(("P", k)), uf.find(("N", k))
         self.junctions = set()
         for el in g.elements.values():
-            wiring = getattr(el, "spice_wiring", lambda: None)()
+            wiring = el.spice_wiring()
             if wiring is None:
                 continue
             self.junctions.add(el.name)
@@ -235,8 +232,8 @@ class _Emitter:
         roots = {uf.find(t) for k in range(len(g.bonds)) for t in (("P", k), ("N", k))}
         ground: dict = {}
         sources = [k for k, b in enumerate(g.bonds)
-                   if getattr(g.elements[b.tail.element], "role", "") == "source"
-                   or getattr(g.elements[b.head.element], "role", "") == "source"]
+                   if g.elements[b.tail.element].role == Role.SOURCE
+                   or g.elements[b.head.element].role == Role.SOURCE]
         for k in sources + list(range(len(g.bonds))):
             part = conn.find(uf.find(("N", k)))
             ground.setdefault(part, uf.find(("N", k)))
@@ -266,8 +263,7 @@ class _Emitter:
         for el in self.g.elements.values():
             if el.name in self.junctions:
                 continue
-            hook = getattr(el, "spice", None)
-            if hook is None:
+            if type(el).spice is Element.spice:
                 raise BondGraphError(
                     f"element '{el.name}' ({el.kind}) has no SPICE equivalent; netlists cover "
                     "Se, Sf, C, I, R (linear or with a law), TF, GY and junctions")
@@ -278,7 +274,7 @@ class _Emitter:
                 self.cards.append(f"{vs} {self.node(('P', k))} {x} 0")
                 probes[f"{el.name}.{p}"] = (self.node(("P", k)), self.node(("N", k)), vs)
             try:
-                hook(SpiceContext(self, el))
+                el.spice(SpiceContext(self, el))
             except NotImplementedError as exc:
                 raise BondGraphError(f"element '{el.name}' ({el.kind}) cannot be written as SPICE: {exc}") from None
         return Netlist("\n".join([f"* {title}", *self.cards]), probes)
@@ -367,3 +363,77 @@ def run_ngspice(net: Netlist, t_end: float, t_step: float, max_step: float | Non
     cols = {h.lower(): data[:, i] for i, h in enumerate(header)}
     t = cols.pop("time")
     return SpiceResult(t, cols, net.probes, log)
+
+
+# ----------------------------------------------------------------------------- standalone decks
+def _trace_name(var: str, probe: str) -> str:
+    """An ngspice vector name for a port variable: ``e_C_load_p`` for the effort on C_load.p."""
+    return f"{var}_" + re.sub(r"\W", "_", probe)
+
+
+def deck(net: Netlist, t_end: float, data_file: str, t_step: float | None = None,
+         max_step: float | None = None, reltol: float = 1e-6, abstol: float = 1e-12,
+         rshunt: float | None = None, title: str = "") -> str:
+    """The text of a complete ngspice deck: ``net``, the analysis, the traces saved to a file.
+
+    The ``.control`` block runs ``.tran`` from 0 to ``t_end`` (initial conditions from the
+    graph, ``uic``), defines for every probed port ``element.port`` the vectors
+    ``e_<element>_<port>`` (its voltage, V) and ``f_<element>_<port>`` (its current in the
+    power-in convention, A), and writes them with ``wrdata`` to ``data_file`` (one time
+    column, then one column per trace, a header line with the names; a relative name is
+    relative to the directory ngspice runs in).  ``ngspice -b DECK`` runs it alone.
+    """
+    import math
+    if not (t_end > 0 and math.isfinite(t_end)):
+        raise BondGraphError(f"deck: t_end must be a positive time in seconds, not {t_end!r}")
+    step = t_step if t_step is not None else t_end / 1000
+    tmax = max_step if max_step is not None else step
+    lets, names, legend = [], [], []
+    for probe, (a, b, vs) in net.probes.items():
+        va = "0" if a == "0" else f"v({a})"
+        vb = "" if b == "0" else f" - v({b})"
+        e, f = _trace_name("e", probe), _trace_name("f", probe)
+        lets += [f"let {e} = {va}{vb}", f"let {f} = i({vs})"]
+        names += [e, f]
+        legend.append(f"* {e} [V], {f} [A]: {probe}")
+    lines = [
+        net.text.rstrip("\n").removesuffix(".end").rstrip("\n"),
+        f"* standalone deck{': ' + title if title else ''}; traces (power-in convention):", *legend,
+        f".options reltol={reltol} abstol={abstol:g} vntol=1e-9 method=gear maxord=2 itl4=100"
+        + (f" rshunt={rshunt:g}" if rshunt else ""),
+        ".control", "set wr_singlescale", "set wr_vecnames",
+        f"tran {step:.6g} {t_end:.6g} 0 {tmax:.6g} uic", *lets,
+        f"wrdata {data_file} " + " ".join(names), "quit", ".endc", ".end", ""]
+    return "\n".join(lines)
+
+
+def write_deck(graph_or_netlist, path, t_end: float | None = None, data_file: str | None = None,
+               params: Mapping[str, float] | None = None, **options) -> Path:
+    """Write a standalone ngspice deck (:func:`deck`) atomically; returns its path.
+
+    Parameters
+    ----------
+    graph_or_netlist : BondGraph or Netlist
+        An electrical graph (its netlist is made with ``params``) or a netlist.
+    path : str or PathLike
+        The deck (``.cir``, ``.sp``, ``.spice``, ``.net``, ``.cki``); checked first.
+    t_end : float, optional
+        End of the transient (s); default: ``graph.meta["t_end"]`` where the model gives it.
+    data_file : str, optional
+        Where ``wrdata`` writes the traces; default ``<deck name>.data`` beside the deck when
+        ngspice runs in the deck's directory.
+    **options
+        ``t_step``, ``max_step``, ``reltol``, ``abstol``, ``rshunt`` of :func:`deck`.
+    """
+    from .io import check_output_path, write_text
+    target = check_output_path(path, (".cir", ".sp", ".spice", ".net", ".cki"), what="--netlist")
+    graph = None if isinstance(graph_or_netlist, Netlist) else graph_or_netlist
+    if t_end is None:
+        t_end = (getattr(graph, "meta", None) or {}).get("t_end")
+        if t_end is None:
+            raise BondGraphError("write_deck: give t_end (s); the graph declares no meta['t_end']")
+    net = graph_or_netlist if graph is None else netlist(graph, params)
+    title = graph.name if graph is not None else ""
+    text = deck(net, float(t_end), data_file or f"{target.stem}.data", title=title, **options)
+    write_text(target, text, what="--netlist")
+    return target
