@@ -174,16 +174,10 @@ def bound_table(b: float | None = None, options: pp.PrototypeOptions = pp.Protot
     return out
 
 
-def provenance(options: pp.PrototypeOptions, b: float) -> dict:
-    """Versions and inputs behind a report (until ``pbc_bond.io.provenance`` exists)."""
-    import platform
-
-    import casadi
-
-    import pbc_bond
-    return {"pbc_bond": getattr(pbc_bond, "__version__", "unknown"), "casadi": casadi.__version__,
-            "python": platform.python_version(), "model": "pbc_prototype",
-            "parameters": {"file": str(pp.PARAMETER_FILE), "b": b}, "options": asdict(options)}
+def provenance(options: pp.PrototypeOptions, parameters: dict) -> dict:
+    """Versions, model, options and parameter values behind a report (:func:`pbc_bond.io.provenance`)."""
+    from pbc_bond.io import provenance as _provenance
+    return _provenance("pbc_prototype", asdict(options), parameters)
 
 
 def format_rows(rows: list[BoundRow]) -> str:
@@ -207,7 +201,7 @@ def main(args) -> int:
     rows = bound_table(b)
     if args.json:
         print(json.dumps({"b": b, "rows": [asdict(r) for r in rows],
-                          "provenance": provenance(pp.PrototypeOptions(), b)}, indent=2))
+                          "provenance": provenance(pp.PrototypeOptions(), {"b": b})}, indent=2))
     else:
         print(format_rows(rows))
     return 0

@@ -392,6 +392,7 @@ class Calibration:
     options: pp.PrototypeOptions
     cv_refits_moved: int  # folds whose refit left the full-data optimum (the others kept it: no better point found)
     holdout_estimate: np.ndarray
+    stage_s: dict  # wall time of the stages: build, search, cv, holdout, intervals
 
 
 def calibrate(names: Sequence[str] = PARAMS, starts: int = 16, polish: int = 2, max_evals: int = 100,
@@ -407,6 +408,8 @@ def calibrate(names: Sequence[str] = PARAMS, starts: int = 16, polish: int = 2, 
     space = Space(list(names))
     sim = Simulator(space.names, CALIBRATED, jit=jit, workers=workers)
     rows = sim.rows
+    stage = {"build": time.perf_counter() - t0}
+    mark = time.perf_counter()
     search_deadline = t0 + 0.55 * max_wall_s
     say(f"search: {starts} space-filling starts, simplex polish of the best {polish}")
     optima = multistart(sim, space, None, starts, polish, search_deadline, max_evals)
@@ -417,6 +420,7 @@ def calibrate(names: Sequence[str] = PARAMS, starts: int = 16, polish: int = 2, 
         if fv <= optima[0].objective:
             optima[0] = LocalOptimum(space.to_theta(u), fv, optima[0].evaluations + n, ok)
     best = optima[0]
+    stage["search"], mark = time.perf_counter() - mark, time.perf_counter()
     say(f"  best objective {best.objective:.4g} at {dict(zip(space.names, best.theta.round(8).tolist()))}")
     deadline = t0 + max_wall_s
     dY = jacobian(sim, space, best.theta)
@@ -429,18 +433,21 @@ def calibrate(names: Sequence[str] = PARAMS, starts: int = 16, polish: int = 2, 
         cv[i] = sim(th)[i]
         say(f"  CV: row {i + 1}/{len(rows)} ({rows[i].supply_psig:.0f} psig, {rows[i].L2_mm} mm) predicted "
             f"{cv[i]:.3f} kPa, measured {rows[i].mean_kPa:.3f}")
+    stage["cv"], mark = time.perf_counter() - mark, time.perf_counter()
     use80 = [r.supply_psig == 80 for r in rows]
     say(f"hold-out: a fresh search on the 80 psig rows ({max(starts // 2, 1)} starts), predicting 70 psig")
     th80 = multistart(sim, space, use80, max(starts // 2, 1), 1, deadline,
                       max_evals // 2 if holdout_evals is None else holdout_evals, seed=1)[0].theta
     hold = sim(th80)
+    stage["holdout"], mark = time.perf_counter() - mark, time.perf_counter()
     ci = confidence_intervals(sim, space, best.theta, dY) if (best.converged and dY is not None) else None
+    stage["intervals"] = time.perf_counter() - mark
     timed_out = time.perf_counter() >= deadline
     ok = best.converged and not timed_out and bool(np.all(np.isfinite(cv)))
     status = ("converged" if best.converged else f"simplex not converged within {best.evaluations} evaluations") + \
         ("; wall-time budget reached, validation incomplete" if timed_out else "")
     return Calibration(space.names, best.theta, ci, sim(best.theta), rows, optima, cv, hold, status, bool(ok),
-                       time.perf_counter() - t0, sim.evaluations, sim.failures, CALIBRATED, moved, th80)
+                       time.perf_counter() - t0, sim.evaluations, sim.failures, CALIBRATED, moved, th80, stage)
 
 
 def report(c: Calibration) -> dict:
@@ -464,9 +471,9 @@ def report(c: Calibration) -> dict:
                   "cv_kPa": float(v), "holdout_kPa": float(h)}
                  for r, s, v, h in zip(c.rows, c.sim_kPa, c.cv_sim_kPa, c.holdout_sim_kPa)],
         "evaluations": c.evaluations, "failed_evaluations": c.failures,
-        "cv_refits_moved": c.cv_refits_moved, "holdout_estimate": dict(zip(c.names, c.holdout_estimate.tolist())),
+        "cv_refits_moved": c.cv_refits_moved, "stage_s": c.stage_s, "holdout_estimate": dict(zip(c.names, c.holdout_estimate.tolist())),
         "options": asdict(c.options),
-        "provenance": provenance(c.options, float(dict(zip(c.names, c.estimate)).get("b", pp.parameters()["b"].value))),
+        "provenance": provenance(c.options, dict(zip(c.names, c.estimate.tolist()))),
     }
 
 

@@ -76,6 +76,9 @@ def calibrate_main(args) -> int:
         if v < 1:
             print(f"pbc-bond calibrate: {flag} must be at least 1, not {v}", file=sys.stderr)
             return 2
+    if args.plot:
+        from pbc_bond.io import check_output_path
+        check_output_path(args.plot, what="--plot")
     say = None if (args.quiet or args.json) else (lambda s: print(s, file=sys.stderr, flush=True))
     c = cal.calibrate(starts=args.starts, polish=min(args.polish, args.starts), max_evals=args.max_evals,
                       max_wall_s=args.max_wall_s, workers=args.workers, jit=not args.no_jit, progress=say)
