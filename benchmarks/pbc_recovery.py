@@ -5,8 +5,8 @@ with known b and A_leak, 2 % relative noise on each 80 psig row's tank pressure 
 
 Reports, per parameter, in how many trials the 95 % interval holds the true value (target: at
 least 90 %) and the time per fit.  Measured: 94 %/94 % with no failed fit (dynamic check
-valve, session 5, fits with the 1 ms step bound, and session 6; 92 %/92 % with 2 failed fits before),
-90 %/90 % (quasi-static, session 3); too slow and too close to its threshold for CI.
+valve, fits with the 1 ms step bound), 90 %/90 % (quasi-static); too slow and too close to its
+threshold for CI (docs/benchmarks.md).
 """
 import argparse
 import json

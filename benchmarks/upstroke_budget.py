@@ -1,4 +1,4 @@
-"""Energy budget of the PBC's first upstroke per L2 (docs/reproduction.md, session 4), from
+"""Energy budget of the PBC's first upstroke per L2 (docs/reproduction.md §2.2), from
 :func:`pbc_bond.models.pbc_prototype.upstroke_budget`.
 
     python benchmarks/upstroke_budget.py

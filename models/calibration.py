@@ -307,6 +307,29 @@ def jacobian(sim: Simulator, space: Space, theta: np.ndarray, step: float = 0.02
     return np.column_stack([(Y[j + 1] - Y[0]) / h[j] for j in range(len(u0))])
 
 
+def restart(sim: Simulator, space: Space, opt: LocalOptimum, max_evals: int, deadline: float,
+            at_bound: float = 1e-3) -> LocalOptimum:
+    """Restart the simplex at a local optimum, with the coordinates on a bound held there.
+
+    A simplex clipped onto a face of the cube degenerates and stalls; holding the parameters the
+    search pushed onto their bounds (the active set) lets it contract in the others.
+    """
+    u0 = space.to_unit(opt.theta)
+    free = (u0 > at_bound) & (u0 < 1 - at_bound)
+    if not free.any():
+        return LocalOptimum(opt.theta, opt.objective, opt.evaluations, True)
+
+    def embed(w: np.ndarray) -> np.ndarray:
+        u = u0.copy()
+        u[free] = w
+        return u
+    fun = lambda w: objective(sim(space.to_theta(embed(w))), sim.rows, None)
+    w, fv, n, ok = nelder_mead(fun, u0[free], step=0.02, max_evals=max_evals, deadline=deadline)
+    if fv > opt.objective:
+        return LocalOptimum(opt.theta, opt.objective, opt.evaluations + n, ok)
+    return LocalOptimum(space.to_theta(embed(w)), fv, opt.evaluations + n, ok)
+
+
 def refit(sim: Simulator, space: Space, theta0: np.ndarray, dY: np.ndarray | None, use: Sequence[bool],
           max_evals: int, deadline: float, trust: float = 0.15) -> np.ndarray:
     """Refit on the rows in ``use`` from the full-data optimum ``theta0`` (CV folds, hold-out).
@@ -413,12 +436,8 @@ def calibrate(names: Sequence[str] = PARAMS, starts: int = 16, polish: int = 2, 
     search_deadline = t0 + 0.55 * max_wall_s
     say(f"search: {starts} space-filling starts, simplex polish of the best {polish}")
     optima = multistart(sim, space, None, starts, polish, search_deadline, max_evals)
-    if not optima[0].converged and time.perf_counter() < search_deadline:  # one restart of the best simplex
-        fun = lambda u: objective(sim(space.to_theta(u)), rows, None)
-        u, fv, n, ok = nelder_mead(fun, space.to_unit(optima[0].theta), step=0.02, max_evals=max_evals // 2,
-                                   deadline=search_deadline)
-        if fv <= optima[0].objective:
-            optima[0] = LocalOptimum(space.to_theta(u), fv, optima[0].evaluations + n, ok)
+    if not optima[0].converged and time.perf_counter() < search_deadline:
+        optima[0] = restart(sim, space, optima[0], max_evals, search_deadline)
     best = optima[0]
     stage["search"], mark = time.perf_counter() - mark, time.perf_counter()
     say(f"  best objective {best.objective:.4g} at {dict(zip(space.names, best.theta.round(8).tolist()))}")

@@ -189,44 +189,15 @@ def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path =
         c_ceiling=restitution_damping(e_ceiling, k_stop, m_ball),
         vent=options.vent, face=options.check_valve == "dynamic", slug_length=slug,
     )
-    # check valve (App. B, eq 25-26)
-    r_cv = v("r_cv")
-    A_cs = math.pi * r_cv**2
-    m_cv = math.pi * v("R_disk") ** 2 * v("t_disk") * v("rho_disk")
-    k_cv = v("k_cv")
-    x_max = A_cv_max / (2 * math.pi * r_cv)
-    k_cvs = v("k_cv_stop")
-    if options.check_valve not in ("dynamic", "quasi_static", "ideal"):
-        raise ParameterError(f"option check_valve must be dynamic|quasi_static|ideal, not {options.check_valve!r}")
-    valve = one_way_orifice("cv", a_max=A_cv_max, p_crack=v("P_crack"), dp_full=IDEAL_VALVE_DP, cd=cd_geo,
-                            gas=gas) if options.check_valve == "ideal" else check_valve(
-        "cv", r=r_cv, face_area=A_cs, m_disk=m_cv, k=k_cv, preload=v("P_crack") * A_cs,
-        b=2 * v("zeta_cv") * math.sqrt(k_cv * m_cv), x_max=x_max, k_stop=k_cvs,
-        c_stop=restitution_damping(v("e_cv_stop"), k_cvs, m_cv), cd=cd_geo, gas=gas,
-        closing_force0=v("P_crack") * A_cs + A_cs * (p_tank0 - p_atm),
-        quasi_static=options.check_valve == "quasi_static",
-    )
+    valve = _check_valve(P, options, A_cv_max, p_tank0, cd_geo, gas)
     dyn = options.check_valve == "dynamic"
     g.add(GasVolume("tank", ("in",), wall=dyn, V0=V_tank, p0=p_tank0, T0=T0, **gas), cell, valve)
     if options.exhaust not in ("fixed", "piston"):
         raise ParameterError(f"option exhaust must be fixed|piston, not {options.exhaust!r}")
     if eq3 and options.exhaust == "piston":
         raise ParameterError("option exhaust='piston' needs a solenoid path: use drive='orifices' or 'eq18'")
-    if not eq3:  # exhaust chamber -> solenoid -> (eq18: V1 | orifices: tubing 2 -> inlet -> V1)
-        piston = options.exhaust == "piston"
-        g.add(GasVolume("exhaust", ("out",), wall=piston, V0=V_exhaust, p0=p_supply, T0=T0, **gas),
-              Orifice("solenoid", area=A_sol, cd=cd_eff, **gas))
-        if piston:
-            _add_actuator(g, P, p_supply, A_sol * cd_eff, gas)
-        g.connect("exhaust.out", "solenoid.a")
-        if options.drive == "eq18":
-            g.connect("solenoid.b", "cell.inlet")
-        else:
-            g.add(GasVolume("tubing2", ("in", "out"), V0=A_tub * v("L_tubing2"), p0=p_atm, T0=T0, **gas),
-                  Orifice("inlet", area=A_inlet, cd=cd_eff, **gas))
-            g.connect("solenoid.b", "tubing2.in")
-            g.connect("tubing2.out", "inlet.a")
-            g.connect("inlet.b", "cell.inlet")
+    if not eq3:
+        _add_exhaust_chain(g, P, options, p_supply, V_exhaust, A_sol, A_inlet, cd_eff, gas)
     g.connect("cell.outlet", "cv.inlet")
     g.connect("cv.outlet", "tank.in")
     if dyn:
@@ -235,6 +206,49 @@ def build(options: PrototypeOptions = PrototypeOptions(), parameter_file: Path =
     g.meta = {"V_tank": V_tank, "V_exhaust": V_exhaust, "gamma": gam, "P_atm": p_atm, "A": A,
               "m_ball": m_ball, "options": asdict(options)}
     return g
+
+
+def _check_valve(P, options: PrototypeOptions, A_cv_max, p_tank0, cd_geo, gas: dict) -> BondGraph:
+    """The check valve (App. B, eq 25-26): the disk, its static equilibrium, or the ideal valve."""
+    v = lambda k: P[k].value
+    if options.check_valve not in ("dynamic", "quasi_static", "ideal"):
+        raise ParameterError(f"option check_valve must be dynamic|quasi_static|ideal, not {options.check_valve!r}")
+    if options.check_valve == "ideal":
+        return one_way_orifice("cv", a_max=A_cv_max, p_crack=v("P_crack"), dp_full=IDEAL_VALVE_DP, cd=cd_geo, gas=gas)
+    r_cv = v("r_cv")
+    A_cs = math.pi * r_cv**2
+    m_cv = math.pi * v("R_disk") ** 2 * v("t_disk") * v("rho_disk")
+    k_cv, k_cvs = v("k_cv"), v("k_cv_stop")
+    return check_valve(
+        "cv", r=r_cv, face_area=A_cs, m_disk=m_cv, k=k_cv, preload=v("P_crack") * A_cs,
+        b=2 * v("zeta_cv") * math.sqrt(k_cv * m_cv), x_max=A_cv_max / (2 * math.pi * r_cv), k_stop=k_cvs,
+        c_stop=restitution_damping(v("e_cv_stop"), k_cvs, m_cv), cd=cd_geo, gas=gas,
+        closing_force0=v("P_crack") * A_cs + A_cs * (p_tank0 - v("P_atm")),
+        quasi_static=options.check_valve == "quasi_static",
+    )
+
+
+def _add_exhaust_chain(g: BondGraph, P, options: PrototypeOptions, p_supply, V_exhaust, A_sol, A_inlet,
+                       cd_eff, gas: dict) -> None:
+    """Exhaust chamber -> solenoid -> (eq18: V1 | orifices: tubing 2 -> inlet -> V1), with the
+    actuator's piston behind the chamber for ``exhaust="piston"``."""
+    v = lambda k: P[k].value
+    T0, p_atm = v("T_room"), v("P_atm")
+    piston = options.exhaust == "piston"
+    g.add(GasVolume("exhaust", ("out",), wall=piston, V0=V_exhaust, p0=p_supply, T0=T0, **gas),
+          Orifice("solenoid", area=A_sol, cd=cd_eff, **gas))
+    if piston:
+        _add_actuator(g, P, p_supply, A_sol * cd_eff, gas)
+    g.connect("exhaust.out", "solenoid.a")
+    if options.drive == "eq18":
+        g.connect("solenoid.b", "cell.inlet")
+        return
+    g.add(GasVolume("tubing2", ("in", "out"), V0=math.pi * v("R_tubing") ** 2 * v("L_tubing2"), p0=p_atm, T0=T0,
+                    **gas),
+          Orifice("inlet", area=A_inlet, cd=cd_eff, **gas))
+    g.connect("solenoid.b", "tubing2.in")
+    g.connect("tubing2.out", "inlet.a")
+    g.connect("inlet.b", "cell.inlet")
 
 
 def _add_actuator(g: BondGraph, P, p_supply, a_valve, gas: dict) -> None:
@@ -345,7 +359,7 @@ def run_actuations(supply_pa: float, L2: float, b: float = 0.26, n: int = 6,
 
 def upstroke_budget(L2: float, supply_pa: float | None = None, b: float = 0.26,
                     options: PrototypeOptions = PrototypeOptions()) -> dict:
-    """Energy budget of one event's first upstroke (docs/reproduction.md, session 4).
+    """Energy budget of one event's first upstroke (docs/reproduction.md §2.2).
 
     At the first output point after V2 is sealed (the ball's equator, or the slug's top,
     past the vent slot): the body's kinetic energy, V2's volume and pressure, and the adiabatic
