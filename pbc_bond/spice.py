@@ -1,7 +1,9 @@
 """SPICE netlists from electrical bond graphs, and ngspice runs read back.
 
-Any bond graph whose elements can print themselves (a ``spice(sp)`` method) becomes a
-circuit by the port construction:
+Any bond graph whose elements can print themselves (the hooks
+:meth:`~pbc_bond.element.Element.spice`, :meth:`~pbc_bond.element.Element.spice_state` and,
+for junctions, :meth:`~pbc_bond.element.Element.spice_wiring`) becomes a circuit by the port
+construction:
 
 * every bond ``k`` is a terminal pair ``(P_k, N_k)`` with effort ``e = V(P_k) - V(N_k)`` and
   flow = the current that enters the element's side at ``P_k`` (the engine's power-in
@@ -25,6 +27,7 @@ import shutil
 import subprocess
 import tempfile
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Mapping
 
 import casadi as cs
@@ -76,7 +79,7 @@ class Netlist:
 
 
 class SpiceContext:
-    """What an element's ``spice(sp)`` method may use to print itself."""
+    """What an element's :meth:`~pbc_bond.element.Element.spice` hook may use to print itself."""
 
     def __init__(self, emitter: "_Emitter", element) -> None:
         self._em, self.el = emitter, element
@@ -407,7 +410,7 @@ def deck(net: Netlist, t_end: float, data_file: str, t_step: float | None = None
     return "\n".join(lines)
 
 
-def write_deck(graph_or_netlist, path, t_end: float | None = None, data_file: str | None = None,
+def write_deck(graph_or_netlist, path, t_end: float, data_file: str | None = None,
                params: Mapping[str, float] | None = None, **options) -> Path:
     """Write a standalone ngspice deck (:func:`deck`) atomically; returns its path.
 
@@ -417,8 +420,8 @@ def write_deck(graph_or_netlist, path, t_end: float | None = None, data_file: st
         An electrical graph (its netlist is made with ``params``) or a netlist.
     path : str or PathLike
         The deck (``.cir``, ``.sp``, ``.spice``, ``.net``, ``.cki``); checked first.
-    t_end : float, optional
-        End of the transient (s); default: ``graph.meta["t_end"]`` where the model gives it.
+    t_end : float
+        End of the transient (s): the model's time span.
     data_file : str, optional
         Where ``wrdata`` writes the traces; default ``<deck name>.data`` beside the deck when
         ngspice runs in the deck's directory.
@@ -428,10 +431,6 @@ def write_deck(graph_or_netlist, path, t_end: float | None = None, data_file: st
     from .io import check_output_path, write_text
     target = check_output_path(path, (".cir", ".sp", ".spice", ".net", ".cki"), what="--netlist")
     graph = None if isinstance(graph_or_netlist, Netlist) else graph_or_netlist
-    if t_end is None:
-        t_end = (getattr(graph, "meta", None) or {}).get("t_end")
-        if t_end is None:
-            raise BondGraphError("write_deck: give t_end (s); the graph declares no meta['t_end']")
     net = graph_or_netlist if graph is None else netlist(graph, params)
     title = graph.name if graph is not None else ""
     text = deck(net, float(t_end), data_file or f"{target.stem}.data", title=title, **options)
