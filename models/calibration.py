@@ -419,12 +419,14 @@ class Calibration:
 
 
 def calibrate(names: Sequence[str] = PARAMS, starts: int = 16, polish: int = 2, max_evals: int = 100,
-              cv_evals: int = 0, holdout_evals: int | None = None, max_wall_s: float = 540.0, workers: int = 1, jit: bool = True,
+              cv_evals: int | None = None, holdout_evals: int | None = None, max_wall_s: float = 540.0, workers: int = 1, jit: bool = True,
               progress: Callable[[str], None] | None = None) -> Calibration:
     """Fit ``names`` to the measurements, then cross-validate and hold out the 70 psig rows.
 
     The wall budget is split: 55 % for the search, the rest for the validation; a stage cut
-    short by the budget makes ``success`` False and says so in ``status``.
+    short by the budget makes ``success`` False and says so in ``status``.  ``cv_evals``
+    (default ``min(10, max_evals // 10)``) and ``holdout_evals`` (default ``max_evals // 2``)
+    are the simplex evaluations of each CV refit and of the hold-out's polish.
     """
     t0 = time.perf_counter()
     say = progress or (lambda s: None)
@@ -443,6 +445,7 @@ def calibrate(names: Sequence[str] = PARAMS, starts: int = 16, polish: int = 2, 
     say(f"  best objective {best.objective:.4g} at {dict(zip(space.names, best.theta.round(8).tolist()))}")
     deadline = t0 + max_wall_s
     dY = jacobian(sim, space, best.theta)
+    cv_evals = min(10, max_evals // 10) if cv_evals is None else cv_evals
     cv = np.full(len(rows), np.nan)
     moved = 0
     for i in range(len(rows)):
