@@ -5,6 +5,9 @@ from __future__ import annotations
 import json
 import sys
 
+from pbc_bond.cli import UsageError, output_option
+from pbc_bond.io import FIGURE_SUFFIXES
+
 from . import pbc_fit as pf
 
 
@@ -15,7 +18,7 @@ def register_cli(sub) -> None:
     f.add_argument("--no-jit", action="store_true", help="do not compile the model with gcc")
     f.add_argument("--max-wall-s", type=float, default=600.0,
                    help="IPOPT's wall-time budget in s (default 600); past it the fit is reported as not converged")
-    f.add_argument("--plot", default=None, help="data vs fitted model and residuals, written to this file")
+    output_option(f, "--plot", FIGURE_SUFFIXES, "data vs fitted model and residuals, written to this file")
     f.add_argument("--json", action="store_true")
     f.add_argument("--quiet", action="store_true")
     f.set_defaults(func=main)
@@ -29,7 +32,7 @@ def register_cli(sub) -> None:
     c.add_argument("--max-wall-s", type=float, default=540.0,
                    help="wall-time budget in s (default 540); a stage cut short is reported as not converged")
     c.add_argument("--no-jit", action="store_true", help="do not compile the model with gcc")
-    c.add_argument("--plot", default=None, help="measured vs calibrated vs thesis Sim vs b-only fit, to this file")
+    output_option(c, "--plot", FIGURE_SUFFIXES, "measured vs calibrated vs thesis Sim vs b-only fit, to this file")
     c.add_argument("--json", action="store_true")
     c.add_argument("--quiet", action="store_true")
     c.set_defaults(func=calibrate_main)
@@ -37,9 +40,14 @@ def register_cli(sub) -> None:
 
 def main(args) -> int:
     params = tuple(p.strip() for p in args.params.split(",") if p.strip())
+    unknown = [p for p in params if p not in pf.BOUNDS]
+    if unknown or not params:
+        raise UsageError(f"--params {args.params!r}: choose from {', '.join(sorted(pf.BOUNDS))} (the thesis's "
+                         "uncertain parameters)")
     if len(params) > 3:
-        print("pbc-bond fit: at most three parameters (b and two the thesis calls uncertain)", file=sys.stderr)
-        return 2
+        raise UsageError("--params: at most three parameters (b and two the thesis calls uncertain)")
+    if not args.max_wall_s > 0:
+        raise UsageError(f"--max-wall-s {args.max_wall_s}: give a positive number of seconds")
     if not (args.quiet or args.json):
         print(f"fitting {', '.join(params)} to Table 3-3 rows '{args.rows}' with IPOPT ...", file=sys.stderr)
     progress = None
@@ -74,11 +82,9 @@ def calibrate_main(args) -> int:
     for flag, v in (("--starts", args.starts), ("--polish", args.polish), ("--max-evals", args.max_evals),
                     ("--workers", args.workers)):
         if v < 1:
-            print(f"pbc-bond calibrate: {flag} must be at least 1, not {v}", file=sys.stderr)
-            return 2
-    if args.plot:
-        from pbc_bond.io import check_output_path
-        check_output_path(args.plot, what="--plot")
+            raise UsageError(f"{flag} must be at least 1, not {v}")
+    if not args.max_wall_s > 0:
+        raise UsageError(f"--max-wall-s {args.max_wall_s}: give a positive number of seconds")
     say = None if (args.quiet or args.json) else (lambda s: print(s, file=sys.stderr, flush=True))
     c = cal.calibrate(starts=args.starts, polish=min(args.polish, args.starts), max_evals=args.max_evals,
                       max_wall_s=args.max_wall_s, workers=args.workers, jit=not args.no_jit, progress=say)

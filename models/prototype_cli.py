@@ -5,6 +5,8 @@ import json
 import sys
 
 
+from pbc_bond.cli import UsageError, output_option
+from pbc_bond.io import FIGURE_SUFFIXES, provenance
 from pbc_bond.units import pa_to_psig, psig_to_pa
 
 from . import pbc_prototype as pp
@@ -14,7 +16,7 @@ from . import bound, table33
 def register_cli(sub) -> None:
     t = sub.add_parser("table33", help="reproduce Table 3-3 and Fig 3-13 of the thesis")
     t.add_argument("--b", type=float, default=0.26, help="ball damping, N s/m (default 0.26)")
-    t.add_argument("--plot", default="table33.png", help="Fig 3-13 style plot file (default table33.png)")
+    output_option(t, "--plot", FIGURE_SUFFIXES, "Fig 3-13 style plot file", default="table33.png")
     t.add_argument("--supply", choices=table33.SUPPLY, default="nominal",
                    help="nominal 80/70 psig (default), or per-row: the pressure each thesis Sim row used, "
                         "implied by its E and eta columns (eq 32, 34)")
@@ -33,14 +35,18 @@ def register_cli(sub) -> None:
     s.add_argument("--supply-psig", type=float, default=80.0, help="supply pressure, psig")
     s.add_argument("--L2", type=float, default=91.4, help="vent-to-top length, mm")
     s.add_argument("--b", type=float, default=0.26, help="ball damping, N s/m")
-    s.add_argument("--actuations", type=int, default=1, help="consecutive events, tank not reset")
-    s.add_argument("--plot", default=None, help="pressure-trace plot file (Fig 3-5/3-6 style)")
+    s.add_argument("--actuations", type=int, default=1, help="consecutive events, tank not reset (1 to 100)")
+    output_option(s, "--plot", FIGURE_SUFFIXES, "pressure-trace plot file (Fig 3-5/3-6 style)")
+    output_option(s, "--csv", (".csv",), "the events' trajectories one after the other (t [s] runs on; an "
+                                         "'event' column numbers them)")
     s.add_argument("--json", action="store_true")
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=simulate_main)
 
 
 def simulate_main(args) -> int:
+    if not 1 <= args.actuations <= 100:
+        raise UsageError(f"--actuations {args.actuations}: give 1 to 100 consecutive events")
     supply = psig_to_pa(args.supply_psig)
     events = []
     p_tank = supply
@@ -61,8 +67,12 @@ def simulate_main(args) -> int:
                        "relative_closure": e.ledger.relative_closure},
         } for e in events],
     }
+    out["provenance"] = provenance("pbc_prototype", {"actuations": args.actuations},
+                                   {"p_supply": supply, "L2": args.L2 * 1e-3, "b": args.b})
     if args.plot:
         plot_traces(events, args.plot)
+    if args.csv:
+        _events_csv(events, args.csv, out["provenance"])
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
@@ -73,9 +83,27 @@ def simulate_main(args) -> int:
               f"H through check valve = {e['H_check_valve_J']:.3f} J, E_exhaust (eq 32) = {e['E_exhaust_J']:.2f} J, "
               f"eta (eq 34) = {e['eta_pct']:.3f} %")
     print(events[-1].ledger.table())
-    if args.plot:
-        print(f"plot written to {args.plot}")
+    for flag, path in (("plot", args.plot), ("csv", args.csv)):
+        if path:
+            print(f"{flag} written to {path}")
     return 0
+
+
+def _events_csv(events, path: str, prov: dict) -> None:
+    """The events' series one after the other (time runs on), with an ``event`` column."""
+    import numpy as np
+    from pbc_bond.io import write_text
+    first = events[0].result
+    names = list(first.names)
+    lines = ["# provenance: " + json.dumps(prov, separators=(",", ":")),
+             ",".join(["t [s]", "event [1]"] + [first.column_header(n) for n in names])]
+    offset = 0.0
+    for k, e in enumerate(events, 1):
+        r = e.result
+        cols = np.column_stack([r.t + offset, np.full(len(r.t), k)] + [np.asarray(r[n], float) for n in names])
+        lines += [",".join(repr(float(v)) for v in row) for row in cols]
+        offset += float(r.t[-1])
+    write_text(path, "\n".join(lines) + "\n", what="--csv")
 
 
 def plot_traces(events, path: str | None = None, title: str = "simulated exhaust and tank pressure"):

@@ -69,6 +69,34 @@ CLI_CASES = [
     (["boost", "--plot", "/nonexistent/b.png"], ["--plot", "does not exist"]),
     (["boost", "--set", "nosuch"], ["--set", "nosuch"]),
     (["nosuchcommand"], ["nosuchcommand"]),
+    (["fit", "--params", "bogus"], ["--params", "bogus", "A_leak"]),
+    (["fit", "--params", ""], ["--params"]),
+    (["fit", "--params", "b,A_leak,A_inlet,A_cv_max"], ["at most three"]),
+    (["fit", "--max-wall-s", "-1"], ["--max-wall-s", "positive"]),
+    (["fit", "--rows", "some"], ["--rows", "some"]),
+    (["fit", "--plot", "/nonexistent/f.png"], ["--plot", "does not exist"]),
+    (["calibrate", "--starts", "0"], ["--starts"]),
+    (["calibrate", "--max-wall-s", "0"], ["--max-wall-s"]),
+    (["calibrate", "--plot", "/nonexistent/c.png"], ["--plot", "does not exist"]),
+    (["simulate", "--actuations", "0"], ["--actuations", "1 to 100"]),
+    (["simulate", "--actuations", "-1"], ["--actuations"]),
+    (["simulate", "--L2", "5"], ["L2", "too short"]),
+    (["simulate", "--b", "-1"], ["b", "negative"]),
+    (["simulate", "--supply-psig", "-20"], ["supply pressure", "atmosphere"]),
+    (["simulate", "--csv", "/nonexistent/s.csv"], ["--csv", "does not exist"]),
+    (["simulate", "--plot", "{tmp}/s.doc"], ["--plot", "unsupported file type"]),
+    (["table33", "--plot", "/nonexistent/t.png"], ["--plot", "does not exist"]),
+    (["table33", "--supply", "sometimes"], ["--supply", "sometimes"]),
+    (["table33", "--b", "-1", "--plot", "{tmp}/t.png"], ["b", "negative"]),
+    (["run", "boost", "--csv", "{tmp}/b.txt"], ["--csv", "unsupported file type"]),
+    (["export", "boost", "--fmu", "{tmp}/b.zip"], ["--fmu", "unsupported file type"]),
+    (["export", "boost", "--fmu", "{tmp}/b.fmu", "--tolerance", "-1"], ["--tolerance"]),
+    (["export", "boost"], ["--fmu"]),
+    (["optimise", "pbc_lossless", "--design", "L1,geometry"], ["geometry"]),
+    (["optimise", "pbc_lossless", "--design", "L1", "--objective", "speed"], ["--objective", "speed"]),
+    (["optimise", "pbc_lossless", "--design", "p_exhaust"], ["p_exhaust", "cannot be designed"]),
+    (["optimise", "boost", "--design", "duty"], ["boost"]),
+    (["optimise", "pbc_lossless", "--design", "L1=0.3"], ["LO:HI"]),
 ]
 
 FILES = {
@@ -163,3 +191,58 @@ def test_every_prototype_option_is_declared_with_its_choices():
     params = catalog().get("pbc_prototype").parameters
     for f in fields(pp.PrototypeOptions):
         assert params[f.name].choices and getattr(pp.PrototypeOptions(), f.name) in params[f.name].choices
+
+
+# ------------------------------------------------------------------------------------- Python API
+def _rc(c: float = 1e-6, r: float = 1e3):
+    from pbc_bond import BondGraph
+    from pbc_bond.components.generic import C, One, R, Se
+    g = BondGraph("rc")
+    g.add(Se("V", e=5.0), R("R", r=r), C("C", c=c), One("j"))
+    g.connect("V", "j"); g.connect("j", "R"); g.connect("j", "C")
+    return g
+
+
+def _graph(*elements):
+    from pbc_bond import BondGraph
+    return BondGraph("g").add(*elements)
+
+
+def _api_cases():
+    from pbc_bond import BondGraph, ParameterError, simulate
+    from pbc_bond.components.generic import R, Se, One
+    from pbc_bond.errors import BondConnectionError
+    return [
+        ("t_end=0", lambda: simulate(_rc(), 0.0), ValueError, "t_end"),
+        ("t_end<0", lambda: simulate(_rc(), -1.0), ValueError, "t_end"),
+        ("t_end nan", lambda: simulate(_rc(), float("nan")), ValueError, "t_end"),
+        ("n_out=1", lambda: simulate(_rc(), 1e-3, n_out=1), ValueError, "n_out"),
+        ("n_out=0", lambda: simulate(_rc(), 1e-3, n_out=0), ValueError, "n_out"),
+        ("t_grid not increasing", lambda: simulate(_rc(), 1e-3, t_grid=[0, 2e-3, 1e-3]), ValueError, "t_grid"),
+        ("rtol<0", lambda: simulate(_rc(), 1e-3, rtol=-1), ValueError, "rtol"),
+        ("atol=0", lambda: simulate(_rc(), 1e-3, atol=0), ValueError, "atol"),
+        ("C.c=0", lambda: simulate(_rc(c=0.0), 1e-3), ParameterError, "'C.c'"),
+        ("R.r<0", lambda: simulate(_rc(r=-1.0), 1e-3), ParameterError, "'R.r'"),
+        ("unknown params key", lambda: simulate(_rc(), 1e-3, params={"C.cc": 1.0}), ParameterError, "'C.cc'"),
+        ("nan parameter", lambda: simulate(_rc(), 1e-3, params={"C.c": float("nan")}), ParameterError, "'C.c'"),
+        ("empty graph", lambda: simulate(BondGraph("e"), 1e-3), ParameterError, "graph 'e'"),
+        ("junction without bonds", lambda: simulate(_graph(One("j")), 1e-3), BondConnectionError, "'j'"),
+        ("unconnected ports", lambda: simulate(_graph(Se("V", e=1.0), R("R", r=1.0)), 1e-3), BondConnectionError,
+         "V.p"),
+        ("unknown element parameter", lambda: R("R", rr=1.0), ParameterError, "'rr'"),
+        ("registry unknown model", lambda: __import__("pbc_bond.registry", fromlist=["catalog"]).catalog().get("x"),
+         ParameterError, "unknown model 'x'"),
+        ("parameter file missing", lambda: __import__("pbc_bond.params", fromlist=["load_parameters"])
+         .load_parameters("/nonexistent/p.toml"), ParameterError, "/nonexistent/p.toml"),
+        ("output path missing dir", lambda: __import__("pbc_bond.io", fromlist=["write_text"])
+         .write_text("/nonexistent/x.txt", "x"), ParameterError.__mro__[1], "/nonexistent"),
+    ]
+
+
+@pytest.mark.parametrize("case", range(19))
+def test_api_slip_raises_a_named_error(case):
+    name, call, kind, named = _api_cases()[case]
+    with pytest.raises(kind) as exc:
+        call()
+    assert named in str(exc.value), (name, str(exc.value))
+    assert "\n" not in str(exc.value).strip(), name
