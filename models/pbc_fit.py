@@ -25,6 +25,7 @@ import time
 import numpy as np
 
 from pbc_bond import Model
+from pbc_bond.cache import compiled
 from pbc_bond.errors import SolverError
 from pbc_bond.fit import Experiment, FitResult, Measurement, fit, residual_function
 from pbc_bond.units import psig_to_pa
@@ -50,8 +51,6 @@ MAX_STEP = 1e-3
 #: evaluation in 50 ms segments (``fit(..., retry_segment=)``).
 SEGMENT = 0.05
 
-_JIT_MODEL: list[Model] = []
-
 
 def fit_model(jit: bool = True) -> Model:
     """The prototype compiled once for fitting (JIT: forward sensitivities ~2.5x faster).
@@ -60,9 +59,7 @@ def fit_model(jit: bool = True) -> Model:
     import shutil
     if not jit or shutil.which("gcc") is None:
         return pp.model()
-    if not _JIT_MODEL:
-        _JIT_MODEL.append(Model(pp.build(), jit=True))
-    return _JIT_MODEL[0]
+    return compiled(("pbc_prototype", pp.PrototypeOptions(), "jit"), lambda: Model(pp.build(), jit=True))
 
 
 def select_rows(rows: str):

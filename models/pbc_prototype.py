@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from pbc_bond import BondGraph, Model, simulate
+from pbc_bond.cache import compiled
 from pbc_bond.components.compounds import ball_tube_cell, check_valve, one_way_orifice
 from pbc_bond.components.generic import TF, One
 from pbc_bond.components.mechanical import Damper, EndStop, Mass, restitution_damping
@@ -283,14 +284,9 @@ def _add_actuator(g: BondGraph, P, p_supply, a_valve, gas: dict) -> None:
 
 
 # ------------------------------------------------------------------------ model cache & outputs
-_MODELS: dict[PrototypeOptions, Model] = {}
-
-
 def model(options: PrototypeOptions = PrototypeOptions()) -> Model:
-    """The compiled prototype (one per option set, cached)."""
-    if options not in _MODELS:
-        _MODELS[options] = Model(build(options))
-    return _MODELS[options]
+    """The compiled prototype (one per option set, in :mod:`pbc_bond.cache`)."""
+    return compiled(("pbc_prototype", options), lambda: Model(build(options)))
 
 
 def exhaust_energy(p_exhaust: float, V_exhaust: float, p_atm: float, gamma: float) -> float:
