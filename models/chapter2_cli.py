@@ -21,6 +21,7 @@ def register_cli(sub) -> None:
     output_option(lo, "--map", FIGURE_SUFFIXES, "also run the Fig 2-9 L1 x L2 sweep and plot it to this file")
     output_option(lo, "--csv", (".csv",), "write the event's trajectories (t [s], name [unit], provenance line)")
     lo.add_argument("--geometry", default="eq10", choices=pl.GEOMETRIES, help="V2 geometry (default eq10)")
+    lo.add_argument("--workers", type=int, default=1, help="processes for the --map sweep (1: this process)")
     lo.add_argument("--quiet", action="store_true")
     lo.set_defaults(func=lossless_main)
 
@@ -42,6 +43,28 @@ def lossless_sweep(n1: int = 10, n2: int = 5, parallel: str = "thread"):
     return L1, L2, r.values[:, 0].reshape(L1.shape), r
 
 
+def _fig_2_9_map(args) -> dict:
+    """The Fig 2-9 grid through the catalogue's sweep (:mod:`pbc_bond.studies`), plotted."""
+    from pbc_bond.cli import UsageError
+    from pbc_bond.registry import catalog
+    from pbc_bond.studies import evaluate_points, factorial_grid
+    from .chapter2_figures import sweep_figure
+    if args.workers < 1:
+        raise UsageError(f"--workers {args.workers}: give 1 or more")
+    entry = catalog().get("pbc_lossless")
+    points = [{**p, "geometry": args.geometry} for p in factorial_grid(entry, ["L2=0.025:0.035:5", "L1=0.125:0.35:10"])]
+    if not (args.quiet or args.json):
+        print(f"sweeping L1 x L2 ({len(points)} points) ...", file=sys.stderr)
+    r = evaluate_points(entry, points, executor="processes" if args.workers > 1 else None, workers=args.workers,
+                        quiet=args.quiet or args.json)
+    L1, L2 = r.varied["L1"].reshape(5, 10), r.varied["L2"].reshape(5, 10)
+    E = r.outputs["E_reclaimed_J"].reshape(5, 10)
+    i = np.unravel_index(np.nanargmax(E), E.shape)
+    sweep_figure(L1, L2, E, args.map)
+    return {"best_L1_mm": float(L1[i] * 1e3), "best_L2_mm": float(L2[i] * 1e3), "best_E_reclaimed_J": float(E[i]),
+            "points": r.n, "wall_s": r.wall_s, "workers": r.workers, "failed": r.failed}
+
+
 def lossless_main(args) -> int:
     run = pl.run(geometry=args.geometry)
     out = {"E_exhaust_J": run.E_exhaust, "E_reclaimed_J": run.E_reclaimed, "efficiency_pct": run.efficiency_pct,
@@ -52,16 +75,7 @@ def lossless_main(args) -> int:
         from .chapter2_figures import lossless_figures
         lossless_figures(run, args.plot)
     if args.map:
-        from .chapter2_figures import sweep_figure
-        if not (args.quiet or args.json):
-            print("sweeping L1 x L2 (50 points, serial then 2 threads) ...", file=sys.stderr)
-        L1, L2, E, rt = lossless_sweep(parallel="thread")
-        _, _, _, rs = lossless_sweep(parallel="serial")
-        i = np.unravel_index(np.argmax(E), E.shape)
-        out["map"] = {"best_L1_mm": float(L1[i] * 1e3), "best_L2_mm": float(L2[i] * 1e3),
-                      "best_E_reclaimed_J": float(E[i]), "wall_serial_s": rs.wall_s, "wall_thread_s": rt.wall_s,
-                      "speedup": rs.wall_s / rt.wall_s}
-        sweep_figure(L1, L2, E, args.map)
+        out["map"] = _fig_2_9_map(args)
     if args.json:
         out["provenance"] = provenance("pbc_lossless", {"geometry": args.geometry},
                                        dict(zip(pl.model(args.geometry).dae.p_names,
@@ -74,8 +88,8 @@ def lossless_main(args) -> int:
     if args.map:
         m = out["map"]
         print(f"Fig 2-9 best pair: L1 = {m['best_L1_mm']:.0f} mm, L2 = {m['best_L2_mm']:.1f} mm, "
-              f"{m['best_E_reclaimed_J']:.3f} J; sweep {m['wall_serial_s']:.2f} s serial, "
-              f"{m['wall_thread_s']:.2f} s on 2 threads ({m['speedup']:.2f}x)")
+              f"{m['best_E_reclaimed_J']:.3f} J; {m['points']} points in {m['wall_s']:.2f} s on {m['workers']} "
+              f"worker(s); map written to {args.map}")
     return 0
 
 
