@@ -192,12 +192,14 @@ def plot(results: list[RowResult], path: str | None = None):
 
 
 def main(args) -> int:
-    supply = getattr(args, "supply", "nominal")
+    from pbc_bond.io import provenance
+    supply = args.supply
     results = run_table(args.b, quiet=args.quiet or args.json, supply=supply)
     s = summary(results, args.b, supply)
     if args.plot:
         plot(results, args.plot)
     if args.json:
+        s["provenance"] = provenance("pbc_prototype", {"table": "3-3", "supply": supply}, {"b": args.b})
         print(json.dumps(s, indent=2))
     else:
         print(format_table(results, s))
