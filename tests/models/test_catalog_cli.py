@@ -132,3 +132,26 @@ def test_study_and_export_slips_are_named(argv, named, capsys):
         rc = exc.code
     err = capsys.readouterr().err
     assert rc == 2 and named in err and "Traceback" not in err, err
+
+
+def test_table33_json_carries_provenance(tmp_path, capsys):
+    d = _json(capsys, ["table33", "--json", "--quiet", "--plot", str(tmp_path / "t.png")])
+    assert {"pbc_bond", "casadi", "python", "model", "parameters"} <= set(d["provenance"])
+    assert len(d["rows"]) == 12
+
+
+def test_ctrl_c_is_interrupted_exit_130_and_writes_nothing(tmp_path):
+    import os
+    import signal
+    import sys
+    import time
+    plot = tmp_path / "t.png"
+    proc = subprocess.Popen([sys.executable, "-m", "pbc_bond.cli", "simulate", "--actuations", "100", "--quiet",
+                             "--plot", str(plot)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    time.sleep(4.0)  # imports, compilation, the first of 100 events (about 20 s in all)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "pbc-bond: interrupted" in err and "Traceback" not in err
+    assert not plot.exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".t.png")]
