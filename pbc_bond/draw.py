@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .causality import Causality, assign_causality
+from .errors import MissingDependencyError
 from .graph import BondGraph
 from .plotting import pyplot
 
@@ -207,7 +208,8 @@ def draw(graph: BondGraph, ax=None, causal: bool | Causality = True, layout: str
     use_gv = layout == "graphviz" or (layout == "auto" and shutil.which("dot") is not None)
     if use_gv:
         if shutil.which("dot") is None:
-            raise RuntimeError("draw(layout='graphviz') needs graphviz's 'dot' (Debian: apt-get install graphviz)")
+            raise MissingDependencyError("draw(layout='graphviz') needs graphviz's 'dot' program (Debian: "
+                                         "apt-get install graphviz), or use layout='networkx'")
         pos, how = _graphviz_layout(graph, labels), "graphviz"
     else:
         pos, how = _networkx_layout(graph)

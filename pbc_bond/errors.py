@@ -37,3 +37,8 @@ class OutputPathError(BondGraphError):
 class FMUExportError(BondGraphError):
     """The graph has something an FMU built by casadi cannot carry (algebraic unknowns, a
     two-sided event), or the FMU could not be built; the message names the element or cause."""
+
+
+class MissingDependencyError(BondGraphError):
+    """A program or optional package the call needs is not installed (the message says how to
+    install it)."""

@@ -34,7 +34,7 @@ import casadi as cs
 import numpy as np
 
 from .element import Element, Role
-from .errors import BondGraphError, SolverError
+from .errors import BondGraphError, MissingDependencyError, SolverError
 from .graph import BondGraph, PortRef
 from .infix import to_infix
 from .names import RefKind, candidates
@@ -332,7 +332,7 @@ def run_ngspice(net: Netlist, t_end: float, t_step: float, max_step: float | Non
     """
     exe = shutil.which("ngspice")
     if exe is None:
-        raise BondGraphError("ngspice is not installed: `apt-get install -y ngspice` (Debian package)")
+        raise MissingDependencyError("ngspice is not installed: `apt-get install -y ngspice` (Debian package)")
     vecs = []
     for a, b, vs in net.probes.values():
         vecs += [f"v({n})" for n in (a, b) if n != "0"] + [f"i({vs})"]

@@ -246,3 +246,13 @@ def test_api_slip_raises_a_named_error(case):
         call()
     assert named in str(exc.value), (name, str(exc.value))
     assert "\n" not in str(exc.value).strip(), name
+
+
+def test_draw_with_graphviz_missing_is_a_named_error(tmp_path, capsys, monkeypatch):
+    import shutil
+    real = shutil.which
+    monkeypatch.setattr(shutil, "which", lambda name, *a, **k: None if name == "dot" else real(name, *a, **k))
+    rc = main(["draw", "boost", "--out", str(tmp_path / "g.png"), "--layout", "graphviz"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "graphviz" in err and "apt-get install graphviz" in err and "Traceback" not in err
+    assert not (tmp_path / "g.png").exists()
