@@ -63,3 +63,17 @@ def test_a_dask_local_cluster_gives_the_same_values():
         res = sweep(_rc(), {"R.r": R}, 1e-3, ["C.q"], executor=client, chunk_size=2, **KW)
     assert res.mode == "dask" and res.workers == 2
     _check(res)
+
+
+def test_progress_bar_goes_to_stderr_and_quiet_silences_it(capsys):
+    from pbc_bond.executors import Progress
+    bar = Progress(10, after_s=0.0)
+    for _ in range(10):
+        bar(1)
+    bar.close()
+    out = capsys.readouterr()
+    assert out.out == "" and "sweep: 10/10 points" in out.err
+    quiet = Progress(10, quiet=True, after_s=0.0)
+    quiet(10)
+    quiet.close()
+    assert capsys.readouterr().err == ""
