@@ -96,8 +96,15 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
         log say which were repeated.
     max_wall_s : float, optional
         Wall-time budget of the whole fit: set-up, IPOPT and the covariance run.  IPOPT gets
-        the remainder as ``max_wall_time``; an integration still running when it is spent is
-        aborted.  Such a fit is reported as not converged (``Maximum_WallTime_Exceeded``).
+        the remainder as ``max_wall_time``; an integration on the main thread still running when
+        it is spent is aborted, and an evaluation that would not finish in what is left (judged
+        by the longest one so far) is not started.  Such a fit is reported as not converged
+        (``Maximum_WallTime_Exceeded``, no statistics).  What runs inside casadi's C++ cannot be
+        cut short: building and JIT-compiling the integrators and their sensitivities (seconds
+        for the prototype on first use, then cached on the Model) and casadi's worker threads
+        (``parallel="thread"``) finish before the fit returns.  Measured on the prototype's
+        (b, A_inlet) fit, first use: 20 s budget -> 20.7 s; 5 s -> 9.9 s and 0.1 s -> 1.2 s
+        (the JIT compile).
     sigma_known : bool
         If True the sigmas are true noise levels (covariance ``(J^T J)^-1``); otherwise they are
         weights and the covariance is scaled by ``RSS / (n - n_par)``.
