@@ -654,16 +654,9 @@ def _result(model: Model, grid, p, X, Z, Q, stats, log, losses) -> Result:
     P = np.tile(p[:, None], (1, N))
     outputs = lambda: model.outputs_map(N)(X, Zin, P, grid).full()
     output_row = lambda i: model.output_row_map(i, N)(X, Zin, P, grid).full().ravel()
-    y_names = set(d.y_names)
-    eager: dict[str, np.ndarray] = {}
-    for i, n in enumerate(d.x_names):
-        if n not in y_names:  # an output of the same name wins, as it always did
-            eager[n] = X[i]
-    for i, n in enumerate(d.z_names):
-        if n not in y_names:
-            eager.setdefault(n, Z[i])
-    for i, n in enumerate(d.q_names):
-        eager[n] = Q[i]
+    # the model's one name lookup (Model.locate): outputs are computed on first read
+    rows = {"state": X, "algebraic": Z, "quadrature": Q}
+    eager = {n: rows[kind][i] for n, (kind, i) in model._where.items() if kind != "output"}
     series = Series(eager, d.y_names, outputs, output_row)
     spec = d.ledger_spec.with_event_losses(losses)
     stats = dict(stats)
