@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import time
 
 import numpy as np
@@ -33,11 +34,18 @@ def grid(n: int) -> dict:
 
 
 def timed(model, points, fixed, executor, workers=None, parallel="serial") -> tuple[dict, np.ndarray]:
+    """One sweep; for process pools also the CPU the workers got per second of wall time (about
+    the worker count on a free machine, less when other jobs hold the cores)."""
+    c0 = resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime
     r = sweep(model, points, 0.4, OUTPUTS, fixed=fixed, executor=executor, workers=workers, parallel=parallel, **TOL)
+    cpu = resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime - c0
     n = len(r.points)
     run = r.wall_s - r.startup_s
-    return {"points": n, "wall_s": r.wall_s, "startup_s": r.startup_s, "events_per_s": n / run,
-            "events_per_s_incl_startup": n / r.wall_s, "failed": len(r.failed), "workers": r.workers}, r.values
+    out = {"points": n, "wall_s": r.wall_s, "startup_s": r.startup_s, "events_per_s": n / run,
+           "events_per_s_incl_startup": n / r.wall_s, "failed": len(r.failed), "workers": r.workers}
+    if executor == "processes":
+        out["worker_cpu_per_wall"] = cpu / r.wall_s
+    return out, r.values
 
 
 def l2_speedup(m, fixed) -> dict:
@@ -46,6 +54,7 @@ def l2_speedup(m, fixed) -> dict:
     one, v1 = timed(m, l2, fixed, "processes", 1)
     two, v2 = timed(m, l2, fixed, "processes", 2)
     return {"workers_1_wall_s": one["wall_s"], "workers_2_wall_s": two["wall_s"],
+            "worker_cpu_per_wall": [one["worker_cpu_per_wall"], two["worker_cpu_per_wall"]],
             "speedup": one["wall_s"] / two["wall_s"], "identical": bool(np.array_equal(v1, v2, equal_nan=True)),
             "failed": one["failed"]}
 
