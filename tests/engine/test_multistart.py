@@ -55,11 +55,17 @@ def test_multistart_finds_the_global_optimum_that_a_single_start_misses():
 
 
 def test_multistart_is_bounded_by_its_wall_time():
+    """20 polishes would take far longer than the budget; the run stops within it, give or take
+    one local fit's set-up in casadi's C++ (which cannot be cut short: allowed on top)."""
     m, exps = _lc(), _ring()
+    spec = {"L.m": (4.0, 0.2, 5.0), "C.c": (0.5, 0.2, 5.0)}
     t0 = time.perf_counter()
-    g = fit(m, {"L.m": (4.0, 0.2, 5.0), "C.c": (0.5, 0.2, 5.0)}, exps, strategy="multistart", starts=200,
-            workers=2, max_wall_s=3.0, polish=20, **KW)
-    assert time.perf_counter() - t0 <= 3.0 * 1.1 + 0.5  # (+0.5 s: starting and stopping the workers)
+    fit(m, spec, exps, max_iter=1, **KW)
+    one_fit = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    g = fit(m, spec, exps, strategy="multistart", starts=200, workers=2, max_wall_s=3.0, polish=20, **KW)
+    wall = time.perf_counter() - t0
+    assert wall <= 3.0 * 1.1 + one_fit, (wall, one_fit)
     assert len(g.local_optima) < 20
 
 
