@@ -42,7 +42,7 @@ def _add_sliding_body(g: BondGraph, body: Mass, b: object, area: object, lower: 
 
 def _add_spring_loaded_body(g: BondGraph, body: str, *, m: object, area: object, k: object, preload: object,
                             b: object, x_max: object, k_stop: object, c_stop: object, closing_force0: object,
-                            stop_width: float, lower: str, upper: str) -> None:
+                            stop_width: float, lower: str, upper: str, seat_max_order: int | None = None) -> None:
     """A sliding body (no gravity) held on its seat at lift 0 by a preloaded spring (``preload``
     = force at lift 0, stiffness ``k``), its lift limited to ``[0, x_max]`` by two compliant
     stops: the check-valve disk and the Ćuk's coupling piston.  It starts in equilibrium on its
@@ -52,7 +52,8 @@ def _add_spring_loaded_body(g: BondGraph, body: str, *, m: object, area: object,
     _add_sliding_body(
         g, Mass(body, m=m, g=0.0, z0=-seat_pen0), b, area, lower, upper,
         parts=(C("spring", TRANSLATION, c=1.0 / k, q0=preload / k),
-               EndStop("seat", gap=-seat_pen0, k=k_stop, c=c_stop, width=stop_width, direction=-1.0),
+               EndStop("seat", max_order=seat_max_order, gap=-seat_pen0, k=k_stop, c=c_stop, width=stop_width,
+                       direction=-1.0),
                EndStop("limiter", gap=x_max + seat_pen0, k=k_stop, c=c_stop, width=stop_width, direction=1.0)))
 
 
@@ -163,15 +164,15 @@ def check_valve(name: str, *, r: object, face_area: object, m_disk: object, k: o
         return one_way_orifice(name, a_max=2 * cs.pi * r * x_max, p_crack=preload / face_area,
                                dp_full=k * x_max / face_area, cd=cd, gas=gas, reg=reg)
     g = BondGraph(name)
-    _add_spring_loaded_body(g, "disk", m=m_disk, area=face_area, k=k, preload=preload, b=b, x_max=x_max,
-                            k_stop=k_stop, c_stop=c_stop, closing_force0=closing_force0,
-                            stop_width=stop_width, lower="face_up", upper="face_down")
-    g.add(Orifice("orifice", area_law=lambda v: 2 * cs.pi * r * ramp(v("disk.z"), stop_width), cd=cd,
-                  reg=reg, **gas))
     # the disk rests on its stiff seat for most of an event: cap the integrator's BDF order so
     # that its seat mode stays inside the method's stability wedge (1 of 300 prototype design
     # points failed with CV_ERR_FAILURE at BDF5, see docs/reliability.md)
-    g.elements["seat"].max_order_hint = _seat_order_hint(m_disk, k_stop, c_stop, b)
+    _add_spring_loaded_body(g, "disk", m=m_disk, area=face_area, k=k, preload=preload, b=b, x_max=x_max,
+                            k_stop=k_stop, c_stop=c_stop, closing_force0=closing_force0,
+                            stop_width=stop_width, lower="face_up", upper="face_down",
+                            seat_max_order=_seat_order_hint(m_disk, k_stop, c_stop, b))
+    g.add(Orifice("orifice", area_law=lambda v: 2 * cs.pi * r * ramp(v("disk.z"), stop_width), cd=cd,
+                  reg=reg, **gas))
     g.expose("face_up.p2", "face_in")
     g.expose("face_down.p2", "face_out")
     g.expose("orifice.a", "inlet")

@@ -164,6 +164,12 @@ class EndStop(Element):
     DOMAIN_ATTRIBUTES = ("domain",)
     area: object = 1.0  # reflection modulus, see Mass
 
+    def __init__(self, name: str, max_order: int | None = None, **params) -> None:
+        """``max_order``: the BDF order the contact's resting mode allows (:attr:`max_order_hint`;
+        a lightly damped, stiff contact at rest needs a cap, see ``compounds.check_valve``)."""
+        super().__init__(name, **params)
+        self.max_order_hint = max_order
+
     def port_list(self):
         return [Port("p", self.domain)]
 

@@ -139,7 +139,7 @@ def _is_switch(element) -> bool:
 def switch_node_hint(graph, elements: Sequence[str]) -> str:
     """The remedy when a failing element sits on the node of a switch without capacitance, else ''."""
     for sw_name, sw in graph.elements.items():
-        if not _is_switch(sw) or sw.kind != "SW":
+        if not sw.switching:  # an electrical switch (a switched valve has no node capacitance remedy)
             continue
         near = _neighbourhood(graph, sw_name)
         if not (set(elements) & (near | {sw_name})):
