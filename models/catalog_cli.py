@@ -10,7 +10,8 @@ import math
 
 import numpy as np
 
-from pbc_bond.cli import UsageError, add_model_params, model_values, output_option
+from pbc_bond.cli import (UsageError, add_model_params, model_values, non_negative_int, output_option,
+                          positive_float)
 from pbc_bond.io import FIGURE_SUFFIXES, provenance
 from pbc_bond.registry import Quantity, catalog
 
@@ -50,16 +51,16 @@ def register_cli(sub) -> None:
     output_option(dr, "--out", (".png", ".svg", ".pdf"), "image file to write (png, svg, pdf)", required=True)
     dr.add_argument("--layout", default="auto", choices=("auto", "graphviz", "networkx"),
                     help="graphviz needs the 'dot' program (Debian package graphviz)")
-    dr.add_argument("--params", type=_non_negative_int, default=2, help="parameter values shown per element")
+    dr.add_argument("--params", type=non_negative_int, default=2, help="parameter values shown per element")
     dr.set_defaults(func=draw_main)
 
     ex = sub.add_parser("export", help="export a model as an FMI 3.0 Model-Exchange FMU: pbc-bond export MODEL --fmu F.fmu")
     _model_argument(ex)
     add_model_params(ex)
     output_option(ex, "--fmu", (".fmu",), "the FMU file to write", required=True)
-    ex.add_argument("--tolerance", type=_positive_float, default=None,
+    ex.add_argument("--tolerance", type=positive_float, default=None,
                     help="relative tolerance of the FMU's default experiment (default: the one the model runs with)")
-    ex.add_argument("--output-interval", type=_positive_float, default=None, metavar="S",
+    ex.add_argument("--output-interval", type=positive_float, default=None, metavar="S",
                     help="the default experiment's output interval (default: the model's hint, e.g. t_end/40000)")
     ex.set_defaults(func=export_main)
 
@@ -76,26 +77,8 @@ def register_cli(sub) -> None:
     an.set_defaults(func=analogue_main)
 
 
-def _positive_float(text: str) -> float:
-    import argparse
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (x > 0 and math.isfinite(x)):
-        raise argparse.ArgumentTypeError(f"{x} must be a positive number")
-    return x
 
 
-def _non_negative_int(text: str) -> int:
-    import argparse
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"{n} is negative: give 0 or more")
-    return n
 
 
 def list_main(args) -> int:

@@ -11,25 +11,16 @@ import sys
 
 import numpy as np
 
-from pbc_bond.cli import UsageError, output_option
+from pbc_bond.cli import UsageError, output_option, positive_int
 from pbc_bond.io import FIGURE_SUFFIXES, provenance, write_text
 from pbc_bond.registry import catalog
 from pbc_bond.studies import evaluate_points, factorial_grid, parse_distribution, sample, statistics
 
 
-def _positive_int(text: str) -> int:
-    import argparse
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"{n} must be at least 1")
-    return n
 
 
 def _executor_flags(parser) -> None:
-    parser.add_argument("--workers", type=_positive_int, default=1,
+    parser.add_argument("--workers", type=positive_int, default=1,
                         help="processes to run the points on (1: this process)")
     parser.add_argument("--dask", default=None, metavar="ADDRESS",
                         help="run on a dask.distributed scheduler, e.g. tcp://127.0.0.1:8786 (overrides --workers)")
@@ -55,9 +46,9 @@ def register_cli(sub) -> None:
                     help="an uncertain parameter: normal(MEAN,SD) (truncated to its bounds) or uniform(LO,HI); "
                          "repeatable")
     mc.add_argument("--param", action="append", default=[], metavar="NAME=VALUE", help="a fixed parameter")
-    mc.add_argument("--samples", type=_positive_int, default=200, help="number of samples")
+    mc.add_argument("--samples", type=positive_int, default=200, help="number of samples")
     mc.add_argument("--seed", type=int, default=0, help="random seed (the same seed gives the same samples)")
-    mc.add_argument("--bins", type=_positive_int, default=20, help="histogram bins")
+    mc.add_argument("--bins", type=positive_int, default=20, help="histogram bins")
     _executor_flags(mc)
     output_option(mc, "--out", (".csv",), "write every sample (parameters and outputs) as CSV")
     output_option(mc, "--plot", FIGURE_SUFFIXES, "histograms of the outputs")
@@ -75,11 +66,11 @@ def register_optimise(sub) -> None:
     op.add_argument("--objective", default=None, help="the derived quantity to maximise (default: the model's)")
     op.add_argument("--minimise", action="store_true", help="minimise instead")
     op.add_argument("--param", action="append", default=[], metavar="NAME=VALUE", help="a fixed parameter")
-    op.add_argument("--starts", type=_positive_int, default=8, help="Latin-hypercube starts (plus the box centre)")
+    op.add_argument("--starts", type=positive_int, default=8, help="Latin-hypercube starts (plus the box centre)")
     op.add_argument("--verify", action="store_true", help="also evaluate the objective on a brute-force grid of "
                                                           "at least 200 points in the same box")
-    op.add_argument("--grid", type=_positive_int, default=225, help="points of the --verify grid (at least 200)")
-    op.add_argument("--workers", type=_positive_int, default=2, help="processes that screen the starts")
+    op.add_argument("--grid", type=positive_int, default=225, help="points of the --verify grid (at least 200)")
+    op.add_argument("--workers", type=positive_int, default=2, help="processes that screen the starts")
     op.add_argument("--max-wall-s", type=float, default=600.0, help="wall-time bound of the optimisation")
     op.add_argument("--json", action="store_true", help="print one JSON object")
     op.set_defaults(func=optimise_main)

@@ -56,6 +56,32 @@ def output_option(parser: argparse.ArgumentParser, flag: str, suffixes: Iterable
     parser.set_defaults(_outputs=(*outputs, (action.dest, flag, None if suffixes is None else tuple(suffixes))))
 
 
+def _number(kind, text: str, low: float, inclusive: bool, what: str):
+    import math
+    try:
+        x = kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not {'a whole number' if kind is int else 'a number'}") from None
+    if not (math.isfinite(x) and (x >= low if inclusive else x > low)):
+        raise argparse.ArgumentTypeError(f"{x} must be {what}")
+    return x
+
+
+def positive_int(text: str) -> int:
+    """argparse type: a whole number >= 1."""
+    return _number(int, text, 1, True, "at least 1")
+
+
+def non_negative_int(text: str) -> int:
+    """argparse type: a whole number >= 0."""
+    return _number(int, text, 0, True, "0 or more")
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    return _number(float, text, 0.0, False, "a positive number")
+
+
 def add_model_params(parser: argparse.ArgumentParser) -> None:
     """``--param NAME=VALUE`` (repeatable) and ``--params-file FILE.toml`` for a model command."""
     parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",

@@ -58,7 +58,7 @@ CLI_CASES = [
     (["run", "pbc_prototype", "--params-file", "{tmp}"], ["cannot be read"]),
     (["draw", "boost", "--out", "{tmp}/g.xyz"], ["--out", "unsupported file type"]),
     (["draw", "boost", "--out", "/nonexistent/g.png"], ["--out", "does not exist"]),
-    (["draw", "boost", "--out", "{tmp}/g.png", "--params", "-1"], ["--params", "negative"]),
+    (["draw", "boost", "--out", "{tmp}/g.png", "--params", "-1"], ["--params", "0 or more"]),
     (["draw", "boost"], ["--out"]),
     (["analogue", "boost", "--to", "nowhere"], ["--to", "nowhere"]),
     (["analogue", "boost", "--to", "electrical", "--netlist", "/nonexistent/x.cir"], ["--netlist", "does not exist"]),
