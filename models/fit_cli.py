@@ -95,9 +95,6 @@ def calibrate_main(args) -> int:
     if args.plot:
         cal.figure(c, cal.b_only_rises(jit=not args.no_jit), path=args.plot)
     if args.json:
-        from pbc_bond.io import provenance
-        out["provenance"] = provenance("pbc_prototype", {"rows": args.rows, "params": list(params)},
-                                       dict(out["estimate"]) if out.get("estimate") else {})
         print(json.dumps(out, indent=2))
         return 0 if out["success"] else 1
     print(f"status: {out['status']}, {out['wall_s']:.0f} s, {out['evaluations']} model evaluations")
