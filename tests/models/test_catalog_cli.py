@@ -141,17 +141,21 @@ def test_table33_json_carries_provenance(tmp_path, capsys):
 
 
 def test_ctrl_c_is_interrupted_exit_130_and_writes_nothing(tmp_path):
-    import os
+    """SIGINT once the command is computing (its progress line for the third of 100 events)."""
     import signal
     import sys
-    import time
     plot = tmp_path / "t.png"
-    proc = subprocess.Popen([sys.executable, "-m", "pbc_bond.cli", "simulate", "--actuations", "100", "--quiet",
+    proc = subprocess.Popen([sys.executable, "-m", "pbc_bond.cli", "simulate", "--actuations", "100",
                              "--plot", str(plot)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
-    time.sleep(4.0)  # imports, compilation, the first of 100 events (about 20 s in all)
-    proc.send_signal(signal.SIGINT)
+    seen = []
+    for line in proc.stderr:  # "  actuation k/100: ..." per event
+        seen.append(line)
+        if "actuation 3/100" in line:
+            proc.send_signal(signal.SIGINT)
+            break
     out, err = proc.communicate(timeout=120)
+    err = "".join(seen) + err
     assert proc.returncode == 130, err
     assert "pbc-bond: interrupted" in err and "Traceback" not in err
     assert not plot.exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".t.png")]
