@@ -33,6 +33,7 @@ import numpy as np
 
 from pbc_bond import Model
 from pbc_bond.fit import Experiment, Measurement, residual_function
+from pbc_bond.fit.multistart import simplex_search
 from pbc_bond.units import psig_to_pa
 
 from . import pbc_prototype as pp
@@ -221,54 +222,20 @@ def halton(n: int, d: int, seed: int = 0) -> np.ndarray:
 
 def nelder_mead(f: Callable[[np.ndarray], float], u0: np.ndarray, step: float = 0.1, max_evals: int = 60,
                 xtol: float = 5e-3, deadline: float = math.inf, ftol: float = 1e-3) -> tuple[np.ndarray, float, int, bool]:
-    """Bounded Nelder-Mead on the unit cube (points clipped into it); returns (u, f, evals, converged).
+    """Bounded Nelder-Mead on the unit cube (:func:`pbc_bond.fit.multistart.simplex_search`);
+    returns (u, f, evals, converged).
 
     Converged: the simplex spans less than ``xtol`` in every coordinate, or less than
     ``10 xtol`` with its objective values within ``ftol`` (relative) of each other: on a rugged
     objective the simplex can stall at that size without contracting further.
     """
-    d = len(u0)
-
     def done(simplex, vals) -> bool:
         span = float(np.max(np.ptp(np.array(simplex), axis=0)))
         spread = (max(vals) - min(vals)) / max(abs(min(vals)), 1e-300)
         return span < xtol or (span < 10 * xtol and spread < ftol)
-    simplex = [np.clip(u0, 0, 1)]
-    for j in range(d):
-        e = np.zeros(d)
-        e[j] = step if u0[j] + step <= 1 else -step
-        simplex.append(np.clip(u0 + e, 0, 1))
-    vals = [f(u) for u in simplex]
-    n = d + 1
-    while n < max_evals and time.perf_counter() < deadline:
-        order = np.argsort(vals)
-        simplex, vals = [simplex[i] for i in order], [vals[i] for i in order]
-        if done(simplex, vals):
-            return simplex[0], vals[0], n, True
-        c = np.mean(simplex[:-1], axis=0)
-        xr = np.clip(c + (c - simplex[-1]), 0, 1)
-        fr = f(xr)
-        n += 1
-        if fr < vals[0]:
-            xe = np.clip(c + 2 * (c - simplex[-1]), 0, 1)
-            fe = f(xe)
-            n += 1
-            simplex[-1], vals[-1] = (xe, fe) if fe < fr else (xr, fr)
-        elif fr < vals[-2]:
-            simplex[-1], vals[-1] = xr, fr
-        else:
-            xc = np.clip(c + 0.5 * (simplex[-1] - c), 0, 1)
-            fc = f(xc)
-            n += 1
-            if fc < vals[-1]:
-                simplex[-1], vals[-1] = xc, fc
-            else:  # shrink towards the best
-                for i in range(1, d + 1):
-                    simplex[i] = simplex[0] + 0.5 * (simplex[i] - simplex[0])
-                    vals[i] = f(simplex[i])
-                n += d
-    i = int(np.argmin(vals))
-    return simplex[i], vals[i], n, done(simplex, vals)
+
+    u, fu, n, reason = simplex_search(f, u0, step, max_evals, done, lambda: time.perf_counter() >= deadline)
+    return u, fu, n, reason == "converged"
 
 
 def multistart(sim: Simulator, space: Space, use: Sequence[bool] | None, starts: int, polish: int,

@@ -65,59 +65,84 @@ def latin_hypercube(n: int, lo: np.ndarray, hi: np.ndarray, seed: int = 0) -> np
     return lo + u * (hi - lo)
 
 
+def simplex_search(f: Callable[[np.ndarray], float], u0: np.ndarray, step: float = 0.1, max_evals: int = 200,
+                   converged: Callable[[list, list], bool] | None = None,
+                   expired: Callable[[], bool] | None = None) -> tuple[np.ndarray, float, int, str]:
+    """Bounded Nelder-Mead on the unit cube (trial points clipped into it).
+
+    The initial simplex steps ``step`` along each axis from ``u0`` (backwards where that would
+    leave the cube); reflection 1, expansion 2, contraction 1/2, shrink 1/2.  ``converged(simplex,
+    vals)`` (sorted, best first) ends the search, as do ``max_evals`` evaluations and
+    ``expired()``.  Returns ``(u, f(u), evaluations, reason)``, ``reason`` one of ``"converged"``,
+    ``"max_evals"``, ``"wall time"``.
+    """
+    d = len(u0)
+    u0 = np.clip(np.asarray(u0, float), 0.0, 1.0)
+    simplex = [u0]
+    for k in range(d):
+        e = np.zeros(d)
+        e[k] = step if u0[k] + step <= 1 else -step
+        simplex.append(np.clip(u0 + e, 0.0, 1.0))
+    vals = [f(u) for u in simplex]
+    n, reason = d + 1, "max_evals"
+    while n < max_evals:
+        if expired is not None and expired():
+            reason = "wall time"
+            break
+        order = np.argsort(vals)
+        simplex, vals = [simplex[i] for i in order], [vals[i] for i in order]
+        if converged is not None and converged(simplex, vals):
+            reason = "converged"
+            break
+        c = np.mean(simplex[:-1], axis=0)
+        xr = np.clip(c + (c - simplex[-1]), 0, 1)
+        fr = f(xr)
+        n += 1
+        if fr < vals[0]:
+            xe = np.clip(c + 2.0 * (c - simplex[-1]), 0, 1)
+            fe = f(xe)
+            n += 1
+            simplex[-1], vals[-1] = (xe, fe) if fe < fr else (xr, fr)
+        elif fr < vals[-2]:
+            simplex[-1], vals[-1] = xr, fr
+        else:
+            xc = np.clip(c + 0.5 * (simplex[-1] - c), 0, 1)
+            fc = f(xc)
+            n += 1
+            if fc < vals[-1]:
+                simplex[-1], vals[-1] = xc, fc
+            else:  # shrink towards the best
+                simplex = [simplex[0]] + [simplex[0] + 0.5 * (s - simplex[0]) for s in simplex[1:]]
+                vals = [vals[0]] + [f(s) for s in simplex[1:]]
+                n += d
+    if reason != "converged" and converged is not None and converged(simplex, vals):
+        reason = "converged"
+    i = int(np.argmin(vals))
+    return simplex[i], float(vals[i]), n, reason
+
+
 def nelder_mead(f: Callable[[np.ndarray], float], x0: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                 max_evals: int = 200, xtol: float = 1e-6, ftol: float = 1e-10,
                 deadline: Deadline | None = None) -> tuple[np.ndarray, float, int, str]:
-    """Bounded Nelder-Mead: the simplex lives in the unit cube of ``[lo, hi]``, trial points are
-    clipped to it.  Returns ``(x, f(x), evaluations, reason)``; a failed evaluation counts as
-    ``+inf``."""
+    """Bounded Nelder-Mead in the box ``[lo, hi]`` (:func:`simplex_search` on its unit cube).
+    Returns ``(x, f(x), evaluations, reason)``; a failed evaluation counts as ``+inf``."""
     span = np.where(hi > lo, hi - lo, 1.0)
     to_x = lambda u: lo + np.clip(u, 0.0, 1.0) * span
-    evals = 0
 
     def F(u):
-        nonlocal evals
-        evals += 1
         try:
             v = float(f(to_x(u)))
         except (RuntimeError, ValueError):
             return math.inf
         return v if math.isfinite(v) else math.inf
 
-    k = len(x0)
-    u0 = np.clip((x0 - lo) / span, 0.0, 1.0)
-    simplex = [u0] + [np.clip(u0 + 0.1 * np.eye(k)[i] * (1 if u0[i] < 0.9 else -1), 0, 1) for i in range(k)]
-    vals = [F(u) for u in simplex]
-    reason = "max_evals"
-    while evals < max_evals:
-        if deadline is not None and deadline.remaining() <= 0:
-            reason = "wall time"
-            break
-        order = np.argsort(vals)
-        simplex, vals = [simplex[i] for i in order], [vals[i] for i in order]
-        if (np.max(np.abs(np.array(simplex[1:]) - simplex[0])) < xtol
-                and abs(vals[-1] - vals[0]) <= ftol * max(1.0, abs(vals[0]))):
-            reason = "converged"
-            break
-        c = np.mean(simplex[:-1], axis=0)
-        xr = np.clip(c + (c - simplex[-1]), 0, 1)
-        fr = F(xr)
-        if fr < vals[0]:
-            xe = np.clip(c + 2.0 * (c - simplex[-1]), 0, 1)
-            fe = F(xe)
-            simplex[-1], vals[-1] = (xe, fe) if fe < fr else (xr, fr)
-        elif fr < vals[-2]:
-            simplex[-1], vals[-1] = xr, fr
-        else:
-            xc = np.clip(c + 0.5 * (simplex[-1] - c), 0, 1)
-            fc = F(xc)
-            if fc < vals[-1]:
-                simplex[-1], vals[-1] = xc, fc
-            else:  # shrink towards the best
-                simplex = [simplex[0]] + [simplex[0] + 0.5 * (s - simplex[0]) for s in simplex[1:]]
-                vals = [vals[0]] + [F(s) for s in simplex[1:]]
-    i = int(np.argmin(vals))
-    return to_x(simplex[i]), float(vals[i]), evals, reason
+    def converged(simplex, vals) -> bool:
+        return (np.max(np.abs(np.array(simplex[1:]) - simplex[0])) < xtol
+                and abs(vals[-1] - vals[0]) <= ftol * max(1.0, abs(vals[0])))
+
+    expired = None if deadline is None else (lambda: deadline.remaining() <= 0)
+    u, fu, evals, reason = simplex_search(F, (x0 - lo) / span, 0.1, max_evals, converged, expired)
+    return to_x(u), fu, evals, reason
 
 
 def objective_function(model: Model, names: Sequence[str], experiments: Sequence[Experiment],
