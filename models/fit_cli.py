@@ -58,6 +58,8 @@ def main(args) -> int:
                   file=sys.stderr, flush=True)
     out = pf.fit_report(params, args.rows, jit=not args.no_jit, progress=progress, plot=args.plot,
                         max_wall_s=args.max_wall_s)
+    if not out["success"]:
+        print(f"pbc-bond: warning: the fit is no success: {out['status']}", file=sys.stderr)
     if args.json:
         from pbc_bond.io import provenance
         out["provenance"] = provenance("pbc_prototype", {"rows": args.rows, "params": list(params)},

@@ -15,6 +15,7 @@ from .ipopt_run import IpoptOutcome, LogCapture, ipopt_options, run_ipopt
 from .problem import Experiment, Problem, build_problem, checked_names, solver_failure, start_check
 from .result import FitResult
 from .shooting import MultipleShooting, SingleShooting, single_shooting_values
+from .diagnostics import diagnose, segments
 from .statistics import covariance, gauss_newton_step_over_se
 
 METHODS = ("single_shooting", "multiple_shooting")
@@ -121,7 +122,12 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
     Returns
     -------
     FitResult
-        ``success`` is False (with IPOPT's status, and no statistics) if IPOPT did not converge.
+        ``success`` is False (with IPOPT's status, and no statistics) if IPOPT did not converge,
+        and False (with the statistics, ``status`` ending in ``"diagnostics failed: ..."`` and
+        one line per failed check in ``warnings``) if it converged but a diagnostic of
+        :mod:`pbc_bond.fit.diagnostics` fails: chi^2 above its range (``sigma_known``), weights
+        that blow up (``relative`` sigmas on values near zero), autocorrelated residuals, an
+        estimate on a bound, a near-singular Fisher matrix.
     """
     if method not in METHODS:
         raise ParameterError(f"fit: method must be single_shooting|multiple_shooting, not {method!r}")
@@ -226,13 +232,20 @@ def _statistics(pr: Problem, form, out: IpoptOutcome, wall, method: str) -> FitR
                     rv, mv, pr.data, log=out.log, method=method)
     Jp = J / pr.scale[None, :]
     res.newton_step_over_se = gauss_newton_step_over_se(Jp, rv, est, pr.lo, pr.hi, pr.sigma_known)
-    at_bound = [n for n, e, a, b in zip(pr.names, est, pr.lo, pr.hi) if min(e - a, b - e) <= 1e-4 * (b - a)]
-    if at_bound:
-        res.status += f" (at a bound: {', '.join(at_bound)}; its interval is not meaningful)"
-    if res.success and np.any(res.newton_step_over_se > 0.1):
+    converged = res.success and not np.any(res.newton_step_over_se > 0.1)
+    if res.success and not converged:
         res.success = False
         res.status += " (but the remaining Gauss-Newton step exceeds 0.1 standard errors)"
     cov = covariance(Jp, rv, est, pr.sigma_known)
     res.dof, res.sigma_scale = cov.dof, cov.sigma_scale
-    res.set_statistics(cov if res.success else None, None if res.success else f"not converged: {res.status}")
+    res.converged = converged
+    if not converged:
+        res.set_statistics(None, f"not converged: {res.status}")
+        return res
+    diag = diagnose(rv, Jp, pr.sigma, segments(pr.experiments), est, pr.lo, pr.hi, pr.names, pr.sigma_known)
+    res.diagnostics, res.warnings = diag, diag.warnings
+    res.set_statistics(cov)
+    if not diag.passed:
+        res.success = False
+        res.status += f"; {diag.summary()}"
     return res

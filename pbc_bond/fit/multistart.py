@@ -202,7 +202,7 @@ def multistart(model: Model, estimate: Mapping[str, tuple[float, float, float]],
         budget = None if max_wall_s is None else max(wall.remaining(), 1e-3)
         r = fit(model, spec, experiments, max_wall_s=budget, **fit_kw)
         start = dict(zip(names, x_start.tolist()))
-        if r.success:
+        if r.converged:  # a local optimum, whatever its diagnostics
             opt = LocalOptimum(dict(zip(names, r.estimate.tolist())), r.objective, "ipopt", True, r.status, start)
             if best_fit is None or r.objective < best_fit.objective:
                 best_fit = r
@@ -268,7 +268,7 @@ def profile(model: Model, estimate: Mapping[str, tuple[float, float, float]], ex
             out[k] = float(obj([float(v)]))
             continue
         r = fit(model, others, exps, **fit_kw)
-        if r.success:
+        if r.converged:  # a local optimum, whatever its diagnostics
             out[k] = r.objective
             others = {n: (float(e), others[n][1], others[n][2]) for n, e in zip(r.names, r.estimate)}
     return out

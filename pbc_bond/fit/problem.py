@@ -32,6 +32,12 @@ class Measurement:
         Measured value(s), SI.
     sigma : float or array
         Noise level (standard deviation), SI; with ``relative=True`` a fraction of ``value``.
+    relative : bool
+        ``sigma`` is a fraction of each measured value: ``sigma * |value|``.  Only for a noise
+        that scales with the reading: on a signal through zero (an inductor current, a reversing
+        velocity) the samples near zero get weights ``1/sigma^2`` without bound and decide the
+        fit alone; the ``weights`` diagnostic then fails the fit (:mod:`pbc_bond.fit.diagnostics`).
+        Give such a signal an absolute ``sigma``.
     reduce : str
         ``"final"``, ``"delta"`` (final - initial) or ``"series"`` (sampled at ``times``).
     times : array, optional

@@ -13,8 +13,12 @@ from .statistics import Covariance
 class FitResult:
     """Outcome of :func:`~pbc_bond.fit.fit`; all values SI.
 
-    ``std_error``, ``ci95`` and ``correlation`` are None when the fit did not converge or
-    never ran (``statistics_note`` says why): they would describe no estimate.
+    ``success`` means the optimiser converged *and* the diagnostics
+    (:mod:`pbc_bond.fit.diagnostics`: chi^2, weights, residual autocorrelation, bounds, Fisher
+    condition) pass; ``status`` names what failed and ``warnings`` holds one line per failed
+    check.  ``std_error``, ``ci95`` and ``correlation`` are None when the fit did not converge or
+    never ran (``statistics_note`` says why): they would describe no estimate.  A converged fit
+    whose diagnostics fail keeps them, to be read with its ``warnings``.
     """
 
     names: list[str]
@@ -43,6 +47,16 @@ class FitResult:
     local_optima: list = field(default_factory=list)
     #: multistart: the objective at each screened start (the user's start first)
     starts_objective: np.ndarray | None = None
+    #: the checks of a converged estimate (:class:`~pbc_bond.fit.diagnostics.Diagnostics`), or None
+    diagnostics: object | None = None
+    #: one line per failed diagnostic (also for the non-fatal ones)
+    warnings: list = field(default_factory=list)
+    #: the optimiser converged (whatever the diagnostics say); defaults to ``success``
+    converged: bool | None = None
+
+    def __post_init__(self) -> None:
+        if self.converged is None:
+            self.converged = bool(self.success)
 
     def set_statistics(self, cov: Covariance | None, note: str | None = None) -> None:
         """Attach the covariance statistics, or clear them with the reason."""
@@ -55,7 +69,8 @@ class FitResult:
 
     def require_success(self) -> "FitResult":
         if not self.success:
-            raise SolverError(f"fit did not converge: IPOPT status '{self.status}' after {self.iterations} "
+            what = "failed its diagnostics" if self.diagnostics is not None else "did not converge"
+            raise SolverError(f"fit {what}: status '{self.status}' after {self.iterations} "
                               f"iterations (last point {dict(zip(self.names, self.estimate))}); see .log")
         return self
 
@@ -65,5 +80,6 @@ class FitResult:
                 "ci95": tolist(self.ci95), "correlation": tolist(self.correlation), "status": self.status,
                 "success": self.success, "iterations": self.iterations, "wall_s": self.wall_s,
                 "objective": self.objective, "dof": self.dof, "method": self.method,
-                "statistics_note": self.statistics_note,
+                "statistics_note": self.statistics_note, "warnings": list(self.warnings),
+                "diagnostics": None if self.diagnostics is None else self.diagnostics.as_dict(),
                 "local_optima": [o.as_dict() for o in self.local_optima]}

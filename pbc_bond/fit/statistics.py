@@ -1,9 +1,10 @@
 """Statistics of a least-squares fit: Gauss-Newton covariance, standard errors, Student-t
 intervals, correlations, and the remaining Gauss-Newton step measured in standard errors.
 
-Run-time dependencies are numpy and the standard library only: the Student-t quantile is
-computed here (:func:`t_quantile`, the regularised incomplete beta function inverted by
-bisection and Newton steps); the tests compare it with scipy.
+Run-time dependencies are numpy and the standard library only: the Student-t and chi-square
+quantiles are computed here (:func:`t_quantile`, the regularised incomplete beta function
+inverted by bisection and Newton steps; :func:`chi2_quantile`, the regularised incomplete gamma
+function inverted by bisection); the tests compare them with scipy.
 """
 from __future__ import annotations
 
@@ -171,3 +172,62 @@ def t_quantile(q: float, dof: float) -> float:
             return t_new
         t = t_new
     return t
+
+
+# ---------------------------------------------------------------------------- chi-square
+def gammainc(a: float, x: float) -> float:
+    """Regularised lower incomplete gamma function ``P(a, x)`` for ``a > 0``, ``x >= 0``
+    (series below ``a + 1``, continued fraction above)."""
+    if x <= 0.0:
+        return 0.0
+    ln_front = a * math.log(x) - x - math.lgamma(a)
+    if x < a + 1.0:
+        term = total = 1.0 / a
+        ap = a
+        for _ in range(10000):
+            ap += 1.0
+            term *= x / ap
+            total += term
+            if abs(term) < abs(total) * 1e-16:
+                break
+        return min(1.0, total * math.exp(ln_front))
+    tiny = 1e-300
+    b = x + 1.0 - a
+    c, d = 1.0 / tiny, 1.0 / b
+    h = d
+    for i in range(1, 10000):
+        an = -i * (i - a)
+        b += 2.0
+        d = an * d + b
+        d = 1.0 / (d if abs(d) > tiny else tiny)
+        c = b + an / c
+        c = c if abs(c) > tiny else tiny
+        h *= d * c
+        if abs(d * c - 1.0) < 1e-16:
+            break
+    return max(0.0, 1.0 - math.exp(ln_front) * h)
+
+
+def chi2_cdf(x: float, dof: float) -> float:
+    """Chi-square distribution function with ``dof`` degrees of freedom."""
+    return gammainc(0.5 * dof, 0.5 * x)
+
+
+def chi2_quantile(q: float, dof: float) -> float:
+    """Chi-square quantile: ``x`` with ``chi2_cdf(x, dof) = q`` (bisection to ~1e-12 relative)."""
+    if not 0.0 < q < 1.0:
+        raise ValueError(f"chi2_quantile: q must lie in (0, 1), not {q}")
+    if not dof > 0:
+        raise ValueError(f"chi2_quantile: dof must be positive, not {dof}")
+    lo, hi = 0.0, max(1.0, dof)
+    while chi2_cdf(hi, dof) < q:
+        lo, hi = hi, 2.0 * hi
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if chi2_cdf(mid, dof) < q:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-12 * hi:
+            break
+    return 0.5 * (lo + hi)

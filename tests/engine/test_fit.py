@@ -111,14 +111,20 @@ def test_progress_is_reported_and_the_statistical_stop_agrees_with_a_full_ipopt_
 
 
 def test_optimum_on_a_bound_is_reported_as_such():
+    """A bound that cuts off the truth: IPOPT converges onto it, and the diagnostics say that the
+    estimate is the bound and that the data disagree (chi^2, autocorrelated residuals)."""
     m = _rlc()
     y = _data(m, {"R.r": 1.3, "C.c": 0.4}, 1e-3, 4)
     exps = [Experiment("step", {}, 10.0, [Measurement("C.q", y, 1e-3, "series", TS)])]
     r = fit(m, {"R.r": (2.0, 1.5, 10.0), "C.c": (0.5, 0.05, 5.0)}, exps, sigma_known=True, rtol=1e-9,
-            atol=1e-11).require_success()
+            atol=1e-11)
     assert r.estimate[0] == pytest.approx(1.5, abs=1e-4 * (10.0 - 1.5))  # "at a bound" as fit defines it
-    assert "at a bound: R.r" in r.status
+    assert not r.success and "diagnostics failed" in r.status and "at a bound: R.r" in r.status
+    assert {c.name for c in r.diagnostics.failed} == {"bounds", "chi2", "autocorrelation"}
+    assert any(w.startswith("bounds:") for w in r.warnings)
     assert r.newton_step_over_se[0] == 0.0  # held at its bound, not counted as an unfinished step
+    with pytest.raises(SolverError, match="diagnostics"):
+        r.require_success()
 
 
 def test_segment_adds_restart_points_and_leaves_the_residuals_unchanged():

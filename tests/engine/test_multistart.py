@@ -40,14 +40,16 @@ def test_nelder_mead_finds_the_minimum_of_a_kinked_function_in_the_box():
 
 
 def test_multistart_finds_the_global_optimum_that_a_single_start_misses():
-    m, exps = _lc(), _ring()
+    # noisy data: the residuals of noiseless data are integration error, which the diagnostics
+    # rightly flag as autocorrelated (a systematic misfit), so such a fit is no success
+    m, exps = _lc(), _ring(noise=0.01, seed=2)
     spec = {"L.m": (4.0, 0.2, 5.0)}
     single = fit(m, spec, exps, **KW)
     assert single.objective > 1e3 and abs(single.estimate[0] - 1.0) > 0.5  # a local minimum
     t0 = time.perf_counter()
     g = fit(m, spec, exps, strategy="multistart", starts=12, workers=2, max_wall_s=120, **KW)
     assert time.perf_counter() - t0 < 120
-    assert g.success and g.estimate[0] == pytest.approx(1.0, abs=1e-5)
+    assert g.success and g.ci95[0, 0] < 1.0 < g.ci95[0, 1] and g.std_error[0] < 1e-3
     objs = [o.objective for o in g.local_optima]
     assert len(objs) >= 2 and objs == sorted(objs) and objs[0] == pytest.approx(g.objective)
     assert g.local_optima[0].method == "ipopt"
