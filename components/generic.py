@@ -46,7 +46,7 @@ class Se(_OnePort):
 
     kind = "Se"
     role = Role.SOURCE
-    PARAMS = (Parameter("e", 0.0, "effort", doc="imposed effort"),)
+    PARAMS = (Parameter("e", 0.0, "{effort}", doc="imposed effort"),)
 
     def __init__(self, name: str, domain: Domain = GENERIC, law: Modulus | None = None, **params) -> None:
         self.modulus = law
@@ -87,7 +87,7 @@ class Sf(_OnePort):
 
     kind = "Sf"
     role = Role.SOURCE
-    PARAMS = (Parameter("f", 0.0, "flow", doc="imposed flow, out of the source"),)
+    PARAMS = (Parameter("f", 0.0, "{flow}", doc="imposed flow, out of the source"),)
 
     def __init__(self, name: str, domain: Domain = GENERIC, law: Modulus | None = None, **params) -> None:
         self.modulus = law
@@ -149,8 +149,8 @@ class C(_OnePort):
 
     kind = "C"
     role = Role.STORAGE
-    PARAMS = (Parameter("c", 1.0, "F", POSITIVE, "capacitance"),
-              Parameter("q0", 0.0, "C", doc="initial displacement"))
+    PARAMS = (Parameter("c", 1.0, "{capacitance}", POSITIVE, "capacitance"),
+              Parameter("q0", 0.0, "{displacement}", doc="initial displacement"))
 
     def __init__(self, name: str, domain: Domain = GENERIC, law=None, energy=None, **params) -> None:
         self.nl_law, self.nl_energy = law, energy
@@ -223,8 +223,8 @@ class I(_OnePort):
 
     kind = "I"
     role = Role.STORAGE
-    PARAMS = (Parameter("m", 1.0, "kg", POSITIVE, "inertance"),
-              Parameter("p0", 0.0, "N s", doc="initial momentum"))
+    PARAMS = (Parameter("m", 1.0, "{inertance}", POSITIVE, "inertance"),
+              Parameter("p0", 0.0, "{momentum}", doc="initial momentum"))
 
     def preferred_causality(self):
         return {"p": FLOW_OUT}
@@ -278,7 +278,7 @@ class R(_OnePort):
 
     kind = "R"
     role = Role.DISSIPATOR
-    PARAMS = (Parameter("r", 1.0, "ohm", (0.0, math.inf), "resistance"),)
+    PARAMS = (Parameter("r", 1.0, "{resistance}", (0.0, math.inf), "resistance"),)
 
     def __init__(self, name: str, domain: Domain = GENERIC, flow_law=None, effort_law=None, **params) -> None:
         self.flow_law, self.effort_law = flow_law, effort_law
@@ -357,7 +357,7 @@ class TF(_TwoPort):
 
     kind = "TF"
     family = Family.TRANSFORMER
-    PARAMS = (Parameter("m", 1.0, "ratio", NONZERO, "modulus: e1 = m e2"),)
+    PARAMS = (Parameter("m", 1.0, "{p1.effort}/{p2.effort}", NONZERO, "modulus: e1 = m e2"),)
 
     def __init__(self, name: str, domain1: Domain = GENERIC, domain2: Domain | None = None,
                  modulus: Modulus | None = None, **params) -> None:
@@ -407,7 +407,7 @@ class GY(_TwoPort):
 
     kind = "GY"
     family = Family.GYRATOR
-    PARAMS = (Parameter("r", 1.0, "ratio", NONZERO, "gyrator modulus"),)
+    PARAMS = (Parameter("r", 1.0, "{p1.effort}/{p2.flow}", NONZERO, "gyrator modulus: e1 = r f2"),)
 
     def __init__(self, name: str, domain1: Domain = GENERIC, domain2: Domain | None = None,
                  modulus: Modulus | None = None, **params) -> None:

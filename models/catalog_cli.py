@@ -32,6 +32,8 @@ def register_cli(sub) -> None:
     pa = sub.add_parser("params", help="list a model's parameters: name, value, unit, bounds, doc")
     _model_argument(pa)
     pa.add_argument("--json", action="store_true", help="print one JSON object")
+    pa.add_argument("--elements", action="store_true",
+                    help="also list every element parameter of the built graph (name, value, unit from its domain)")
     pa.set_defaults(func=params_main)
 
     r = sub.add_parser("run", help="run a model: pbc-bond run MODEL [--param NAME=VALUE ...]")
@@ -97,8 +99,12 @@ def params_main(args) -> int:
     entry = catalog().get(args.model)
     values = entry.values()
     rows = [p.as_dict(values[p.name]) for p in entry.parameters.values()]
+    elements = _element_rows(entry.build()) if getattr(args, "elements", False) else None
     if args.json:
-        print(json.dumps({"model": entry.name, "parameters": rows}, indent=2))
+        out = {"model": entry.name, "parameters": rows}
+        if elements is not None:
+            out["element_parameters"] = elements
+        print(json.dumps(out, indent=2))
         return 0
     print(f"{entry.name}: {entry.doc}")
     for p in entry.parameters.values():
@@ -107,7 +113,21 @@ def params_main(args) -> int:
             print(f"  {p.name:16s} {v!s:>14s}  {'|'.join(p.choices):28s} {p.doc}")
         else:
             print(f"  {p.name:16s} {v:14.6g}  {p.unit:8s} {p.interval():19s} {p.doc}")
+    if elements is not None:
+        print("element parameters (the graph's, units from each port's domain):")
+        for r in elements:
+            v = f"{r['value']:14.6g}" if isinstance(r["value"], float) else f"{str(r['value']):>14.14s}"
+            print(f"  {r['name']:28s} {v}  {r['unit']:10s} {r['doc']}")
     return 0
+
+
+def _element_rows(graph) -> list[dict]:
+    """``graph.parameter_table()`` as rows (a value that is an expression of model parameters as text)."""
+    rows = []
+    for name, (value, spec) in graph.parameter_table().items():
+        v = float(value) if isinstance(value, (int, float, np.floating, np.integer)) else str(value)
+        rows.append({"name": name, "value": v, "unit": spec.unit, "doc": spec.doc})
+    return rows
 
 
 def _json_value(v):

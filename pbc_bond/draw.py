@@ -95,7 +95,7 @@ def element_label(graph: BondGraph, name: str, params: int = 2) -> str:
     show_units = el.label_units
     if replaced is not None and params:
         lines.append(f"{replaced}=f(..)" if replaced != "*" else "nonlinear law")
-    for p in el.PARAMS:
+    for p in el.parameters.values():
         if len(lines) - 1 >= params:
             break
         if p.name == replaced or not (p.name in el.values or p.default is not None):

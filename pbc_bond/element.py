@@ -31,8 +31,10 @@ engine applies the bond's orientation.
 """
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
+import re
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Callable, ClassVar, Hashable, Literal, Mapping, NamedTuple, Protocol
 
@@ -164,7 +166,10 @@ class Parameter:
     default : float or None
         ``None`` means the user must give it.
     unit : str
-        SI unit (documentation; values are SI).
+        SI unit (documentation; values are SI).  A quantity of the port's domain in braces
+        (``"{resistance}"``, ``"{momentum}"``, ``"{p1.effort}/{p2.effort}"`` for an element
+        with several ports) takes its unit from that domain (:meth:`Element.resolve_unit`):
+        a generic R's ``r`` is in ohm on an electrical port and in N s/m on a mechanical one.
     bounds : Bounds or (float, float)
         Allowed range, checked before every simulation; a plain pair is closed at both
         ends, a :class:`Bounds` says which ends are open (:data:`POSITIVE` for a value the
@@ -272,8 +277,13 @@ class LawContext(Protocol):
         (``{state name: new value}``)."""
 
 
-#: id(PARAMS tuple) -> (the tuple, {name: Parameter}); the tuple is kept so its id stays unique
-_PARAM_INDEX: dict[int, tuple[tuple[Parameter, ...], dict[str, Parameter]]] = {}
+#: id(PARAMS tuple) -> (the tuple, {name: Parameter}, whether a unit names a domain quantity);
+#: the tuple is kept so its id stays unique
+_PARAM_INDEX: dict[int, tuple[tuple[Parameter, ...], dict[str, Parameter], bool]] = {}
+#: (id(PARAMS), the ports' domains) -> (the tuple, {name: Parameter with resolved unit})
+_RESOLVED: dict[tuple, tuple[tuple[Parameter, ...], dict[str, Parameter]]] = {}
+_QUANTITY = re.compile(r"\{(?:(\w+)\.)?(\w+)\}")
+_RATIO = re.compile(r"^(\{[\w.]+\})/(\{[\w.]+\})$")
 
 
 class Element:
@@ -357,13 +367,59 @@ class Element:
     # ---------------------------------------------------------------- parameters
     @property
     def parameters(self) -> dict[str, Parameter]:
-        """``{name: Parameter}`` of :attr:`PARAMS`, one dict per distinct PARAMS tuple (shared
-        by all elements of a class; fields that set their own PARAMS get their own)."""
+        """``{name: Parameter}`` of :attr:`PARAMS` with their units resolved for this element's
+        port domains (:meth:`resolve_unit`): the one place every reader of a parameter's unit
+        (``BondGraph.parameter_table``, drawings, FMUs, range errors) takes it from.  One dict
+        per distinct PARAMS tuple and domains (shared by all elements of a class in a domain;
+        fields that set their own PARAMS get their own)."""
         params = self.PARAMS
         hit = _PARAM_INDEX.get(id(params))
         if hit is None or hit[0] is not params:
-            hit = _PARAM_INDEX[id(params)] = (params, {p.name: p for p in params})
-        return hit[1]
+            hit = _PARAM_INDEX[id(params)] = (params, {p.name: p for p in params},
+                                              any("{" in p.unit for p in params))
+        if not hit[2]:
+            return hit[1]
+        key = (id(params), tuple(p.domain for p in self.ports.values()))
+        res = _RESOLVED.get(key)
+        if res is None or res[0] is not params:
+            res = _RESOLVED[key] = (params, {p.name: dataclasses.replace(p, unit=self.resolve_unit(p.unit))
+                                             for p in params})
+        return res[1]
+
+    def resolve_unit(self, unit: str) -> str:
+        """``unit`` with each ``{quantity}`` or ``{port.quantity}`` replaced by its unit in that
+        port's domain (:meth:`pbc_bond.domains.Domain.unit`; the element's only port when none
+        is named); a quotient of equal units is ``"1"``.
+
+        Raises
+        ------
+        ParameterError
+            A port the element does not have, several ports and none named, or a quantity a
+            multibond domain has no single unit for.
+        """
+        if "{" not in unit:
+            return unit
+        ports = self.ports
+
+        def one(m: re.Match) -> str:
+            pname, quantity = m.group(1), m.group(2)
+            if pname is None and len(ports) != 1:
+                raise ParameterError(f"element '{self.name}' ({self.kind}): unit {unit!r} must name the port of "
+                                     f"'{{{quantity}}}' ('{{p1.{quantity}}}'): it has ports {', '.join(ports)}")
+            if pname is not None and pname not in ports:
+                raise ParameterError(f"element '{self.name}' ({self.kind}): unit {unit!r} names port '{pname}', "
+                                     f"which it does not have (ports: {', '.join(ports)})")
+            domain = ports[pname].domain if pname else next(iter(ports.values())).domain
+            try:
+                return domain.unit(quantity)
+            except ValueError as exc:
+                raise ParameterError(f"element '{self.name}' ({self.kind}): {exc}") from None
+
+        ratio = _RATIO.match(unit)
+        if ratio:  # a modulus between two ports: "1" when both sides have the same unit
+            from .domains import quotient
+            return quotient(_QUANTITY.sub(one, ratio.group(1)), _QUANTITY.sub(one, ratio.group(2)))
+        return _QUANTITY.sub(one, unit)
 
     def set(self, **params: ParamValue) -> "Element":
         """Set parameter values; unknown names raise a :class:`ParameterError`."""

@@ -217,7 +217,7 @@ class BondGraph:
         for name, gp in self.params.items():
             out[name] = (gp.value, gp.spec)
         for el in self.elements.values():
-            for p in el.PARAMS:
+            for p in el.parameters.values():  # units resolved for the element's port domains
                 out[f"{el.name}.{p.name}"] = (el.values.get(p.name, p.default), p)
         return out
 

@@ -95,8 +95,9 @@ def plot_series(result, names: Sequence[str], title: str = "", conditions: str =
     labels : mapping, optional
         Axis label per name (default: the name).
     display : mapping, optional
-        Unit to show a series in (``{"tank.p": "kPa", "cell.ball.z": "mm"}``), converted from
-        its SI unit by the units layer; the default is the SI unit.
+        Unit to show a series in (``{"tank.p": "kPa", "cell.ball.z": "mm", "tank.T": "degC"}``),
+        converted from its SI unit by :func:`pbc_bond.units.from_si` (offset units such as
+        ``degC`` and ``psig`` as offsets); the default is the SI unit.
     path : str, optional
         Save the figure there (atomically) and close it.
 
@@ -120,8 +121,8 @@ def plot_series(result, names: Sequence[str], title: str = "", conditions: str =
         unit = result.unit(n)
         y = np.asarray(result[n], float)
         if n in display and display[n] != unit:
-            factor, offset = display_scale(unit, display[n])
-            y, unit = (y - offset) / factor, display[n]
+            from .units import from_si
+            y, unit = from_si(y, display[n], expect=unit), display[n]  # offsets too: K -> degC
         traces(ax, result.t * scale, {n: y}, f"{labels.get(n, n)} ({unit})", xlabel=t_label)
     if path is not None:
         save(fig, path, what=what)

@@ -118,9 +118,9 @@ class Quantity:
 
     def scaled(self, values):
         """``values`` (SI) in :attr:`display` units, and that unit."""
-        from .units import to_si
+        from .units import from_si
         unit = self.display or self.unit
-        return values / to_si(1.0, unit, expect=self.unit), unit
+        return from_si(values, unit, expect=self.unit), unit
 
 
 def _t_end(values: Mapping) -> float:

@@ -7,7 +7,8 @@ helpers (Appendix B, ``psikpa``/``kpaPSI``) use 14.7 psi for atmosphere and 6.89
 and :func:`psig_to_pa` / :func:`pa_to_psig` reproduce them exactly.
 
 Unit strings follow pint's grammar with ``^`` for powers (``mm^2``, ``N s/m``, ``J/(kg K)``,
-``kg/mm^3``, ``uF``, ``mohm``); ``"1"`` and ``""`` are dimensionless.
+``kg/mm^3``, ``uF``, ``mohm``); ``"1"`` and ``""`` are dimensionless.  Offset units (``degC``,
+``degF``, ``psig``) convert as offsets in both directions (:func:`to_si`, :func:`from_si`).
 """
 from __future__ import annotations
 
@@ -45,12 +46,15 @@ def _si(unit: str) -> tuple[float, float, str, str]:
         return 1.0, 0.0, "dimensionless", "1"
     ureg = _registry()
     try:
-        q = ureg.Quantity(1.0, text.replace("^", "**")).to_base_units()
+        # two points, so that an offset unit (degC, degF) converts as an offset: SI(0) is the offset
+        q0 = ureg.Quantity(0.0, text.replace("^", "**")).to_base_units()
+        q1 = ureg.Quantity(1.0, text.replace("^", "**")).to_base_units()
     except Exception as exc:  # pint raises several kinds (UndefinedUnitError, DefinitionSyntaxError...)
         raise UnitError(f"unknown unit {unit!r} ({type(exc).__name__}); write units as e.g. mm, mm^2, "
-                        "kPa, psig, N s/m, J/(kg K), uF") from None
-    dim = str(q.dimensionality)
-    return float(q.magnitude), 0.0, dim, f"{q.units:~}"
+                        "kPa, psig, N s/m, J/(kg K), uF, degC") from None
+    dim = str(q1.dimensionality)
+    offset = float(q0.magnitude)
+    return float(q1.magnitude) - offset, offset, dim, f"{q1.units:~}"
 
 
 def dimension(unit: str) -> str:
@@ -80,6 +84,22 @@ def to_si(value: float, unit: str, expect: str | None = None) -> float:
         raise UnitError(f"unit {unit!r} measures {si_unit(unit)}, but this quantity is in {expect} "
                         f"(a unit of another dimension: check the unit)")
     return value * factor + offset
+
+
+def from_si(value, unit: str, expect: str | None = None):
+    """Convert an SI ``value`` (a number or array) to ``unit``: the inverse of :func:`to_si`,
+    offsets included (293.15 K is 20 degC, 652.9 kPa is 80 psig).
+
+    Raises
+    ------
+    UnitError
+        Unknown unit, or one of another dimension than ``expect``.
+    """
+    factor, offset, dim, _ = _si(unit)
+    if expect is not None and dim != dimension(expect):
+        raise UnitError(f"unit {unit!r} measures {si_unit(unit)}, but this quantity is in {expect} "
+                        f"(a unit of another dimension: check the unit)")
+    return (value - offset) / factor
 
 
 def parse_quantity(text: str, unit: str) -> float:

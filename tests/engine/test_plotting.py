@@ -46,3 +46,27 @@ def test_display_scale_handles_gauge_offsets():
     from pbc_bond.units import psig_to_pa
     assert (psig_to_pa(70.0) - offset) / factor == pytest.approx(70.0, rel=1e-12)
     assert display_scale("m", "mm") == (pytest.approx(1e-3), 0.0)
+
+
+def test_offset_units_are_converted_as_offsets():
+    """K -> degC subtracts 273.15 (pint's offset conversion), it does not divide by it."""
+    from pbc_bond import BondGraph
+    from pbc_bond.components.pneumatic import GasVolume, Orifice
+    from pbc_bond.units import from_si, to_si
+    gas = {"gamma": 1.4, "R": 287.0, "cp": 1004.5}
+    g = BondGraph("two_tanks")
+    g.add(GasVolume("A", V0=1e-3, p0=3e5, T0=293.15, **gas), GasVolume("B", V0=1e-3, p0=1e5, T0=293.15, **gas),
+          Orifice("o", area=1e-6, **gas))
+    g.connect("A.fluid", "o.a")
+    g.connect("o.b", "B.fluid")
+    res = simulate(g, 1e-3, n_out=11)
+    assert res.unit("A.T") == "K"
+    fig = plot_series(res, ["A.T", "A.p"], display={"A.T": "degC", "A.p": "psig"})
+    _, y = fig.axes[0].lines[0].get_data()
+    assert np.allclose(y, res["A.T"] - 273.15) and y[0] == pytest.approx(20.0)
+    assert fig.axes[0].get_ylabel() == "A.T (degC)"
+    from pbc_bond.units import pa_to_psig
+    assert np.allclose(fig.axes[1].lines[0].get_data()[1], pa_to_psig(res["A.p"]))
+    assert to_si(20.0, "degC") == pytest.approx(293.15) and to_si(68.0, "degF") == pytest.approx(293.15)
+    assert from_si(293.15, "degF", expect="K") == pytest.approx(68.0)
+    assert display_scale("K", "degC") == (pytest.approx(1.0), pytest.approx(273.15))
