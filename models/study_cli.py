@@ -11,7 +11,7 @@ import sys
 
 import numpy as np
 
-from pbc_bond.cli import UsageError, output_option, positive_int
+from pbc_bond.cli import EXIT_NOT_CONVERGED, UsageError, output_option, positive_int
 from pbc_bond.io import FIGURE_SUFFIXES, provenance, write_text
 from pbc_bond.registry import catalog
 from pbc_bond.studies import evaluate_points, factorial_grid, parse_distribution, sample, statistics
@@ -66,12 +66,17 @@ def register_optimise(sub) -> None:
     op.add_argument("--objective", default=None, help="the derived quantity to maximise (default: the model's)")
     op.add_argument("--minimise", action="store_true", help="minimise instead")
     op.add_argument("--param", action="append", default=[], metavar="NAME=VALUE", help="a fixed parameter")
-    op.add_argument("--starts", type=positive_int, default=8, help="Latin-hypercube starts (plus the box centre)")
+    op.add_argument("--starts", type=positive_int, default=16,
+                    help="the space-filling screen before the local searches: Latin-hypercube points (plus the box "
+                         "centre); the answer is never worse than its best point")
+    op.add_argument("--max-iter", type=positive_int, default=100, help="IPOPT iterations per local search")
+    op.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     op.add_argument("--verify", action="store_true", help="also evaluate the objective on a brute-force grid of "
                                                           "at least 200 points in the same box")
     op.add_argument("--grid", type=positive_int, default=225, help="points of the --verify grid (at least 200)")
     op.add_argument("--workers", type=positive_int, default=2, help="processes that screen the starts")
-    op.add_argument("--max-wall-s", type=float, default=600.0, help="wall-time bound of the optimisation")
+    op.add_argument("--max-wall-s", type=float, default=600.0,
+                    help="wall-time bound of the optimisation; a run it stops exits 3, 'not converged: ...'")
     op.add_argument("--json", action="store_true", help="print one JSON object")
     op.set_defaults(func=optimise_main)
 
@@ -124,29 +129,42 @@ def optimise_main(args) -> int:
         raise UsageError(f"--objective {objective!r}: model '{entry.name}' derives {', '.join(known)}")
     params = {n: values[n] for n in model.p_index if n in values and n not in box}
     expr = lambda out: spec.derive(model, params, out)[objective]
+    quiet = args.quiet or args.json
+    say = None if quiet else (lambda line: print(f"optimise: {line}", file=sys.stderr, flush=True))
     res = optimise(model, expr, box, spec.t_end(values), fixed=params, outputs=spec.outputs,
                    maximise=not args.minimise, starts=args.starts, workers=args.workers, max_wall_s=args.max_wall_s,
-                   rtol=spec.rtol, atol=spec.rtol, max_step=spec.max_step)
+                   rtol=spec.rtol, atol=spec.rtol, max_step=spec.max_step, max_iter=args.max_iter, progress=say)
     out = {"model": entry.name, "design": res.design, "objective": objective, "objective_value": res.objective_value,
            "maximise": not args.minimise, "box": {n: list(b) for n, b in box.items()}, "success": res.success,
            "status": res.status, "on_bound": res.on_bound, "local_optima": [o.as_dict() for o in res.local_optima],
-           "wall_s": res.wall_s}
+           "screen": res.screen.as_dict() if res.screen else None, "wall_s": res.wall_s}
     if args.verify:
         grid = res.verify_grid(args.grid, args.workers)
         out.update({"grid_best_objective": grid["grid_best_objective"], "grid_best_design": grid["grid_best_design"],
                     "grid_points": grid["points"], "grid_failed": grid["failed"]})
     out["provenance"] = provenance(entry.name, {"objective": objective, "box": out["box"]}, params)
+    code = 0 if res.success else EXIT_NOT_CONVERGED
     if args.json:
         print(json.dumps(out, indent=2, default=_json_default))
-        return 0
+        return code
+    if not res.success:  # the first line says so: what follows is the best point found, not an optimum
+        print(res.status if res.status.startswith("not converged") else f"not converged: {res.status}")
     word = "maximum" if not args.minimise else "minimum"
-    print(f"{entry.name}: {word} of {objective} = {res.objective_value:.6g} at "
-          + ", ".join(f"{k} = {v:.6g}" for k, v in res.design.items())
-          + (f" (on the bound of {', '.join(res.on_bound)})" if res.on_bound else " (inside the box)")
-          + f"; {len(res.local_optima)} local optim{'um' if len(res.local_optima) == 1 else 'a'}, {res.wall_s:.1f} s")
+    if not res.success:
+        word = "best point found"
+    if res.design:
+        print(f"{entry.name}: {word} of {objective} = {res.objective_value:.6g} at "
+              + ", ".join(f"{k} = {v:.6g}" for k, v in res.design.items())
+              + (f" (on the bound of {', '.join(res.on_bound)})" if res.on_bound else " (inside the box)")
+              + f"; {len(res.local_optima)} local optim{'um' if len(res.local_optima) == 1 else 'a'}, "
+              f"{res.wall_s:.1f} s")
+    if res.screen is not None and res.screen.evaluated:
+        print(f"  screen of {res.screen.points} points: best {res.screen.best_objective:.6g}")
     if args.verify:
-        print(f"  brute-force grid of {out['grid_points']} points: best {out['grid_best_objective']:.6g}")
-    return 0
+        best = out["grid_best_objective"]
+        print(f"  brute-force grid of {out['grid_points']} points: best "
+              + ("(every point failed)" if best is None else f"{best:.6g}"))
+    return code
 
 
 def _executor(args):

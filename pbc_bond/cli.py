@@ -12,7 +12,10 @@ Contract for a sub-command:
 * raise a :class:`~pbc_bond.errors.BondGraphError` (or :class:`UsageError`) for a user's slip: it
   becomes one line ``pbc-bond: error: ...`` and exit status 2 (``--debug`` shows the traceback);
 * an interrupt (Ctrl-C) ends any command with ``pbc-bond: interrupted`` and status 130; what was
-  not finished is not written.
+  not finished is not written;
+* a search that stops before it converges (``optimise`` at its ``--max-wall-s`` or IPOPT's
+  iteration limit) exits with status 3 (:data:`EXIT_NOT_CONVERGED`) and its first line of
+  output starts with ``not converged:``.
 """
 from __future__ import annotations
 
@@ -26,6 +29,8 @@ from .units import UnitError
 
 #: exit status of a user error, and of an interrupt (128 + SIGINT)
 EXIT_USER, EXIT_INTERRUPT, EXIT_INTERNAL = 2, 130, 1
+#: exit status of a search stopped before it converged (its first output line: "not converged: ...")
+EXIT_NOT_CONVERGED = 3
 
 
 class UsageError(BondGraphError):

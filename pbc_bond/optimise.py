@@ -4,9 +4,14 @@
 box of design parameters, subject to constraints on other such functions.  The objective is a
 casadi expression of the parameters through the integrator, so IPOPT gets exact first
 derivatives (CVODES/IDAS forward sensitivities) and a limited-memory Hessian.  Global search is
-the calibration's machinery (:mod:`pbc_bond.fit.multistart`): Latin-hypercube starts screened on
-worker processes, IPOPT from the best few, every distinct local optimum reported.
-:func:`verify_grid` evaluates the same objective on a brute-force grid inside the same bounds.
+the calibration's machinery (:mod:`pbc_bond.fit.multistart`): a space-filling screen of the box
+(Latin-hypercube points and the box centre) evaluated on worker processes, IPOPT from the best
+few, every distinct local optimum reported.  The answer is never worse than the best screened
+point: where the screen found a better design than every local search, that design is the
+answer, and the run is reported as not converged.  A run stopped early (its wall-time budget,
+IPOPT's iteration limit) is not converged either: ``success`` is False and ``status`` starts with
+``"not converged: "``.  :func:`verify_grid` evaluates the same objective on a brute-force grid
+inside the same bounds.
 """
 from __future__ import annotations
 
@@ -46,8 +51,29 @@ class DesignOptimum:
 
 
 @dataclass
+class Screen:
+    """The space-filling screen that precedes the local searches."""
+
+    points: int
+    evaluated: int
+    failed: int
+    best_objective: float
+    best_design: dict
+
+    def as_dict(self) -> dict:
+        best = self.best_objective if math.isfinite(self.best_objective) else None
+        return {"points": self.points, "evaluated": self.evaluated, "failed": self.failed,
+                "best_objective": best, "best_design": self.best_design}
+
+
+@dataclass
 class OptimiseResult:
-    """Outcome of :func:`optimise`: the best optimum, every local optimum (best first)."""
+    """Outcome of :func:`optimise`: the best design found, every local optimum (best first).
+
+    ``success`` means a local search converged (IPOPT's own test) at the answer and the run was
+    not stopped early; otherwise ``status`` starts with ``"not converged: "`` and says why (the
+    budget, the iteration limit, a screened point better than every local optimum).  The answer
+    is never worse than ``screen.best_objective``."""
 
     design: dict
     objective_value: float
@@ -60,6 +86,7 @@ class OptimiseResult:
     objective_function: cs.Function = field(repr=False, default=None)
     names: list[str] = field(default_factory=list)
     bounds: np.ndarray | None = None
+    screen: Screen | None = None
 
     def verify_grid(self, n: int = 225, workers: int = 2) -> dict:
         """The objective on a full-factorial grid of about ``n`` points inside the same bounds:
@@ -69,7 +96,8 @@ class OptimiseResult:
     def as_dict(self) -> dict:
         return {"design": self.design, "objective_value": self.objective_value, "success": self.success,
                 "status": self.status, "on_bound": self.on_bound, "wall_s": self.wall_s,
-                "local_optima": [o.as_dict() for o in self.local_optima]}
+                "local_optima": [o.as_dict() for o in self.local_optima],
+                "screen": None if self.screen is None else self.screen.as_dict()}
 
 
 def design_function(model: Model, objective: str | Expr, design: Sequence[str], t_end: float,
@@ -102,9 +130,9 @@ def design_function(model: Model, objective: str | Expr, design: Sequence[str], 
 def optimise(model: Model, objective: str | Expr, design: Mapping[str, tuple[float, float]], t_end: float,
              fixed: Mapping[str, float] | None = None, outputs: Sequence[str] = (),
              constraints: Sequence[tuple[str | Expr, float, float]] = (), maximise: bool = True,
-             starts: int = 8, polish: int = 3, workers: int = 2, max_wall_s: float | None = None,
+             starts: int = 16, polish: int = 3, workers: int = 2, max_wall_s: float | None = None,
              seed: int = 0, rtol: float = 1e-8, atol: float = 1e-8, max_step: float | None = None,
-             max_iter: int = 100) -> OptimiseResult:
+             max_iter: int = 100, progress: Callable[[str], None] | None = None) -> OptimiseResult:
     """Optimise ``objective`` over the box ``design`` (``{parameter: (lo, hi)}``, SI).
 
     Parameters
@@ -113,47 +141,116 @@ def optimise(model: Model, objective: str | Expr, design: Mapping[str, tuple[flo
         A series name (its value at ``t_end``: a state, an output, a quadrature such as
         ``"cv.orifice.H_passed"``) or ``f(values) -> MX`` of ``{name: value}`` for ``outputs``.
     constraints : sequence of (expression, lo, hi)
-        Each expression as ``objective``, kept within ``[lo, hi]``.
+        Each expression as ``objective``, kept within ``[lo, hi]``.  The screen does not
+        evaluate them: with constraints a screened point is never the answer.
     maximise : bool
         Maximise (default) or minimise.
     starts, polish, workers : int
-        ``starts`` Latin-hypercube points (plus the box centre) screened on ``workers``
-        processes; IPOPT from the ``polish`` best.
+        The screen: ``starts`` Latin-hypercube points (plus the box centre) evaluated on
+        ``workers`` processes; IPOPT from the ``polish`` best.
     max_wall_s : float, optional
-        Wall-time bound of the whole run (IPOPT runs get what remains).
+        Wall-time bound of the whole run (IPOPT runs get what remains); a run it stops is
+        reported as not converged, with the best point found so far.
+    max_iter : int
+        IPOPT's iteration limit per local search.
+    progress : callable, optional
+        ``progress(line)`` is called with one line of text per stage (the screen, each local
+        search and its outcome), e.g. to print it on stderr.
 
     Returns
     -------
     OptimiseResult
-        The best design, every distinct local optimum, which bounds the optimum sits on.
+        The best design, every distinct local optimum, which bounds the optimum sits on, the
+        screen; ``success`` False with ``status`` ``"not converged: ..."`` if stopped early.
     """
     names = list(design)
     for n in names:
         if n not in model.p_index:
             raise ParameterError(f"optimise: '{n}' is not a parameter of the model; parameters: {model.dae.p_names}")
+    if not (isinstance(starts, int) and starts >= 1) or not (isinstance(polish, int) and polish >= 1):
+        raise ParameterError(f"optimise: starts and polish must be positive integers, not {starts!r}, {polish!r}")
     box = np.array([design[n] for n in names], float).reshape(-1, 2)
     if np.any(~np.isfinite(box)) or np.any(box[:, 0] >= box[:, 1]):
         raise ParameterError(f"optimise: every design bound needs finite lo < hi; got {dict(zip(names, box.tolist()))}")
     for n, (a, b) in zip(names, box):
         model.parameters({**(fixed or {}), n: a})
         model.parameters({**(fixed or {}), n: b})
+    say = progress or (lambda line: None)
     t0 = time.perf_counter()
     wall = Deadline(max_wall_s)
+    stopped: list[str] = []
+    budget = f"the {max_wall_s or 0:g} s wall-time budget ran out"
     with sigint_guard():
         J, G = design_function(model, objective, names, t_end, fixed, outputs, constraints, rtol, atol, max_step)
         sign = -1.0 if maximise else 1.0
         X = np.vstack([box.mean(axis=1), latin_hypercube(starts, box[:, 0], box[:, 1], seed)])
-        f0 = screen(J, X, workers, wall) if len(X) > 1 else np.array([float(J(X[0]))])
-        order = np.argsort(np.where(np.isfinite(f0), sign * f0, np.inf))[:polish]
-        optima = [_polish(J, G, constraints, X[i], box, sign, max_iter, wall, names)
-                  for i in order if np.isfinite(f0[i]) and wall.remaining() > 0]
+        say(f"screening {len(X)} designs on {workers} worker{'s' if workers > 1 else ''} ...")
+        f0 = screen(J, X, workers, wall)
+        if wall.remaining() <= 0:
+            stopped.append(f"{budget} during the screen")
+        sc = _screen_summary(f0, X, names, sign)
+        say(f"screen: best {sc.best_objective:.6g} at {_fmt(sc.best_design)} ({sc.failed} of {len(X)} failed or "
+            f"not evaluated), {time.perf_counter() - t0:.1f} s")
+        order = [i for i in np.argsort(np.where(np.isfinite(f0), sign * f0, np.inf))[:polish] if np.isfinite(f0[i])]
+        optima = []
+        for k, i in enumerate(order):
+            if wall.remaining() <= 0:
+                stopped.append(f"{budget} before local search {k + 1} of {len(order)}")
+                break
+            say(f"local search {k + 1}/{len(order)} (IPOPT) from {_fmt(dict(zip(names, X[i].tolist())))} ...")
+            o = _polish(J, G, constraints, X[i], box, sign, max_iter, wall, names)
+            optima.append(o)
+            say(f"  {'no point' if o is None else f'{o.objective:.6g} at {_fmt(o.design)}: {o.status}'}, "
+                f"{time.perf_counter() - t0:.1f} s")
     optima = _distinct([o for o in optima if o is not None], names, box, sign)
-    if not optima:
-        return OptimiseResult({}, math.nan, False, "no start could be optimised (wall time, or the model failed)",
-                              [], [], time.perf_counter() - t0, maximise, J, names, box)
-    best = optima[0]
-    return OptimiseResult(best.design, best.objective, best.success, best.status, best.on_bound, optima,
-                          time.perf_counter() - t0, maximise, J, names, box)
+    res = OptimiseResult({}, math.nan, False, "", [], optima, time.perf_counter() - t0, maximise, J, names, box, sc)
+    return _answer(res, optima, sc, sign, stopped, bool(constraints), box)
+
+
+def _fmt(design: Mapping[str, float]) -> str:
+    return ", ".join(f"{k} = {v:.6g}" for k, v in design.items()) or "(none)"
+
+
+def _screen_summary(f0: np.ndarray, X: np.ndarray, names, sign: float) -> Screen:
+    ok = np.isfinite(f0)
+    if not np.any(ok):
+        return Screen(len(X), 0, len(X), math.nan, {})
+    i = int(np.argmin(np.where(ok, sign * f0, np.inf)))
+    return Screen(len(X), int(np.sum(ok)), int(np.sum(~ok)), float(f0[i]), dict(zip(names, X[i].tolist())))
+
+
+def _answer(res: OptimiseResult, optima: list[DesignOptimum], sc: Screen, sign: float, stopped: list[str],
+            constrained: bool, box: np.ndarray) -> OptimiseResult:
+    """The best of the local optima and (without constraints) the best screened point, with the
+    verdict: converged only if the answer is a converged local optimum and nothing stopped early."""
+    best = optima[0] if optima else None
+    screen_wins = (not constrained and math.isfinite(sc.best_objective)
+                   and (best is None or sign * sc.best_objective < sign * best.objective))
+    if best is None and not screen_wins:
+        res.status = "not converged: no design could be evaluated (wall time, or the model failed at every point)"
+        return res
+    if screen_wins:
+        span = box[:, 1] - box[:, 0]
+        res.design, res.objective_value = dict(sc.best_design), sc.best_objective
+        res.on_bound = [n for n, (a, b), s in zip(res.names, box, span)
+                        if min(sc.best_design[n] - a, b - sc.best_design[n]) <= 1e-6 * s]
+        near = best is not None and best.success and \
+            abs(sc.best_objective - best.objective) <= 1e-6 * max(abs(sc.best_objective), 1e-300)
+        if near and not stopped:  # the local optimum, within IPOPT's relative tolerance
+            res.success, res.status = True, f"{best.status} (a screened point within 1e-6 of it is the answer)"
+            return res
+        why = "the best screened point is better than every local optimum" if best is not None \
+            else "no local search produced a point"
+        ipopt = [f"IPOPT stopped with {best.status}"] if best is not None and not best.success else []
+        res.status = "not converged: " + "; ".join(stopped + ipopt + [why]) + "; the answer is that screened point"
+        return res
+    res.design, res.objective_value, res.on_bound = best.design, best.objective, best.on_bound
+    reasons = list(stopped)
+    if not best.success:
+        reasons.append(f"IPOPT stopped with {best.status}")
+    res.success = not reasons
+    res.status = best.status if res.success else "not converged: " + "; ".join(reasons)
+    return res
 
 
 def _polish(J, G, constraints, x0, box, sign, max_iter, wall: Deadline, names) -> DesignOptimum | None:

@@ -39,3 +39,18 @@ def test_a_constraint_puts_the_optimum_on_it_and_bounds_are_reported():
     assert c.objective_value == pytest.approx(0.5, rel=1e-6)
     with pytest.raises(ParameterError, match="'R.x' is not a parameter"):
         pbc_bond.optimise(m, "RL.dissipated", {"R.x": (0.1, 1.0)}, t_end=1.0)
+
+
+def test_the_answer_is_never_worse_than_the_screen_and_an_early_stop_is_not_converged():
+    m = _divider()
+    r = pbc_bond.optimise(m, "RL.dissipated", {"RL.r": (0.1, 10.0)}, t_end=1.0, starts=6, workers=1)
+    assert r.success and r.screen.points == 7 and r.screen.evaluated == 7
+    assert r.objective_value >= r.screen.best_objective
+    lines: list[str] = []
+    stopped = pbc_bond.optimise(m, "RL.dissipated", {"RL.r": (0.1, 10.0)}, t_end=1.0, starts=6, workers=1,
+                                max_iter=1, progress=lines.append)
+    assert not stopped.success and stopped.status.startswith("not converged: ")
+    assert "Maximum_Iterations_Exceeded" in stopped.status
+    assert stopped.objective_value >= stopped.screen.best_objective
+    assert lines[0].startswith("screening 7 designs") and any(l.startswith("local search 1/") for l in lines)
+    assert stopped.as_dict()["screen"]["best_objective"] == stopped.screen.best_objective
