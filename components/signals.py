@@ -31,10 +31,15 @@ def pwm(period: float, duty: float, edge: float, delay: float = 0.0) -> Modulus:
     callable
         ``v -> SX`` modulus (uses ``v("t")``), for :class:`Switch` ``control=``.
     """
+    if not period > 0.0:
+        raise ParameterError(f"pwm: period must be a positive time (s), got {period!r}")
     if not 0.0 < duty < 1.0:
-        raise ValueError(f"pwm duty must be in (0, 1), got {duty}")
-    if not 0.0 < edge < 0.1 * min(duty, 1 - duty) * period:
-        raise ValueError(f"pwm edge {edge} s must be positive and well below the on/off times")
+        raise ParameterError(f"pwm: duty must be in (0, 1), got {duty!r}")
+    limit = 0.1 * min(duty, 1 - duty) * period
+    if not 0.0 < edge < limit:
+        raise ParameterError(f"pwm: edge {edge:g} s must be positive and below a tenth of the shorter of the on- and "
+                             f"off-times ({limit:g} s at period {period:g} s, duty {duty:g}): shorten the edge or "
+                             "lengthen the period")
 
     def s(v):
         x = (v("t") - delay) / period - duty / 2 + 0.5  # centre of on-interval at phase 0.5

@@ -18,7 +18,7 @@ import numpy as np
 from pbc_bond import Result, simulate
 from pbc_bond.components.electrical import (Capacitor, Circuit, Diode, Inductor, Resistor, Switch,
                                             VoltageSource, pwm)
-from pbc_bond.params import ParamEntry, load_parameter_sets
+from pbc_bond.params import ParamEntry, load_parameter_sets, merge_overrides
 
 PARAMETER_FILE = Path(__file__).with_name("parameters") / "boost_converter.toml"
 
@@ -37,7 +37,7 @@ def values(set_name: str = "thesis") -> dict[str, float]:
 
 def build(set_name: str = "thesis", **overrides: float) -> Circuit:
     """The boost converter graph of a parameter set (SI overrides by name)."""
-    v = {**values(set_name), **overrides}
+    v = merge_overrides(values(set_name), overrides, f"boost ({set_name} set)")
     c = Circuit(f"boost_{set_name}")
     c.add(VoltageSource("V_in", v["V_in"]), "in", "0")
     c.add(Inductor("L", v["L"]), "in", "sw")

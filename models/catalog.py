@@ -208,7 +208,10 @@ def _boost_build(values: Mapping):
 def _boost_run(values: Mapping) -> ModelRun:
     from . import boost_converter as bc
     r = bc.run(values["set"], **{k: v for k, v in values.items() if k != "set"})
-    return ModelRun(r.result, r.summary(), f"{values['set']} set: V_in = {values['V_in']:g} V, duty "
+    base = bc.values(str(values["set"]))
+    changed = [k for k, v in values.items() if k in base and v != base[k]]
+    which = f"{values['set']} set" + (f" with {', '.join(changed)} changed" if changed else "")
+    return ModelRun(r.result, r.summary(), f"{which}: V_in = {values['V_in']:g} V, duty "
                                            f"{values['duty']:g}, period {values['period'] * 1e3:g} ms")
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from pbc_bond import simulate
+from pbc_bond.params import merge_overrides
 from pbc_bond.components.electrical import (Capacitor, Circuit, Diode, Inductor, Resistor, Switch,
                                             VoltageSource, pwm)
 
@@ -38,7 +39,7 @@ def _load(c: Circuit, v: dict) -> Circuit:
 
 def buck_boost(**overrides) -> Circuit:
     """Switch in -> sw, inductor sw -> 0, diode out -> sw (inverting), C || R at out."""
-    v = {**DEFAULTS, **overrides}
+    v = merge_overrides(DEFAULTS, overrides, "buck_boost")
     c = _circuit("buck_boost", v)
     c.add(_switch(v), "in", "sw")
     c.add(Inductor("L", v["L"]), "sw", "0")
@@ -49,7 +50,7 @@ def buck_boost(**overrides) -> Circuit:
 
 def cuk(**overrides) -> Circuit:
     """L1 in -> a, switch a -> 0, coupling C1 a -> b, diode b -> 0, L2 b -> out, C || R at out."""
-    v = {**DEFAULTS, **overrides}
+    v = merge_overrides(DEFAULTS, overrides, "cuk")
     c = _circuit("cuk", v)
     c.add(Inductor("L1", v["L"]), "in", "a")
     c.add(_switch(v), "a", "0")
@@ -102,7 +103,7 @@ def loss_model_output(name: str, **overrides) -> float:
     """
     if name not in BUILDERS:
         raise KeyError(f"unknown converter {name!r}; known: {sorted(BUILDERS)}")
-    v = {**DEFAULTS, **overrides}
+    v = merge_overrides(DEFAULTS, overrides, name)
     D, R = v["duty"], v["R"]
     r_d = 1.0 / v["g_on"]
     ideal = -v["V_in"] * D / (1 - D)

@@ -44,6 +44,9 @@ def main(args) -> int:
     if unknown or not params:
         raise UsageError(f"--params {args.params!r}: choose from {', '.join(sorted(pf.BOUNDS))} (the thesis's "
                          "uncertain parameters)")
+    twice = sorted({p for p in params if params.count(p) > 1})
+    if twice:
+        raise UsageError(f"--params {args.params!r}: {', '.join(twice)} given twice; name each parameter once")
     if len(params) > 3:
         raise UsageError("--params: at most three parameters (b and two the thesis calls uncertain)")
     if not args.max_wall_s > 0:

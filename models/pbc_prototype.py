@@ -35,7 +35,10 @@ PARAMETER_FILE = Path(__file__).with_name("parameters") / "pbc_prototype.toml"
 
 @lru_cache(maxsize=None)
 def parameters(path: Path = PARAMETER_FILE):
-    """The parameter file, in SI (read once)."""
+    """The parameter file, in SI (read once).  Another file than the shipped one must have its
+    every entry, each of the same dimension (checked when it is loaded)."""
+    if Path(path) != PARAMETER_FILE:
+        return load_parameters(path, like=parameters(PARAMETER_FILE))
     return load_parameters(path)
 
 

@@ -38,7 +38,7 @@ from pbc_bond.components.groups import Ambient, Ball, Leak, Stops, TubeGeometry
 from pbc_bond.components.mechanical import restitution_damping
 from pbc_bond.components.pneumatic import GasColumn, GasVolume, Orifice, PressureSource
 from pbc_bond.components.signals import pwm
-from pbc_bond.params import load_parameters
+from pbc_bond.params import load_parameters, merge_overrides
 
 from . import pbc_prototype as pp
 
@@ -63,11 +63,7 @@ def parameters() -> dict[str, float]:
 def _values(name: str, overrides: dict, extra: dict | None = None) -> dict:
     v = dict(parameters())
     v.update(extra or {})
-    unknown = set(overrides) - set(v)
-    if unknown:
-        raise KeyError(f"pneumatic {name} has no parameter(s) {sorted(unknown)}; known: {sorted(v)}")
-    v.update(overrides)
-    return v
+    return merge_overrides(v, overrides, f"pneumatic {name}")
 
 
 def _gas(v: dict) -> dict:

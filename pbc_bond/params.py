@@ -45,6 +45,41 @@ class ParamEntry:
     source: str = ""
 
 
+class MissingEntryError(ParameterError, KeyError):
+    """A parameter file (or a builder's values) has no entry a reader asked for."""
+
+    def __str__(self) -> str:  # (KeyError would print the message quoted)
+        return str(self.args[0]) if self.args else ""
+
+
+class ParameterFile(dict):
+    """The entries of a parameter file (``{name: ParamEntry or word}``); a missing entry is a
+    :class:`MissingEntryError` naming the file, the entry and the closest names."""
+
+    def __init__(self, path, entries: Mapping) -> None:
+        super().__init__(entries)
+        self.path = str(path)
+
+    def __missing__(self, name):
+        from difflib import get_close_matches
+        near = get_close_matches(str(name), list(self), n=1)
+        hint = f" (did you mean '{near[0]}'?)" if near else ""
+        raise MissingEntryError(f"parameter file {self.path} has no entry '{name}'{hint}; add it, e.g. "
+                                f"{name} = {{ value = ..., unit = \"...\" }}")
+
+
+def merge_overrides(defaults: Mapping, overrides: Mapping, what: str) -> dict:
+    """``{**defaults, **overrides}`` for a model builder's keyword overrides; an override that
+    is not a default's name is a ParameterError naming it (with the closest name), not ignored."""
+    unknown = [k for k in overrides if k not in defaults]
+    if unknown:
+        from difflib import get_close_matches
+        near = get_close_matches(unknown[0], list(defaults), n=1)
+        hint = f" (did you mean '{near[0]}'?)" if near else ""
+        raise ParameterError(f"{what}: no parameter '{unknown[0]}'{hint}; its parameters: {', '.join(defaults)}")
+    return {**defaults, **overrides}
+
+
 def _read(path: str | Path) -> dict:
     p = Path(path)
     try:
@@ -61,7 +96,8 @@ def _read(path: str | Path) -> dict:
 
 
 def load_parameters(path: str | Path, expect: Mapping[str, str] | None = None,
-                    words: Mapping[str, tuple[str, ...]] | None = None) -> dict[str, ParamEntry | str]:
+                    words: Mapping[str, tuple[str, ...]] | None = None,
+                    like: Mapping[str, ParamEntry] | None = None) -> ParameterFile:
     """Load a parameter file; values are returned in SI.
 
     Parameters
@@ -73,7 +109,27 @@ def load_parameters(path: str | Path, expect: Mapping[str, str] | None = None,
         be ignored).
     words : mapping, optional
         ``{name: choices}`` of entries that take a word (``body = "slug"``); returned as strings.
+    like : mapping, optional
+        A reference file's entries (the one a model ships): the file must have every one of
+        them (a missing entry is named at load time, not when a model first reads it), each of
+        the same dimension, and no others.
+
+    Returns
+    -------
+    ParameterFile
+        ``{name: ParamEntry or word}``; reading a missing name raises :class:`MissingEntryError`.
     """
+    if like is not None:
+        from .units import si_unit
+        ref = {n: ("1" if e.unit == "SI" else si_unit(e.unit)) for n, e in like.items() if isinstance(e, ParamEntry)}
+        expect = {**ref, **(expect or {})}
+        out = load_parameters(path, expect, words)
+        missing = [n for n in like if n not in out]
+        if missing:
+            raise MissingEntryError(f"parameter file {path} lacks {len(missing)} required entr"
+                                    f"{'y' if len(missing) == 1 else 'ies'}: {', '.join(missing)} (every entry of "
+                                    f"the model's own file is needed)")
+        return out
     data = _read(path)
     words = dict(words or {})
     known = None if expect is None else {**expect, **dict.fromkeys(words, "1")}
@@ -85,7 +141,7 @@ def load_parameters(path: str | Path, expect: Mapping[str, str] | None = None,
             if name in words:
                 out[name] = _word(path, name, entry, words[name])
         out.update(_convert(path, [(n, e) for n, e in items if n not in words], known))
-    return out
+    return ParameterFile(path, out)
 
 
 def _word(path, name: str, entry, choices: tuple[str, ...]) -> str:
@@ -101,7 +157,8 @@ def load_parameter_sets(path: str | Path) -> dict[str, dict[str, ParamEntry]]:
     for section, table in data.items():
         if not isinstance(table, dict):
             raise ParameterError(f"parameter file {path}: '{section}' must be a [section] of entries")
-    return {section: _convert(path, table.items()) for section, table in data.items()}
+    return {section: ParameterFile(f"{path} [{section}]", _convert(path, table.items()))
+            for section, table in data.items()}
 
 
 def _convert(path, items: Iterable, expect: Mapping[str, str] | None = None) -> dict[str, ParamEntry]:

@@ -13,6 +13,7 @@ reset removes is booked in the ledger.
 """
 from __future__ import annotations
 
+import math
 import time as _time
 from dataclasses import dataclass
 from functools import cached_property
@@ -191,10 +192,50 @@ class Model:
             return x_init, cs.if_else(nom > 0, nom, 1.0)
         x_init, nom = np.array(x_init, float).ravel(), np.array(nom, float).ravel()
         for k, v in (x0 or {}).items():
+            if k in self.x_index:
+                x_init[self.x_index[k]] = v
+        for k, v in (x0 or {}).items():  # aliases and outputs after the states they are read from
             if k not in self.x_index:
-                raise ParameterError(f"unknown state '{k}' in x0; states: {self.dae.x_names}")
-            x_init[self.x_index[k]] = v
+                j, xj = self._initial_from_series(k, float(v), x_init, np.asarray(p, float))
+                x_init[j] = xj
         return x_init, np.where(nom > 0, nom, 1.0)
+
+    def _initial_from_series(self, name: str, value: float, x: np.ndarray, p: np.ndarray) -> tuple[int, float]:
+        """The one state that sets series ``name`` (an alias such as ``C.v``, ``L.i``,
+        ``v(out)``, or an output) to ``value`` at t = 0: ``(index, state value)``, found by
+        Newton steps on that state (one step for a linear element)."""
+        from .series import series_catalog
+        d = self.dae
+        catalog = series_catalog(self.graph, list(d.x_names) + list(d.y_names) + list(d.z_names))
+        info = catalog.get(name)
+        source, target = (info.source, value * info.sign) if info is not None and info.source else (name, value)
+        kind = self._where.get(source, (None, 0))[0]
+        if kind != "output":
+            raise ParameterError(f"x0: '{name}' is neither a state nor a series read from the states (aliases such "
+                                 f"as C.v, L.i, v(node) and outputs are); states: {d.x_names}")
+        y = d.y[self._where[source][1]]
+        deps = [int(j) for j in set(cs.jacobian(y, d.x).sparsity().get_col())]
+        if cs.depends_on(y, d.z) or len(deps) != 1:
+            why = "an algebraic variable" if cs.depends_on(y, d.z) else \
+                ("no state" if not deps else "several states: " + ", ".join(d.x_names[j] for j in deps))
+            raise ParameterError(f"x0: '{name}' depends on {why}; give the initial value of a state instead "
+                                 f"({', '.join(d.x_names)})")
+        j = deps[0]
+        g = cs.Function("g", [d.x, d.p, d.t], [y])
+        dg = cs.Function("dg", [d.x, d.p, d.t], [cs.jacobian(y, d.x)[j]])
+        xv = x.copy()
+        for _ in range(50):
+            r = float(g(xv, p, 0.0)) - target
+            slope = float(dg(xv, p, 0.0))
+            if abs(r) <= 1e-12 * max(1.0, abs(target)):
+                break
+            if slope == 0.0 or not math.isfinite(slope):
+                raise ParameterError(f"x0: '{name}' does not change with state '{d.x_names[j]}' here; give that "
+                                     "state's initial value instead")
+            xv[j] -= r / slope
+        else:
+            raise ParameterError(f"x0: no value of state '{d.x_names[j]}' gives '{name}' = {value:g}")
+        return j, float(xv[j])
 
     def trajectory(self, p, grid: Sequence[float], options: SolverOptions | None = None,
                    x0: Mapping[str, float] | None = None, quad: bool = True) -> "Trajectory":

@@ -35,6 +35,38 @@ def _registry():
     return pint.UnitRegistry()
 
 
+#: unit symbols as users write them: a symbol that differs from one of these only in case
+#: (``MM`` for ``mm``, ``KPA`` for ``kPa``, ``Ms`` for ``ms``) is refused, not read as another unit
+COMMON_SYMBOLS = ("m", "mm", "cm", "km", "um", "nm", "in", "ft", "s", "ms", "us", "ns", "min", "h", "Hz", "kHz",
+                  "MHz", "kg", "g", "mg", "N", "kN", "mN", "Pa", "kPa", "MPa", "GPa", "hPa", "bar", "mbar", "psi",
+                  "psig", "atm", "J", "kJ", "mJ", "W", "kW", "mW", "V", "mV", "kV", "uV", "A", "mA", "uA", "kA",
+                  "ohm", "mohm", "kohm", "Mohm", "S", "mS", "uS", "F", "mF", "uF", "nF", "pF", "H", "mH", "uH",
+                  "nH", "K", "degC", "degF", "rad", "deg", "rpm", "L", "mL", "C", "Wb", "mol", "percent")
+_BY_LOWER: dict[str, list[str]] = {}
+for _sym in COMMON_SYMBOLS:
+    _BY_LOWER.setdefault(_sym.lower(), []).append(_sym)
+_TOKEN = re.compile(r"[A-Za-z_]+")
+
+
+def check_case(unit: str) -> None:
+    """Refuse a unit written in the wrong case: each symbol that is not one of
+    :data:`COMMON_SYMBOLS` but equals one of them ignoring case.
+
+    Raises
+    ------
+    UnitError
+        Naming the symbol and the spelling(s) meant (``'MM': did you mean 'mm'?``).
+    """
+    for tok in _TOKEN.findall(unit):
+        if tok in COMMON_SYMBOLS:
+            continue
+        meant = _BY_LOWER.get(tok.lower())
+        if meant:
+            alts = " or ".join(f"'{unit.replace(tok, m)}'" for m in meant)
+            raise UnitError(f"unit {unit!r}: '{tok}' is refused, units are case-sensitive (it would not be "
+                            f"{meant[0]}); did you mean {alts}?")
+
+
 @lru_cache(maxsize=None)
 def _si(unit: str) -> tuple[float, float, str, str]:
     """``(factor, offset, dimensionality, SI unit text)`` of ``unit``: ``SI = value*factor + offset``."""
@@ -44,6 +76,7 @@ def _si(unit: str) -> tuple[float, float, str, str]:
     text = unit.strip()
     if text in ("", "1", "-"):
         return 1.0, 0.0, "dimensionless", "1"
+    check_case(text)
     ureg = _registry()
     try:
         # two points, so that an offset unit (degC, degF) converts as an offset: SI(0) is the offset

@@ -30,7 +30,8 @@ def test_pwm_duty_and_period():
 
 
 def test_pwm_rejects_bad_duty():
-    with pytest.raises(ValueError, match="duty"):
+    from pbc_bond.errors import ParameterError
+    with pytest.raises(ParameterError, match="duty"):
         pwm(1e-3, 1.2, 1e-6)
 
 

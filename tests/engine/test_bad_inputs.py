@@ -97,6 +97,12 @@ CLI_CASES = [
     (["optimise", "pbc_lossless", "--design", "p_exhaust"], ["p_exhaust", "cannot be designed"]),
     (["optimise", "boost", "--design", "duty"], ["boost"]),
     (["optimise", "pbc_lossless", "--design", "L1=0.3"], ["LO:HI"]),
+    (["fit", "--params", "b,A_leak,b"], ["--params", "b given twice"]),
+    (["run", "boost", "--param", "edge=1us", "--param", "period=10us", "--param", "duty=0.25"],
+     ["pwm", "edge 1e-06 s", "period 1e-05 s", "duty 0.25"]),
+    (["run", "pbc_prototype", "--param", "L2=91.4MM"], ["'L2'", "'MM'", "case-sensitive", "did you mean 'mm'"]),
+    (["run", "pbc_prototype", "--param", "p_supply=80PSIG"], ["'p_supply'", "did you mean 'psig'"]),
+    (["run", "pbc_prototype", "--params-file", "{file:wrongcase}"], ["wrongcase.toml", "'L2'", "did you mean 'mm'"]),
 ]
 
 FILES = {
@@ -111,6 +117,7 @@ FILES = {
     "outofrange": 'L2 = { value = 5, unit = "mm" }\n',
     "word": 'body = "cube"\n',
     "string": 'b = "0.3"\n',
+    "wrongcase": 'L2 = { value = 120, unit = "MM" }\n',
 }
 
 
@@ -236,10 +243,48 @@ def _api_cases():
          .load_parameters("/nonexistent/p.toml"), ParameterError, "/nonexistent/p.toml"),
         ("output path missing dir", lambda: __import__("pbc_bond.io", fromlist=["write_text"])
          .write_text("/nonexistent/x.txt", "x"), ParameterError.__mro__[1], "/nonexistent"),
+        ("builder: unknown keyword override", lambda: _models("converters").buck_boost(dutyy=0.3), ParameterError,
+         "no parameter 'dutyy' (did you mean 'duty'?)"),
+        ("builder: unknown keyword, boost", lambda: _models("boost_converter").build("thesis", Lx=1e-6),
+         ParameterError, "'Lx'"),
+        ("builder: unknown keyword, pneumatic", lambda: _models("pneumatic_converters").buck_boost(bogus=1.0),
+         ParameterError, "'bogus'"),
+        ("parameter file lacks a required entry", lambda: _models("pbc_prototype").parameters(
+            _user_file("short", 'D = { value = 12.7, unit = "mm" }\n')), ParameterError, "lacks"),
+        ("parameter file entry of another dimension", lambda: _models("pbc_prototype").parameters(
+            _user_file("dim", _shipped_prototype_file().replace('unit = "mm"', 'unit = "psig"', 1))),
+         ParameterError, "psig"),
+        ("reading an entry a file lacks", lambda: __import__("pbc_bond.params", fromlist=["ParameterFile"])
+         .ParameterFile("p.toml", {"D": 1.0})["L2"], ParameterError, "p.toml has no entry 'L2'"),
+        ("unit in the wrong case", lambda: __import__("pbc_bond.units", fromlist=["parse_quantity"])
+         .parse_quantity("3 KPA", "Pa"), ValueError, "did you mean 'kPa'"),
+        ("pwm edge too long", lambda: _signals().pwm(10e-6, 0.25, 1e-6), ParameterError, "edge 1e-06 s"),
+        ("x0 by an unknown name", lambda: simulate(_rc(), 1e-3, x0={"C.w": 1.0}), ParameterError, "'C.w'"),
     ]
 
 
-@pytest.mark.parametrize("case", range(19))
+def _models(name: str):
+    import importlib
+    return importlib.import_module(f"pbc_bond.models.{name}")
+
+
+def _signals():
+    from pbc_bond.components import signals
+    return signals
+
+
+def _user_file(name: str, text: str) -> Path:
+    import tempfile
+    path = Path(tempfile.mkdtemp()) / f"{name}.toml"
+    path.write_text(text)
+    return path
+
+
+def _shipped_prototype_file() -> str:
+    return _models("pbc_prototype").PARAMETER_FILE.read_text()
+
+
+@pytest.mark.parametrize("case", range(len(_api_cases())))
 def test_api_slip_raises_a_named_error(case):
     name, call, kind, named = _api_cases()[case]
     with pytest.raises(kind) as exc:
@@ -256,3 +301,29 @@ def test_draw_with_graphviz_missing_is_a_named_error(tmp_path, capsys, monkeypat
     err = capsys.readouterr().err
     assert rc == 2 and "graphviz" in err and "apt-get install graphviz" in err and "Traceback" not in err
     assert not (tmp_path / "g.png").exists()
+
+
+def test_initial_conditions_by_the_aliases_results_use():
+    """x0 takes C.v, L.i and v(node) (each sets the one state it is read from), also for a
+    capacitor in derivative causality (in parallel with another), which has a .v alias too."""
+    from pbc_bond import simulate
+    from pbc_bond.components.electrical import Capacitor, Circuit, Inductor, Resistor, VoltageSource
+    c = Circuit("rlcc")
+    c.add(VoltageSource("V", 1.0), "a", "0")
+    c.add(Resistor("R", 1.0), "a", "b")
+    c.add(Inductor("L", 1e-3), "b", "out")
+    c.add(Capacitor("C1", 1e-3), "out", "0")
+    c.add(Capacitor("C2", 2e-3), "out", "0")  # derivative causality: no state of its own
+    for x0 in ({"C2.v": 2.0}, {"C1.v": 2.0}, {"v(out)": 2.0}):
+        r = simulate(c, 1e-6, x0=x0, n_out=2)
+        assert "C2.q" not in r.names and r["C1.q"][0] == pytest.approx(2e-3, rel=1e-12), x0
+        assert r["C2.v"][0] == pytest.approx(2.0, rel=1e-12)
+    r = simulate(c, 1e-6, x0={"L.i": 0.5}, n_out=2)
+    assert r["L.p"][0] == pytest.approx(0.5e-3, rel=1e-12)
+
+
+def test_boost_title_names_changed_parameters():
+    from pbc_bond.registry import catalog
+    entry = catalog().get("boost")
+    assert entry.run({}).conditions.startswith("thesis set: ")
+    assert entry.run({"L": "8.2uH"}).conditions.startswith("thesis set with L changed: ")
