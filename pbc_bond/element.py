@@ -355,6 +355,8 @@ class Element:
     #: ``__dict__`` entry: reading ``__dict__`` would make Python 3.11+ materialise one dict
     #: per element, which the garbage collector then scans on every full collection)
     _ports_cache: dict[str, Port] | None = None
+    #: ``(PARAMS, port dict, {name: Parameter with resolved unit})`` (:attr:`parameters`)
+    _units_cache: tuple | None = None
 
     def __init__(self, name: str, **params: ParamValue) -> None:
         if not name or "/" in name:
@@ -379,11 +381,15 @@ class Element:
                                               any("{" in p.unit for p in params))
         if not hit[2]:
             return hit[1]
+        mine = self._units_cache  # valid while the PARAMS and the port dict are the same objects
+        if mine is not None and mine[0] is params and mine[1] is self._ports_cache:
+            return mine[2]
         key = (id(params), tuple(p.domain for p in self.ports.values()))
         res = _RESOLVED.get(key)
         if res is None or res[0] is not params:
             res = _RESOLVED[key] = (params, {p.name: dataclasses.replace(p, unit=self.resolve_unit(p.unit))
                                              for p in params})
+        self._units_cache = (params, self._ports_cache, res[1])
         return res[1]
 
     def resolve_unit(self, unit: str) -> str:

@@ -89,3 +89,29 @@ def test_no_parameter_of_any_catalogued_model_has_a_placeholder_unit():
             dimension(spec.unit)
             seen += 1
     assert seen > 100
+
+
+def test_the_fmu_declares_each_parameter_in_its_domain_unit(tmp_path):
+    """A voltage-driven linear actuator (R, L | GY | mass, damper): the FMU's parameters carry
+    H for the inductor and N s/m for the damper, read from the one parameter table."""
+    import re
+    import zipfile
+
+    from pbc_bond import BondGraph, export_fmu
+    from pbc_bond.components.electrical import Resistor, VoltageSource
+    from pbc_bond.domains import ELECTRICAL
+    graph = BondGraph("actuator")
+    graph.add(VoltageSource("V", 1.0), Resistor("R", 2.0), Inductor("L", 1e-3), g.One("je", ELECTRICAL),
+              g.GY("motor", ELECTRICAL, TRANSLATION, r=5.0), g.I("mass", TRANSLATION, m=0.1),
+              Damper("damper", 0.5), g.One("jm", TRANSLATION))
+    for a, b in (("V", "je"), ("je", "R"), ("je", "L"), ("je", "motor.p1"), ("motor.p2", "jm"), ("jm", "mass"),
+                 ("jm", "damper")):
+        graph.connect(a, b)
+    path = tmp_path / "actuator.fmu"
+    export_fmu(graph, str(path), t_end=0.1)
+    xml = zipfile.ZipFile(path).read("modelDescription.xml").decode()
+    units = {m.group(1): m.group(2) for m in re.finditer(r'<Float64 causality="parameter"[^>]*?name="([^"]+)"'
+                                                          r'[^>]*?unit="([^"]*)"', xml)}
+    assert units["L.m"] == "H" and units["damper.r"] == "N s/m" and units["mass.m"] == "kg"
+    assert units["V.e"] == "V" and _dim(units["motor.r"]) == _quotient_dim("V", "m/s")
+    assert not set(units.values()) & PLACEHOLDERS
