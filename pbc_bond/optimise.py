@@ -198,7 +198,7 @@ def optimise(model: Model, objective: str | Expr, design: Mapping[str, tuple[flo
                 stopped.append(f"{budget} before local search {k + 1} of {len(order)}")
                 break
             say(f"local search {k + 1}/{len(order)} (IPOPT) from {_fmt(dict(zip(names, X[i].tolist())))} ...")
-            o = _polish(J, G, constraints, X[i], box, sign, max_iter, wall, names)
+            o = _polish(J, G, constraints, X[i], box, sign, max_iter, wall, names, progress)
             optima.append(o)
             say(f"  {'no point' if o is None else f'{o.objective:.6g} at {_fmt(o.design)}: {o.status}'}, "
                 f"{time.perf_counter() - t0:.1f} s")
@@ -253,7 +253,8 @@ def _answer(res: OptimiseResult, optima: list[DesignOptimum], sc: Screen, sign: 
     return res
 
 
-def _polish(J, G, constraints, x0, box, sign, max_iter, wall: Deadline, names) -> DesignOptimum | None:
+def _polish(J, G, constraints, x0, box, sign, max_iter, wall: Deadline, names,
+            progress: Callable[[str], None] | None = None) -> DesignOptimum | None:
     """IPOPT from ``x0`` (exact gradient, limited-memory Hessian); None if it produced no point.
 
     IPOPT works on the box mapped to ``[0, 1]`` and on the objective divided by its magnitude at
@@ -274,6 +275,10 @@ def _polish(J, G, constraints, x0, box, sign, max_iter, wall: Deadline, names) -
     if G is not None:
         nlp["g"] = G(th)
         args.update(lbg=[c[1] for c in constraints], ubg=[c[2] for c in constraints])
+    if progress is not None:
+        report = lambda k, u, f: progress(f"  IPOPT iteration {k}: {sign * scale * f:.6g} at "
+                                          f"{_fmt(dict(zip(names, (lo + span * u).tolist())))}")
+        opts["iteration_callback"] = _IterationReport(len(x0), int(nlp["g"].numel()) if "g" in nlp else 0, report)
     solver = cs.nlpsol("optimise", "ipopt", nlp, opts)
     try:
         with redirect_stdout(io.StringIO()):
@@ -286,6 +291,43 @@ def _polish(J, G, constraints, x0, box, sign, max_iter, wall: Deadline, names) -
     on = [n for n, v, (a, b), s in zip(names, x, box, span) if min(v - a, b - v) <= 1e-6 * s]
     return DesignOptimum(dict(zip(names, x.tolist())), float(sign * scale * float(sol["f"])),
                          st.get("return_status", "?"), bool(st.get("success", False)), on)
+
+
+class _IterationReport(cs.Callback):
+    """IPOPT's ``iteration_callback``: ``report(k, u, f)`` after each iteration (the box-mapped
+    design ``u`` and the scaled objective ``f``)."""
+
+    def __init__(self, nx: int, ng: int, report: Callable[[int, np.ndarray, float], None]) -> None:
+        cs.Callback.__init__(self)
+        self.nx, self.ng, self.report, self.k = nx, ng, report, 0
+        self.construct("iteration_report", {})
+
+    def get_n_in(self):
+        return cs.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return cs.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        n = cs.nlpsol_out(i)
+        if n == "f":
+            return cs.Sparsity.scalar()
+        if n in ("x", "lam_x"):
+            return cs.Sparsity.dense(self.nx)
+        if n in ("g", "lam_g"):
+            return cs.Sparsity.dense(self.ng)
+        return cs.Sparsity(0, 0)
+
+    def eval(self, arg):
+        self.report(self.k, np.array(arg[0]).ravel(), float(arg[1]))
+        self.k += 1
+        return [0]
 
 
 def _distinct(optima: list[DesignOptimum], names, box, sign, tol: float = 1e-3) -> list[DesignOptimum]:
