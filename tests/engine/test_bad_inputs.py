@@ -320,6 +320,14 @@ def test_initial_conditions_by_the_aliases_results_use():
         assert r["C2.v"][0] == pytest.approx(2.0, rel=1e-12)
     r = simulate(c, 1e-6, x0={"L.i": 0.5}, n_out=2)
     assert r["L.p"][0] == pytest.approx(0.5e-3, rel=1e-12)
+    held = Circuit("held")  # a capacitor across a source: derivative causality, its voltage is the source's
+    held.add(VoltageSource("V", 1.0), "a", "0")
+    held.add(Capacitor("C", 1e-3), "a", "0")
+    held.add(Resistor("R", 1.0), "a", "0")
+    assert "C.v" in simulate(held, 1e-6, n_out=2).names
+    from pbc_bond import ParameterError
+    with pytest.raises(ParameterError, match="'C.v' depends on no state"):
+        simulate(held, 1e-6, x0={"C.v": 2.0})
 
 
 def test_boost_title_names_changed_parameters():
