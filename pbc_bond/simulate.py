@@ -183,7 +183,8 @@ class Model:
         """Initial state and state nominals at parameters ``p``: ``(x0, nominal)``, unscaled.
 
         ``p`` is a numeric vector (numpy results) or a casadi ``MX`` (symbolic results, for fits
-        and sweeps); ``x0`` overrides initial states by name (numeric ``p`` only).
+        and sweeps); ``x0`` overrides initial states by name, or by a series read from one state
+        (``C.v``, ``L.i``, ``v(out)``; numeric ``p`` only).
         """
         x_init, nom = self._x0(p)
         if isinstance(p, cs.MX):
@@ -492,7 +493,10 @@ def simulate(
     params : mapping
         Parameter values by name (``"element.param"`` or a graph-level name), SI.
     x0 : mapping
-        Initial-state overrides by state name.
+        Initial-state overrides by state name (``C.q``, ``L.p``), or by a series read from one
+        state: an alias of the results (``C.v``, ``L.i``, ``v(out)``) or an output; that state
+        is set so the series takes the value at t = 0.  A series fixed by no state (a
+        capacitor across a source) or by several is refused, naming them.
     rtol, atol : float
         Relative and (scaled) absolute tolerance.
     max_step : float, optional
