@@ -26,6 +26,7 @@ import casadi as cs
 import numpy as np
 
 from .errors import ParameterError
+from .fit.iteration import IterationCallback
 from .fit.multistart import latin_hypercube, screen
 from .fit.shooting import FORWARD
 from .interrupt import Deadline, raise_if_interrupted, sigint_guard
@@ -293,36 +294,14 @@ def _polish(J, G, constraints, x0, box, sign, max_iter, wall: Deadline, names,
                          st.get("return_status", "?"), bool(st.get("success", False)), on)
 
 
-class _IterationReport(cs.Callback):
+class _IterationReport(IterationCallback):
     """IPOPT's ``iteration_callback``: ``report(k, u, f)`` after each iteration (the box-mapped
     design ``u`` and the scaled objective ``f``)."""
 
     def __init__(self, nx: int, ng: int, report: Callable[[int, np.ndarray, float], None]) -> None:
-        cs.Callback.__init__(self)
-        self.nx, self.ng, self.report, self.k = nx, ng, report, 0
+        super().__init__(nx, ng)
+        self.report, self.k = report, 0
         self.construct("iteration_report", {})
-
-    def get_n_in(self):
-        return cs.nlpsol_n_out()
-
-    def get_n_out(self):
-        return 1
-
-    def get_name_in(self, i):
-        return cs.nlpsol_out(i)
-
-    def get_name_out(self, i):
-        return "ret"
-
-    def get_sparsity_in(self, i):
-        n = cs.nlpsol_out(i)
-        if n == "f":
-            return cs.Sparsity.scalar()
-        if n in ("x", "lam_x"):
-            return cs.Sparsity.dense(self.nx)
-        if n in ("g", "lam_g"):
-            return cs.Sparsity.dense(self.ng)
-        return cs.Sparsity(0, 0)
 
     def eval(self, arg):
         self.report(self.k, np.array(arg[0]).ravel(), float(arg[1]))

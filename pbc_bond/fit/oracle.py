@@ -15,6 +15,7 @@ import casadi as cs
 import numpy as np
 
 from ..interrupt import check_deadlines, raise_if_interrupted
+from .iteration import IterationCallback
 from .statistics import gauss_newton_step_over_se
 
 
@@ -126,39 +127,19 @@ class _Callback(cs.Callback):
         return cs.Function(name, [x, out], [self._jac(x)], inames, onames)
 
 
-class StopWhenStatisticallyConverged(cs.Callback):
+class StopWhenStatisticallyConverged(IterationCallback):
     """IPOPT iteration callback: request a stop when the oracle's GN step < ``limit`` SE, and
     report progress.  ``passthrough`` (a context-manager factory) restores the user's stdout
     around ``progress`` while IPOPT's log is being captured."""
 
     def __init__(self, oracle: LeastSquaresOracle, n: int, limit: float, progress=None,
                  names: Sequence[str] = (), scale: np.ndarray | None = None, passthrough=None) -> None:
-        cs.Callback.__init__(self)
+        super().__init__(n)
         self.oracle, self.n, self.limit, self.fired = oracle, n, limit, False
         self.progress, self.names, self.scale, self.k = progress, list(names), scale, 0
         self.passthrough = passthrough
         self.error: BaseException | None = None
         self.construct("fit_stop", {})
-
-    def get_n_in(self):
-        return cs.nlpsol_n_out()
-
-    def get_n_out(self):
-        return 1
-
-    def get_name_in(self, i):
-        return cs.nlpsol_out(i)
-
-    def get_name_out(self, i):
-        return "ret"
-
-    def get_sparsity_in(self, i):
-        name = cs.nlpsol_out(i)
-        if name in ("x", "lam_x"):
-            return cs.Sparsity.dense(self.n, 1)
-        if name in ("f",):
-            return cs.Sparsity.dense(1, 1)
-        return cs.Sparsity(0, 0)
 
     def eval(self, arg):
         try:
