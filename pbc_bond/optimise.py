@@ -147,8 +147,8 @@ def optimise(model: Model, objective: str | Expr, design: Mapping[str, tuple[flo
     maximise : bool
         Maximise (default) or minimise.
     starts, polish, workers : int
-        The screen: ``starts`` Latin-hypercube points (plus the box centre) evaluated on
-        ``workers`` processes; IPOPT from the ``polish`` best.
+        The screen: ``starts`` Latin-hypercube points (0: the box centre alone) plus the box
+        centre, evaluated on ``workers`` processes; IPOPT from the ``polish`` best.
     max_wall_s : float, optional
         Wall-time bound of the whole run (IPOPT runs get what remains); a run it stops is
         reported as not converged, with the best point found so far.
@@ -168,8 +168,9 @@ def optimise(model: Model, objective: str | Expr, design: Mapping[str, tuple[flo
     for n in names:
         if n not in model.p_index:
             raise ParameterError(f"optimise: '{n}' is not a parameter of the model; parameters: {model.dae.p_names}")
-    if not (isinstance(starts, int) and starts >= 1) or not (isinstance(polish, int) and polish >= 1):
-        raise ParameterError(f"optimise: starts and polish must be positive integers, not {starts!r}, {polish!r}")
+    if not (isinstance(starts, int) and starts >= 0) or not (isinstance(polish, int) and polish >= 1):
+        raise ParameterError(f"optimise: starts must be an integer >= 0 and polish >= 1, not {starts!r}, "
+                             f"{polish!r}")
     box = np.array([design[n] for n in names], float).reshape(-1, 2)
     if np.any(~np.isfinite(box)) or np.any(box[:, 0] >= box[:, 1]):
         raise ParameterError(f"optimise: every design bound needs finite lo < hi; got {dict(zip(names, box.tolist()))}")
