@@ -41,10 +41,12 @@ COMMON_SYMBOLS = ("m", "mm", "cm", "km", "um", "nm", "in", "ft", "s", "ms", "us"
                   "MHz", "kg", "g", "mg", "N", "kN", "mN", "Pa", "kPa", "MPa", "GPa", "hPa", "bar", "mbar", "psi",
                   "psig", "atm", "J", "kJ", "mJ", "W", "kW", "mW", "V", "mV", "kV", "uV", "A", "mA", "uA", "kA",
                   "ohm", "mohm", "kohm", "Mohm", "S", "mS", "uS", "F", "mF", "uF", "nF", "pF", "H", "mH", "uH",
-                  "nH", "K", "degC", "degF", "rad", "deg", "rpm", "L", "mL", "C", "Wb", "mol", "percent")
+                  "nH", "K", "degC", "degF", "rad", "deg", "rpm", "L", "mL", "C", "Wb", "mol", "percent", "MW", "GW",
+                  "MJ", "GJ", "MN", "GHz", "mHz", "mK", "kWh")
 _BY_LOWER: dict[str, list[str]] = {}
 for _sym in COMMON_SYMBOLS:
     _BY_LOWER.setdefault(_sym.lower(), []).append(_sym)
+_BY_LOWER["nm"] = ["nm", "N m"]  # "Nm" is a newton metre written without its space
 _TOKEN = re.compile(r"[A-Za-z_]+")
 
 
