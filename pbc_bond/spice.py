@@ -72,6 +72,8 @@ class Netlist:
     text: str
     probes: dict[str, tuple[str, str, str]] = field(default_factory=dict)
     t_end: float = 0.0
+    #: the largest step the graph's clocks allow (s), ``None`` if none asks for one
+    max_step: float | None = None
 
     def write(self, path: str) -> None:
         from .io import write_text
@@ -280,7 +282,8 @@ class _Emitter:
                 el.spice(SpiceContext(self, el))
             except NotImplementedError as exc:
                 raise BondGraphError(f"element '{el.name}' ({el.kind}) cannot be written as SPICE: {exc}") from None
-        return Netlist("\n".join([f"* {title}", *self.cards]), probes)
+        hints = [h for el in self.g.elements.values() if (h := el.max_step_hint) is not None]
+        return Netlist("\n".join([f"* {title}", *self.cards]), probes, max_step=min(hints) if hints else None)
 
 
 def netlist(graph: BondGraph, params: Mapping[str, float] | None = None) -> Netlist:
@@ -319,17 +322,125 @@ def ngspice_available() -> bool:
     return shutil.which("ngspice") is not None
 
 
+@dataclass(frozen=True)
+class TranOptions:
+    """The ngspice ``.options`` of every transient we write (one card for runs and decks).
+
+    The defaults complete on every catalogued circuit and on switched converters with the
+    smooth diode and the PWM switch (:mod:`pbc_bond.components.electrical`):
+
+    * ``reltol = 1e-4`` — ngspice's relative tolerance, both for the local truncation error
+      and for Newton convergence of every node voltage and branch current.  At ``1e-5`` and
+      below, the Newton iteration at a diode's turn-on after a switch edge (the inductor
+      current forced into a few nF of switch-node capacitance while the diode's conductance
+      rises from ``g_off`` to ``g_on`` within its knee) does not converge and the time step
+      collapses ("Timestep too small ... trouble with node" at the diode's branch).  ngspice's
+      own default is ``1e-3``; ``1e-4`` keeps the converters within 1 % of our simulation.
+    * ``abstol = 1e-12`` A and ``vntol = 1e-6`` V — the absolute current and voltage
+      tolerances (ngspice's defaults).  They are in the circuit's units: an analogue whose
+      "currents" are mass flows of mg/s wants a smaller ``abstol`` (the lossless PBC's
+      analogue uses ``1e-15``).
+    * ``gmin = 1e-12`` S — the conductance ngspice puts across every pn junction (ngspice's
+      default; our diodes are behavioural sources, which it does not touch).
+    * ``rshunt`` — off by default.  With a value (ohm) ngspice puts a resistor from every node
+      to ground: needed where behavioural sources can conduct exactly nothing (a closed valve
+      or a vent whose area is exactly zero) and leave a node floating ("singular matrix" or
+      "Timestep too small" at that node).  Choose it far above every resistance of the
+      circuit (the analogue's ``1e15``): it adds a leak of ``V/rshunt`` at every node.
+    * ``method = "gear"``, ``maxord = 2`` — BDF2, which damps the ringing that the trapezoidal
+      rule leaves after a switch edge; ``itl4 = 100`` Newton iterations per time point.
+    """
+
+    reltol: float = 1e-4
+    abstol: float = 1e-12
+    vntol: float = 1e-6
+    gmin: float = 1e-12
+    rshunt: float | None = None
+    method: str = "gear"
+    maxord: int = 2
+    itl4: int = 100
+
+    def __post_init__(self) -> None:
+        for name in ("reltol", "abstol", "vntol", "gmin"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and v > 0 and np.isfinite(v)):
+                raise BondGraphError(f"SPICE option {name} must be a positive number, not {v!r}")
+        if self.rshunt is not None and not (self.rshunt > 0 and np.isfinite(self.rshunt)):
+            raise BondGraphError(f"SPICE option rshunt must be a resistance > 0 ohm (or None), not {self.rshunt!r}")
+        if self.method not in ("gear", "trap"):
+            raise BondGraphError(f"SPICE option method must be 'gear' or 'trap', not {self.method!r}")
+
+    def card(self) -> str:
+        """The ``.options`` line."""
+        return (f".options reltol={self.reltol:g} abstol={self.abstol:g} vntol={self.vntol:g} gmin={self.gmin:g} "
+                f"method={self.method} maxord={self.maxord} itl4={self.itl4}"
+                + (f" rshunt={self.rshunt:g}" if self.rshunt else ""))
+
+
+def tran_options(**options) -> TranOptions:
+    """:class:`TranOptions` from keyword arguments; ``None`` keeps a default, an unknown name is refused."""
+    known = TranOptions.__dataclass_fields__
+    unknown = sorted(set(options) - set(known))
+    if unknown:
+        raise BondGraphError(f"unknown SPICE option(s) {unknown}; known: {sorted(known)}")
+    return TranOptions(**{k: v for k, v in options.items() if v is not None})
+
+
+def default_max_step(net: "Netlist", t_step: float) -> float:
+    """The largest transient step: ``t_step``, or less where an element's clock needs it (a PWM
+    switch's :attr:`~pbc_bond.element.Element.max_step_hint`, a quarter of its shorter phase)."""
+    return min([t_step] + ([net.max_step] if net.max_step else []))
+
+
+#: ngspice's words for a transient it gave up (``ngspice -b`` still exits 0 after them)
+_ABORTED = re.compile(r"timestep too small|doanalyses:\s*tran|simulation\(s\) aborted|^\s*(error|fatal)\b",
+                      re.IGNORECASE | re.MULTILINE)
+#: the line the deck prints (and exits 1 after) when the transient stopped short of its end
+DECK_ABORT_MARK = "pbc-bond: transient stopped"
+
+
+def transient_failure(log: str, t_last: float | None, t_end: float) -> str | None:
+    """Why an ngspice transient did not complete, or ``None`` if it did.
+
+    It failed if ngspice's output names an aborted analysis ("Timestep too small",
+    "doAnalyses: TRAN", "simulation(s) aborted", an error line) or the data do not reach
+    ``t_end`` (``t_last`` is the last time written, ``None`` if nothing was).
+    """
+    lines = [ln.strip() for ln in log.splitlines() if _ABORTED.search(ln) or DECK_ABORT_MARK in ln]
+    if t_last is None:
+        lines.append("no data written")
+    elif t_last < t_end * (1 - 1e-9):
+        lines.append(f"the data end at t = {t_last:.6g} s, before t_end = {t_end:.6g} s")
+    if not lines:
+        return None
+    return "; ".join(dict.fromkeys(lines))
+
+
+def _abort_hint(options: TranOptions) -> str:
+    return (f"(options: reltol={options.reltol:g}, abstol={options.abstol:g}, rshunt={options.rshunt}; "
+            "see pbc_bond.spice.TranOptions for what each one relaxes)")
+
+
 def run_ngspice(net: Netlist, t_end: float, t_step: float, max_step: float | None = None,
-                reltol: float = 1e-6, timeout_s: float = 300.0, rshunt: float | None = None,
-                abstol: float = 1e-12) -> SpiceResult:
+                reltol: float | None = None, timeout_s: float = 300.0, rshunt: float | None = None,
+                abstol: float | None = None, **options) -> SpiceResult:
     """Run a transient analysis of ``net`` with ``ngspice -b`` and read every probe back.
 
-    Initial conditions are the graph's (``uic``).  ``rshunt`` adds ngspice's resistor from
-    every node to ground (for circuits whose behavioural sources can conduct exactly nothing,
-    e.g. a closed valve, which leaves a node floating); ``abstol`` is the absolute current
-    tolerance, to be scaled with the circuit's units.  Raises :class:`SolverError` with
-    ngspice's log if it fails, and a clear error if ngspice is not installed.
+    Initial conditions are the graph's (``uic``).  ``max_step`` defaults to
+    :func:`default_max_step`; ``reltol``, ``abstol``, ``rshunt`` and the other keywords
+    (``vntol``, ``gmin``, ``method``, ``maxord``, ``itl4``) are :class:`TranOptions`, whose
+    defaults and their reasons are documented there.
+
+    Raises
+    ------
+    SolverError
+        If ngspice aborted the transient ("Timestep too small" and the like, after which
+        ``ngspice -b`` still exits 0 with a partial data file) or its data stop before
+        ``t_end``: the message quotes ngspice's own lines.
+    MissingDependencyError
+        If ngspice is not installed.
     """
+    opts = tran_options(reltol=reltol, abstol=abstol, rshunt=rshunt, **options)
     exe = shutil.which("ngspice")
     if exe is None:
         raise MissingDependencyError("ngspice is not installed: `apt-get install -y ngspice` (Debian package)")
@@ -339,11 +450,9 @@ def run_ngspice(net: Netlist, t_end: float, t_step: float, max_step: float | Non
     vecs = list(dict.fromkeys(vecs))
     with tempfile.TemporaryDirectory() as d:
         out = os.path.join(d, "out.txt")
-        tmax = max_step if max_step is not None else t_step
+        tmax = max_step if max_step is not None else default_max_step(net, t_step)
         text = "\n".join([
-            net.text,
-            f".options reltol={reltol} abstol={abstol:g} vntol=1e-9 method=gear maxord=2 itl4=100"
-            + (f" rshunt={rshunt:g}" if rshunt else ""),
+            net.text, opts.card(),
             f".tran {t_step:.6g} {t_end:.6g} 0 {tmax:.6g} uic",
             ".control", "set wr_singlescale", "set wr_vecnames", "run",
             f"wrdata {out} " + " ".join(vecs), ".endc", ".end", ""])
@@ -355,14 +464,17 @@ def run_ngspice(net: Netlist, t_end: float, t_step: float, max_step: float | Non
         except subprocess.TimeoutExpired:
             raise SolverError(f"ngspice did not finish within {timeout_s} s") from None
         log = proc.stdout + proc.stderr
-        # ngspice -b exits 1 after a successful .control run without .print lines: judge by output
-        failed = re.search(r"^\s*(error|fatal)|simulation\(s\) aborted|timestep too small", log,
-                           re.IGNORECASE | re.MULTILINE)
-        if failed or not os.path.exists(out):
-            raise SolverError(f"ngspice failed (exit {proc.returncode}):\n{log[-3000:]}")
-        with open(out) as fh:
-            header = fh.readline().split()
-        data = np.loadtxt(out, skiprows=1, ndmin=2)
+        header: list[str] = []
+        data = np.zeros((0, 0))
+        if os.path.exists(out):
+            with open(out) as fh:
+                header = fh.readline().split()
+            data = np.loadtxt(out, skiprows=1, ndmin=2)
+        t_last = float(data[-1, 0]) if data.size else None
+        why = transient_failure(log, t_last, t_end)
+        if why:
+            # ngspice -b exits 1 after a successful .control run without .print lines: judge by output
+            raise SolverError(f"ngspice transient aborted (exit {proc.returncode}): {why} {_abort_hint(opts)}")
     cols = {h.lower(): data[:, i] for i, h in enumerate(header)}
     t = cols.pop("time")
     return SpiceResult(t, cols, net.probes, log)
@@ -375,22 +487,27 @@ def _trace_name(var: str, probe: str) -> str:
 
 
 def deck(net: Netlist, t_end: float, data_file: str, t_step: float | None = None,
-         max_step: float | None = None, reltol: float = 1e-6, abstol: float = 1e-12,
-         rshunt: float | None = None, title: str = "") -> str:
+         max_step: float | None = None, title: str = "", **options) -> str:
     """The text of a complete ngspice deck: ``net``, the analysis, the traces saved to a file.
 
-    The ``.control`` block runs ``.tran`` from 0 to ``t_end`` (initial conditions from the
-    graph, ``uic``), defines for every probed port ``element.port`` the vectors
-    ``e_<element>_<port>`` (its voltage, V) and ``f_<element>_<port>`` (its current in the
-    power-in convention, A), and writes them with ``wrdata`` to ``data_file`` (one time
-    column, then one column per trace, a header line with the names; a relative name is
-    relative to the directory ngspice runs in).  ``ngspice -b DECK`` runs it alone.
+    The ``.control`` block runs ``tran`` from 0 to ``t_end`` (initial conditions from the
+    graph, ``uic``; step ``t_step``, default ``t_end/1000``; largest step ``max_step``,
+    default :func:`default_max_step`; ``options`` are :class:`TranOptions`).  If the
+    transient stopped before ``t_end`` (ngspice aborts with "Timestep too small" and goes on
+    with the control block), the deck prints ``pbc-bond: transient stopped at t = ...``,
+    writes nothing and exits 1.  Otherwise it defines for every probed port
+    ``element.port`` the vectors ``e_<element>_<port>`` (its voltage, V) and
+    ``f_<element>_<port>`` (its current in the power-in convention, A), writes them with
+    ``wrdata`` to ``data_file`` (one time column, then one column per trace, a header line
+    with the names; a relative name is relative to the directory ngspice runs in) and exits
+    0.  ``ngspice -b DECK`` runs it alone.
     """
     import math
     if not (t_end > 0 and math.isfinite(t_end)):
         raise BondGraphError(f"deck: t_end must be a positive time in seconds, not {t_end!r}")
+    opts = tran_options(**options)
     step = t_step if t_step is not None else t_end / 1000
-    tmax = max_step if max_step is not None else step
+    tmax = max_step if max_step is not None else default_max_step(net, step)
     lets, names, legend = [], [], []
     for probe, (a, b, vs) in net.probes.items():
         va = "0" if a == "0" else f"v({a})"
@@ -402,11 +519,14 @@ def deck(net: Netlist, t_end: float, data_file: str, t_step: float | None = None
     lines = [
         net.text.rstrip("\n").removesuffix(".end").rstrip("\n"),
         f"* standalone deck{': ' + title if title else ''}; traces (power-in convention):", *legend,
-        f".options reltol={reltol} abstol={abstol:g} vntol=1e-9 method=gear maxord=2 itl4=100"
-        + (f" rshunt={rshunt:g}" if rshunt else ""),
+        "* exits 1 without writing the traces if the transient stops before its end", opts.card(),
         ".control", "set wr_singlescale", "set wr_vecnames",
-        f"tran {step:.6g} {t_end:.6g} 0 {tmax:.6g} uic", *lets,
-        f"wrdata {data_file} " + " ".join(names), "quit", ".endc", ".end", ""]
+        f"tran {step:.6g} {t_end:.6g} 0 {tmax:.6g} uic",
+        "let pbc_t_last = time[length(time)-1]",
+        f"if pbc_t_last < {t_end * (1 - 1e-9):.12g}",
+        f"  echo \"{DECK_ABORT_MARK} at t = $&pbc_t_last s, before t_end = {t_end:.6g} s\"",
+        "  quit 1", "end", *lets,
+        f"wrdata {data_file} " + " ".join(names), "quit 0", ".endc", ".end", ""]
     return "\n".join(lines)
 
 
@@ -426,7 +546,8 @@ def write_deck(graph_or_netlist, path, t_end: float, data_file: str | None = Non
         Where ``wrdata`` writes the traces; default ``<deck name>.data`` beside the deck when
         ngspice runs in the deck's directory.
     **options
-        ``t_step``, ``max_step``, ``reltol``, ``abstol``, ``rshunt`` of :func:`deck`.
+        ``t_step``, ``max_step`` and the :class:`TranOptions` (``reltol``, ``abstol``,
+        ``rshunt``, ...) of :func:`deck`.
     """
     from .io import check_output_path, write_text
     target = check_output_path(path, (".cir", ".sp", ".spice", ".net", ".cki"), what="--netlist")
