@@ -148,7 +148,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = parser().parse_args(argv)
         _check_outputs(args)
-        return int(args.func(args) or 0)
+        from .interrupt import sigint_guard
+        with sigint_guard():  # a Ctrl-C stops the command within a step, wherever it lands
+            return int(args.func(args) or 0)
     except KeyboardInterrupt:
         print("pbc-bond: interrupted", file=sys.stderr)
         return EXIT_INTERRUPT

@@ -10,6 +10,11 @@ the RuntimeError then carries "KeyboardInterrupt", whatever the handler raised).
   Ctrl-C that lands there would be swallowed; :func:`sigint_guard` (around the engine's
   public entry points) notes every SIGINT, keeps re-sending it until the casadi call gives
   up, and raises ``KeyboardInterrupt`` when the block ends;
+* the command line runs every command inside :func:`sigint_guard`: the repeated signal stops
+  the work within one right-hand side or Python step wherever it is (casadi's SWIG wrappers
+  swallow a single ``KeyboardInterrupt`` as a failed overload, IPOPT and Python callbacks
+  report one as a failed evaluation), any exception that follows a Ctrl-C is reported as the
+  interrupt, and :func:`refuse_if_interrupted` keeps the writers from writing after one;
 * :func:`deadline` bounds the wall time of a block (a fit with ``max_wall_s``) with a
   ``SIGALRM`` that aborts even a running integration; :func:`raise_if_interrupted` then raises
   :class:`WallTimeExceeded` instead.  The alarm is only armed in the main thread (signals are
@@ -115,6 +120,20 @@ def raise_if_interrupted(exc: BaseException) -> None:
 
 
 _GUARDED: list[threading.Event] = []  # the active guard's "SIGINT seen" flag
+
+
+def interrupted() -> bool:
+    """True once the active :func:`sigint_guard` has seen a Ctrl-C (writers then refuse to write)."""
+    return any(h.is_set() for h in _GUARDED)
+
+
+def refuse_if_interrupted() -> None:
+    """Raise ``KeyboardInterrupt`` if a Ctrl-C has been seen: called by the one atomic writer
+    (:func:`pbc_bond.io.atomic_write`) before it replaces a file, so that an interrupt that some
+    library swallowed (casadi's SWIG wrappers turn one into "Wrong number or type of arguments")
+    still leaves nothing written."""
+    if interrupted():
+        raise KeyboardInterrupt
 
 
 @contextmanager

@@ -8,7 +8,8 @@ Contract
   naming the path, the flag (or argument) and what to do.
 * :func:`atomic_write` writes to a temporary file in the target's directory, flushes and
   fsyncs it, then ``os.replace``\\ s the target.  On any failure (a full disk, an exception
-  in the caller's block, an interrupt) the previous file is left byte-identical, the
+  in the caller's block, an interrupt -- also one seen earlier and swallowed by a library,
+  :func:`~pbc_bond.interrupt.refuse_if_interrupted`) the previous file is left byte-identical, the
   temporary file is removed and an error is raised; nothing is ever half-written.
 * :func:`write_text`, :func:`write_json`, :func:`write_bytes` and :func:`save_figure` are the
   helpers every writer in the project goes through.
@@ -28,6 +29,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from .errors import OutputPathError
+from .interrupt import refuse_if_interrupted
 
 
 def _suffix_ok(path: Path, suffixes: Iterable[str]) -> bool:
@@ -137,6 +139,7 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", encoding: str | None 
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
+        refuse_if_interrupted()  # a Ctrl-C seen while the file was made: keep the previous one
         os.chmod(tmp, _new_file_mode(target))
         os.replace(tmp, target)
     except BaseException as exc:
