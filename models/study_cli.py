@@ -38,6 +38,9 @@ def register_cli(sub) -> None:
     _executor_flags(sw)
     output_option(sw, "--out", (".csv",), "write every point (parameters and outputs) as CSV")
     output_option(sw, "--plot", FIGURE_SUFFIXES, "plot the outputs against the (first two) swept parameters")
+    output_option(sw, "--resume", (".json",), "checkpoint file: rewritten atomically as points finish; if it "
+                                              "exists, its points are kept and only the rest run (same result as "
+                                              "an uninterrupted sweep)")
     sw.set_defaults(func=sweep_main)
 
     mc = sub.add_parser("mc", help="Monte Carlo: distributions of a model's outputs under parameter uncertainty")
@@ -169,7 +172,8 @@ def _executor(args):
 def _run(entry, points, args):
     executor, workers, client = _executor(args)
     try:
-        return evaluate_points(entry, points, executor=executor, workers=workers, quiet=args.quiet or args.json)
+        return evaluate_points(entry, points, executor=executor, workers=workers, quiet=args.quiet or args.json,
+                               checkpoint=getattr(args, "resume", None))
     finally:
         if client is not None:
             client.close()

@@ -165,8 +165,11 @@ def _inside(p, x: np.ndarray) -> np.ndarray:
 
 
 def evaluate_points(entry: ModelEntry, points: Sequence[Mapping[str, object]], executor=None,
-                    workers: int | None = None, quiet: bool = False) -> StudyResult:
+                    workers: int | None = None, quiet: bool = False, checkpoint=None) -> StudyResult:
     """Run ``points`` (user values per point) and return the model's derived quantities.
+
+    ``checkpoint`` (a ``.json`` path) keeps the finished points and resumes from them
+    (:func:`pbc_bond.sweep.sweep`).
 
     Raises
     ------
@@ -191,7 +194,8 @@ def evaluate_points(entry: ModelEntry, points: Sequence[Mapping[str, object]], e
                              f"when the model is compiled); these can: {', '.join(sorted(sweepable))}")
     graph_values = {n: np.array([v[n] for v in values], float) for n in first if n in sweepable}
     res = sweep(model, graph_values, spec.t_end(first), list(spec.outputs), executor=executor, workers=workers,
-                rtol=spec.rtol, atol=spec.rtol, max_step=spec.max_step, quiet=quiet, parallel="serial")
+                rtol=spec.rtol, atol=spec.rtol, max_step=spec.max_step, quiet=quiet, parallel="serial",
+                checkpoint=checkpoint)
     finals = {o: res.values[:, k] for k, o in enumerate(spec.outputs)}
     derived = spec.derive(model, graph_values, finals)
     failed = [{"index": i, "parameters": pars, "error": err} for i, pars, err in res.failed]

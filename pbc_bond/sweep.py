@@ -119,7 +119,7 @@ def sweep(model: Model, points: Mapping[str, Sequence[float]], t_end: float, out
           fixed: Mapping[str, float] | None = None, parallel: str = "thread", workers: int | None = None,
           rtol: float = 1e-8, atol: float = 1e-8, executor="auto", chunk_size: int | None = None,
           trajectories: bool = False, n_out: int = 101, max_step: float | None = None,
-          max_num_steps: int = 200000, quiet: bool = False) -> SweepResult:
+          max_num_steps: int = 200000, quiet: bool = False, checkpoint=None) -> SweepResult:
     """Evaluate ``outputs`` at ``t_end`` for every point (columns of ``points`` have equal length).
 
     Parameters
@@ -143,6 +143,12 @@ def sweep(model: Model, points: Mapping[str, Sequence[float]], t_end: float, out
         Also return each output on ``n_out`` times over ``[0, t_end]``.
     quiet : bool
         No progress bar (otherwise one appears on stderr when a sweep runs longer than 2 s).
+    checkpoint : str or PathLike, optional
+        A JSON file (:mod:`pbc_bond.sweep_checkpoint`) rewritten atomically as chunks finish
+        (one point per chunk on this process).  If it exists when the sweep starts and belongs
+        to the same sweep (grid, outputs, time span and tolerances), its points are taken as
+        done and only the others run: an interrupted or killed sweep restarted with the same
+        checkpoint ends with the same values as an uninterrupted one.
 
     Returns
     -------
@@ -151,6 +157,11 @@ def sweep(model: Model, points: Mapping[str, Sequence[float]], t_end: float, out
     """
     names, cols, P = grid_matrix(model, points, fixed)
     n = P.shape[1]
+    ckpt = None
+    if checkpoint is not None:
+        from .sweep_checkpoint import Checkpoint
+        ckpt = Checkpoint.open(checkpoint, P, list(outputs), t_end, rtol=rtol, atol=atol, max_step=max_step,
+                               n_out=n_out if trajectories else 2)
     F = final_values(model, t_end, outputs, rtol, atol, max_num_steps, n_out=n_out if trajectories else 2,
                      max_step=max_step)
     if executor == "auto":
@@ -160,6 +171,9 @@ def sweep(model: Model, points: Mapping[str, Sequence[float]], t_end: float, out
     payload = None if executor in (None, "serial") else ex.Payload.of(F)
     t0 = time.perf_counter()
     pool = ex.resolve(executor, payload, workers)
+    todo = np.arange(n) if ckpt is None else ckpt.todo()
+    if ckpt is not None and chunk_size is None:
+        chunk_size = 1 if pool.kind == "serial" else max(1, min(8, -(-len(todo) // (4 * pool.workers))))
     size = chunk_size or (n if pool.kind == "serial" and parallel != "serial"
                           else max(1, min(64, -(-n // (4 * pool.workers)))))
     if not (isinstance(size, (int, np.integer)) and size >= 1):
@@ -168,13 +182,23 @@ def sweep(model: Model, points: Mapping[str, Sequence[float]], t_end: float, out
     bar = ex.Progress(n, quiet)
     Y = np.full((F.sparsity_out(0).numel(), n), np.nan)
     failed: list[tuple[int, dict, str]] = []
+    if ckpt is not None:
+        done = ckpt.done()
+        Y[:, done] = ckpt.values(Y.shape[0])[:, done]
+        bar(int(done.sum()))
+        failed += [(i, {nm: float(c[i]) for nm, c in zip(names, cols)}, err) for i, err in ckpt.failures()]
     try:
         with sigint_guard():
-            for sl, vals, bad in ex.run_chunks(pool, payload, P, int(size), bar, local):
-                Y[:, sl] = vals
+            for sl, vals, bad in ex.run_chunks(pool, payload, P[:, todo], int(size), bar, local):
+                idx = todo[sl]
+                Y[:, idx] = vals
+                errs = []
                 for j, err in bad:
-                    i = sl.start + j
+                    i = int(idx[j])
+                    errs.append((i, err))
                     failed.append((i, {nm: float(c[i]) for nm, c in zip(names, cols)}, err))
+                if ckpt is not None:
+                    ckpt.record(idx, vals, errs)
     finally:
         bar.close()
         pool.close()
