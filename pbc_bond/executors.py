@@ -162,7 +162,12 @@ def run_chunks(pool: Pool, payload: Payload, P: np.ndarray, size: int,
                serial_eval: Callable[[np.ndarray], tuple[np.ndarray, list]] | None = None
                ) -> Iterator[tuple[slice, np.ndarray, list[tuple[int, str]]]]:
     """Evaluate ``P`` (n_p, n) chunk by chunk on ``pool``; yields ``(slice, values, failures)``
-    in completion order (the caller places them by slice).  ``on_done(points)`` after each chunk."""
+    in completion order (the caller places them by slice).  ``on_done(points)`` after each chunk.
+
+    A chunk whose worker was lost for good (dask reschedules the tasks of a killed worker on
+    the others and gives up only after ``distributed.scheduler.allowed-failures`` deaths; a
+    process pool breaks at the first) yields ``values`` None and every point of the chunk as a
+    failure whose error starts with ``"lost:"``: the sweep reports exactly the points lost."""
     parts = chunks(P.shape[1], size)
     if pool.kind == "serial":
         for sl in parts:
@@ -179,7 +184,13 @@ def run_chunks(pool: Pool, payload: Payload, P: np.ndarray, size: int,
     try:
         for fut in as_completed(futures):
             sl = futures[fut]
-            vals, failed = fut.result()
+            try:
+                vals, failed = fut.result()
+            except Exception as exc:  # the worker died (dask's KilledWorker, a broken process pool)
+                if is_interrupt(exc):
+                    raise KeyboardInterrupt from None
+                text = " ".join(str(exc).split())[:200] or type(exc).__name__
+                vals, failed = None, [(j, f"lost: {type(exc).__name__}: {text}") for j in range(sl.stop - sl.start)]
             if on_done:
                 on_done(sl.stop - sl.start)
             yield sl, vals, failed

@@ -191,13 +191,14 @@ def sweep(model: Model, points: Mapping[str, Sequence[float]], t_end: float, out
         with sigint_guard():
             for sl, vals, bad in ex.run_chunks(pool, payload, P[:, todo], int(size), bar, local):
                 idx = todo[sl]
-                Y[:, idx] = vals
+                if vals is not None:  # None: the chunk's worker was lost (every point is in ``bad``)
+                    Y[:, idx] = vals
                 errs = []
                 for j, err in bad:
                     i = int(idx[j])
                     errs.append((i, err))
                     failed.append((i, {nm: float(c[i]) for nm, c in zip(names, cols)}, err))
-                if ckpt is not None:
+                if ckpt is not None and vals is not None:  # lost points stay to do
                     ckpt.record(idx, vals, errs)
     finally:
         bar.close()
