@@ -21,7 +21,8 @@ NETLIST_SUFFIXES = (".cir", ".sp", ".spice", ".net", ".cki")
 
 def _model_argument(parser) -> None:
     names = catalog().names()
-    parser.add_argument("model", metavar="MODEL", help="one of: " + ", ".join(names))
+    parser.add_argument("model", metavar="MODEL", help="one of: " + ", ".join(names) + "; or a model of your own: "
+                        "FILE.py:FUNCTION or module:FUNCTION (a function returning a BondGraph or a ModelEntry)")
 
 
 def register_cli(sub) -> None:
@@ -40,8 +41,11 @@ def register_cli(sub) -> None:
     output_option(r, "--plot", FIGURE_SUFFIXES, "plot the model's quantities of interest (or --vars) to this file")
     r.add_argument("--vars", default=None, metavar="A,B,...", help="series to plot (and write to --csv) instead of the "
                                                                    "model's quantities of interest (all series for --csv)")
+    r.add_argument("--all-series", action="store_true", help="--csv: the bond-level variables too ('V.p>n_in.p1.e'), "
+                                                             "after the states, element quantities and aliases")
     output_option(r, "--csv", (".csv",), "write the trajectories here: first column 't [s]', then 'name [unit]' "
-                                         "(all series, or --vars), a provenance comment line on top")
+                                         "(states, element quantities and aliases; or --vars), a provenance comment "
+                                         "line on top")
     r.add_argument("--json", action="store_true", help="print one JSON object (summary and provenance)")
     r.set_defaults(func=run_main)
 
@@ -82,14 +86,23 @@ def register_cli(sub) -> None:
 
 
 def list_main(args) -> int:
-    entries = list(catalog())
+    from pbc_bond.user_models import COMMANDS, ENTRY_POINT_GROUP, supported
+    reg = catalog()
+    entries = list(reg)
     if args.json:
-        print(json.dumps({"models": [{"name": e.name, "doc": e.doc} for e in entries]}, indent=2))
+        print(json.dumps({"models": [{"name": e.name, "doc": e.doc, "commands": supported(e)} for e in entries],
+                          "broken": reg.broken}, indent=2))
         return 0
     for e in entries:
+        missing = [c for c in COMMANDS if c not in supported(e)]
         print(f"{e.name:24s} {e.doc}")
+        print(f"{'':24s}   commands: all model commands" + (f" but {', '.join(missing)}" if missing else ""))
+    for name, why in reg.broken.items():
+        print(f"{name:24s} (not usable) {why}")
     print("\n`pbc-bond params MODEL` lists a model's parameters; give them to `run` as --param NAME=VALUE "
-          "(bare numbers SI, or with a unit: L2=91.4mm, p_supply=80psig).")
+          "(bare numbers SI, or with a unit: L2=91.4mm, p_supply=80psig).\n"
+          "Your own model: MODEL = FILE.py:FUNCTION or module:FUNCTION (a function returning a BondGraph or a "
+          f"ModelEntry); a package registers models in the entry-point group '{ENTRY_POINT_GROUP}'.")
     return 0
 
 
@@ -106,7 +119,8 @@ def params_main(args) -> int:
         if p.choices:
             print(f"  {p.name:16s} {v!s:>14s}  {'|'.join(p.choices):28s} {p.doc}")
         else:
-            print(f"  {p.name:16s} {v:14.6g}  {p.unit:8s} {p.interval():19s} {p.doc}")
+            bounds = p.interval().removesuffix(f" {p.unit}")
+            print(f"  {p.name:16s} {float(v)!r:>14s}  {p.unit:8s} {bounds:19s} {p.doc}")
     return 0
 
 
@@ -126,7 +140,8 @@ def run_main(args) -> int:
     run.result.attach_provenance(entry.name, {}, values)
     _check_series(entry, run.result, names)
     if args.csv:
-        run.result.to_csv(args.csv, names=None if args.vars is None else [q.series for q in names])
+        chosen = run.result.series_names(bonds=args.all_series) if args.vars is None else [q.series for q in names]
+        run.result.to_csv(args.csv, names=chosen)
     if args.plot:
         _plot_run(entry, run, names, args.plot)
     if args.json:
@@ -158,7 +173,7 @@ def _check_series(entry, res, names) -> None:
     missing = [q.series for q in names if q.series not in res]
     if missing:
         raise UsageError(f"--vars: model '{entry.name}' has no series {', '.join(missing)}; "
-                         f"its series include {', '.join(list(res.names)[:12])} ... (all: --csv)")
+                         f"its series include {', '.join(res.series_names()[:12])} ... (all: --csv --all-series)")
 
 
 def _plot_run(entry, run, names, path: str) -> None:
@@ -239,7 +254,7 @@ def export_main(args) -> int:
     step = md.defaultExperiment.stepSize
     print(f"{path}: FMI {md.fmiVersion} Model Exchange, {len(md.derivatives)} "
           f"states, {n_par} tunable parameters, {n_out} outputs (the CSV columns of `pbc-bond run {entry.name} "
-          f"--csv`), default experiment 0..{t_end:g} s")
+          f"--csv F --all-series`), default experiment 0..{t_end:g} s")
     print(f"run it: fmpy.simulate_fmu({str(path)!r}, output_interval={float(step):.3g})  (FMPy's CVode takes at most "
-          f"500 steps per output interval; rtol {md.defaultExperiment.tolerance})")
+          f"500 steps per output interval; rtol {float(md.defaultExperiment.tolerance)!r})")
     return 0

@@ -15,6 +15,7 @@ from pbc_bond.cli import UsageError, output_option, positive_int
 from pbc_bond.io import FIGURE_SUFFIXES, provenance, write_text
 from pbc_bond.registry import catalog
 from pbc_bond.studies import evaluate_points, factorial_grid, parse_distribution, sample, statistics
+from pbc_bond.user_models import check_applies
 
 
 
@@ -29,7 +30,7 @@ def _executor_flags(parser) -> None:
 
 
 def register_cli(sub) -> None:
-    names = ", ".join(e.name for e in catalog() if e.sweep is not None)
+    names = ", ".join(e.name for e in catalog() if e.sweep is not None) + ", or FILE.py:FUNCTION / module:FUNCTION"
     sw = sub.add_parser("sweep", help="a full factorial parameter sweep of a model")
     sw.add_argument("model", metavar="MODEL", help=f"one of: {names}")
     sw.add_argument("--param", action="append", default=[], metavar="NAME=START:STOP:N",
@@ -102,9 +103,8 @@ def _design_box(entry, text: str) -> dict[str, tuple[float, float]]:
 def optimise_main(args) -> int:
     from pbc_bond.optimise import optimise
     entry = catalog().get(args.model)
+    check_applies(entry, "optimise")
     spec = entry.sweep
-    if spec is None:
-        raise UsageError(f"model '{entry.name}' has no compiled form for design studies (see `pbc-bond list-models`)")
     if args.verify and args.grid < 200:
         raise UsageError("--grid: --verify evaluates at least 200 points")
     if not args.max_wall_s > 0:
@@ -166,29 +166,44 @@ def _executor(args):
     return "processes", args.workers, None
 
 
-def _run(entry, points, args):
+def _run(entry, points, args, label: str):
     executor, workers, client = _executor(args)
     try:
-        return evaluate_points(entry, points, executor=executor, workers=workers, quiet=args.quiet or args.json)
+        return evaluate_points(entry, points, executor=executor, workers=workers, quiet=args.quiet or args.json,
+                               label=label)
     finally:
         if client is not None:
             client.close()
 
 
+_UNIT_SUFFIXES = (("_kPa", "kPa"), ("_J", "J"), ("_pct", "%"), ("_V", "V"), ("_A", "A"), ("_Pa", "Pa"))
+
+
 def _unit(name: str, entry) -> str:
     if name in entry.parameters:
         return entry.parameters[name].unit
-    for suffix, unit in (("_kPa", "kPa"), ("_J", "J"), ("_pct", "%"), ("_V", "V"), ("_A", "A"), ("_Pa", "Pa")):
+    for suffix, unit in _UNIT_SUFFIXES:
         if name.endswith(suffix):
             return unit
     return "1"
+
+
+def _header(name: str, entry) -> str:
+    """``"name [unit]"``; a derived quantity whose key ends in its unit (``E_exhaust_J``) is
+    written ``E_exhaust [J]``: one unit per column."""
+    unit = _unit(name, entry)
+    if name not in entry.parameters:
+        for suffix, u in _UNIT_SUFFIXES:
+            if name.endswith(suffix) and u == unit:
+                return f"{name[:-len(suffix)]} [{unit}]"
+    return f"{name} [{unit}]"
 
 
 def _write_csv(path: str, entry, res, prov: dict) -> None:
     rows = res.rows()
     keys = [*res.varied, *res.outputs]
     lines = ["# provenance: " + json.dumps(prov, separators=(",", ":")),
-             ",".join(f"{k} [{_unit(k, entry)}]" for k in keys)]
+             ",".join(_header(k, entry) for k in keys)]
     lines += [",".join(repr(r[k]) for k in keys) for r in rows]
     write_text(path, "\n".join(lines) + "\n", what="--out")
 
@@ -202,12 +217,13 @@ def _summary(entry, res, fixed: dict, extra: dict) -> dict:
 
 def sweep_main(args) -> int:
     entry = catalog().get(args.model)
+    check_applies(entry, "sweep")
     if not args.param:
         raise UsageError("sweep needs at least one --param NAME=START:STOP:N")
     points = factorial_grid(entry, args.param)
     if not (args.quiet or args.json):
         print(f"sweeping {entry.name}: {len(points)} points ...", file=sys.stderr)
-    res = _run(entry, points, args)
+    res = _run(entry, points, args, "sweep")
     fixed = entry.values(points[0])
     out = _summary(entry, res, {k: v for k, v in fixed.items() if k not in res.varied}, {})
     if args.out:
@@ -231,6 +247,7 @@ def sweep_main(args) -> int:
 
 def mc_main(args) -> int:
     entry = catalog().get(args.model)
+    check_applies(entry, "mc")
     if not args.dist:
         raise UsageError("mc needs at least one --dist NAME=normal(MEAN,SD) or NAME=uniform(LO,HI)")
     dists = [parse_distribution(entry, d) for d in args.dist]
@@ -241,7 +258,7 @@ def mc_main(args) -> int:
             raise UsageError(f"--param needs NAME=VALUE, got {item!r}")
         fixed[name.strip()] = value.strip()
     points = [{**fixed, **pt} for pt in sample(entry, dists, args.samples, args.seed)]
-    res = _run(entry, points, args)
+    res = _run(entry, points, args, "mc")
     stats = {k: {**statistics(v), "histogram": _histogram(v, args.bins)} for k, v in res.outputs.items()}
     base = entry.values(fixed)
     extra = {"samples": args.samples, "seed": args.seed,

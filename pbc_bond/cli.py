@@ -145,6 +145,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; returns the exit status (0 success, 2 user error, 130 interrupted)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
+    from .native_log import show
+    show(debug)  # SUNDIALS' own messages reach stderr only with --debug
     try:
         args = parser().parse_args(argv)
         _check_outputs(args)

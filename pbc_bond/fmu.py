@@ -396,8 +396,9 @@ PROVENANCE_FILE = "extra/org.pbc-bond/provenance.json"
 
 
 def _identifier(name: str) -> str:
-    ident = re.sub(r"\W", "_", name)
-    return ident if re.match(r"[A-Za-z_]", ident) else f"m_{ident}"
+    """``name`` as a casadi Function name: a letter, then letters, digits, single underscores."""
+    ident = re.sub(r"_+", "_", re.sub(r"\W", "_", name)).strip("_")
+    return ident if re.match(r"[A-Za-z]", ident) else f"m_{ident}".rstrip("_")
 
 
 def _generate(dae: cs.DaeBuilder, ident: str, units: set[str], prov: Mapping) -> bytes:

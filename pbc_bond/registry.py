@@ -302,6 +302,8 @@ class ModelRegistry:
 
     def __init__(self) -> None:
         self._entries: dict[str, ModelEntry] = {}
+        #: ``{entry-point name: why it failed to load}`` (:mod:`pbc_bond.user_models`)
+        self.broken: dict[str, str] = {}
 
     def register(self, entry: ModelEntry) -> ModelEntry:
         if entry.name in self._entries:
@@ -310,7 +312,14 @@ class ModelRegistry:
         return entry
 
     def get(self, name: str) -> ModelEntry:
-        """The entry ``name``; an :class:`UnknownModelError` listing the known ones otherwise."""
+        """The entry ``name``: a registered model, or a user's model reference ``FILE.py:FUNCTION``
+        / ``module:FUNCTION`` (:mod:`pbc_bond.user_models`); an :class:`UnknownModelError`
+        listing the known ones otherwise."""
+        from . import user_models
+        if name not in self._entries and name in self.broken:
+            raise UnknownModelError(self.broken[name])
+        if name not in self._entries and user_models.is_reference(name):
+            return user_models.load_reference(name)
         if name not in self._entries:
             near = get_close_matches(name, list(self._entries), n=1)
             hint = f"did you mean '{near[0]}'? " if near else ""
@@ -332,9 +341,22 @@ class ModelRegistry:
 REGISTRY = ModelRegistry()
 
 
+_ENTRY_POINTS_LOADED = False
+
+
 def catalog() -> ModelRegistry:
-    """:data:`REGISTRY` with every shipped model registered."""
+    """:data:`REGISTRY` with every shipped model registered, and the models installed packages
+    declare in the entry-point group ``pbc_bond.models`` (:mod:`pbc_bond.user_models`)."""
+    global _ENTRY_POINTS_LOADED
     models = importlib.import_module("pbc_bond.models")
     for name in models.MODEL_MODULES:
         importlib.import_module(f"pbc_bond.models.{name}")
+    if not _ENTRY_POINTS_LOADED:
+        _ENTRY_POINTS_LOADED = True
+        from .user_models import entry_point_entries
+        entries, broken = entry_point_entries()
+        for entry in entries:
+            if entry.name not in REGISTRY:
+                REGISTRY.register(entry)
+        REGISTRY.broken.update(broken)
     return REGISTRY

@@ -57,6 +57,11 @@ class Series(Mapping):
     def __contains__(self, name: object) -> bool:
         return name in self._eager or name in self._lazy
 
+    @property
+    def eager_names(self) -> list[str]:
+        """The names integrated rather than computed from them (states, algebraic variables, quadratures)."""
+        return list(self._eager)
+
     def __reduce__(self):  # pickled (to another process) with every row computed
         return (Series, (dict(self.items()),))
 
@@ -162,6 +167,31 @@ class Result:
         (``C1.v``, ``L1.i``, ``v(out)``; see :mod:`pbc_bond.series`)."""
         return list(self.series_info())
 
+    def series_names(self, bonds: bool = False) -> list[str]:
+        """The series a reader looks at first, grouped: states, element quantities and aliases
+        (``C1.v``, ``L1.i``, ``v(out)``), element outputs, energies, powers; with ``bonds`` the
+        bond-level variables (``"V.p>j.p1.e"``) follow.  :attr:`names` lists them all in the
+        order of the compiled model.
+
+        Examples
+        --------
+        >>> from pbc_bond import BondGraph, simulate
+        >>> from pbc_bond.components.generic import Se, R, C, One
+        >>> g = BondGraph("rc").add(Se("V", e=1.0), R("R", r=1e3), C("C", c=1e-6), One("j"))
+        >>> for a, b in (("V", "j"), ("j", "R"), ("j", "C")):
+        ...     _ = g.connect(a, b)
+        >>> r = simulate(g, 1e-3, n_out=3)
+        >>> r.series_names()[:3]
+        ['C.q', 'V.e', 'V.f']
+        >>> [n for n in r.series_names(bonds=True) if ">" in n][:1]
+        ['V.p>j.p1.e']
+        """
+        from .series import BOND_RANK, series_rank
+        info = self.series_info()
+        eager = set(getattr(self.series, "eager_names", self.series))
+        ranked = sorted(((series_rank(self.graph, n, i, n in eager), k, n) for k, (n, i) in enumerate(info.items())))
+        return [n for rank, _, n in ranked if bonds or rank < BOND_RANK]
+
     def series_info(self) -> dict:
         """``{name: SeriesInfo(name, unit, description, source, sign)}`` for every series and alias."""
         cached = self.__dict__.get("_series_info")
@@ -262,7 +292,8 @@ class Result:
         :attr:`names` by default).  If :attr:`provenance` is set and ``provenance`` is true,
         the first line is ``# provenance: {json}``: read the file with
         ``pandas.read_csv(path, comment="#")`` or ``numpy.genfromtxt(..., names=True)``.
-        Values are SI, printed with 17 significant digits (round-trip exact).
+        Values are SI, each printed as the shortest decimal that reads back as the same float
+        (Python's ``repr``).
         """
         import csv
         import io as _io

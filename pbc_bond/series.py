@@ -187,3 +187,29 @@ def _element_series(name: str, owner: str, short: str,
         unit, what = _SUFFIX_UNITS[short]
         return SeriesInfo(name, unit, f"{what} of '{owner}'")
     return SeriesInfo(name, UNKNOWN_UNIT, f"'{short}' of '{owner}'")
+
+
+def _bond_names(graph) -> set[str]:
+    return graph.derived("series.bond_names", lambda: {b.name for b in graph.bonds}) if graph is not None else set()
+
+
+_LEDGER_SUFFIXES = ("E", "supplied", "dissipated")
+
+
+def series_rank(graph, name: str, info: SeriesInfo, integrated_series: bool) -> int:
+    """The group of a series in a reader's order (:meth:`pbc_bond.result.Result.series_names`):
+    0 states (and other integrated series), 1 aliases, 2 element outputs, 3 energies,
+    4 powers, :data:`BOND_RANK` bond-level variables."""
+    owner, _, short = name.rpartition(".")
+    if owner in _bond_names(graph):
+        return BOND_RANK
+    if short in _LEDGER_SUFFIXES:
+        return 3
+    if short == "P_in":
+        return 4
+    if integrated_series:
+        return 0
+    return 1 if info.source is not None else 2
+
+
+BOND_RANK = 5

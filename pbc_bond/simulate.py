@@ -24,6 +24,7 @@ import numpy as np
 from .equations import DAE, build_dae
 from .diagnostics import failure_message
 from .errors import ParameterError, SolverError
+from .grids import decimal_linspace
 from .interrupt import raise_if_interrupted, sigint_guard
 from .graph import BondGraph
 from .result import Result, Series
@@ -468,9 +469,15 @@ def simulate(
         If the integrator fails; the message gives the time interval and the last good state.
     """
     _check_simulate_args(t_end, n_out, t_grid, rtol, atol, t_start, max_step)
-    with sigint_guard():
-        return _simulate(_model_of(graph_or_model, jit), t_end, n_out, t_grid, params, x0, rtol, atol, max_step,
-                         max_num_steps, jit, t_start)
+    from .native_log import native_stderr
+    try:
+        with sigint_guard(), native_stderr() as log:  # SUNDIALS' own lines: kept, shown with --debug
+            return _simulate(_model_of(graph_or_model, jit), t_end, n_out, t_grid, params, x0, rtol, atol, max_step,
+                             max_num_steps, jit, t_start)
+    except SolverError as exc:
+        if not log.lines:
+            raise
+        raise SolverError(f"{exc} [{log.summary()}]") from exc
 
 
 def _simulate(model: Model, t_end, n_out, t_grid, params, x0, rtol, atol, max_step, max_num_steps, jit,
@@ -480,7 +487,7 @@ def _simulate(model: Model, t_end, n_out, t_grid, params, x0, rtol, atol, max_st
     if hints and (max_step is None or max_step > min(hints)):
         max_step = min(hints)  # an element (a clocked switch) must not be stepped over
     o = SolverOptions(rtol, atol, max_num_steps, max_step, jit)
-    grid = np.asarray(t_grid, float) if t_grid is not None else np.linspace(t_start, t_end, n_out)
+    grid = np.asarray(t_grid, float) if t_grid is not None else decimal_linspace(t_start, t_end, n_out)
     p = model.parameters(params)
     x_init, nom = model.start(p, x0)
     t_wall = _time.perf_counter()

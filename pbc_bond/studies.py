@@ -19,6 +19,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from .errors import ParameterError
+from .grids import decimal_linspace
 from .registry import ModelEntry
 
 _RANGE = re.compile(r"^\s*([^:]+):([^:]+):(\d+)\s*$")
@@ -94,7 +95,7 @@ def factorial_grid(entry: ModelEntry, items: Sequence[str], flag: str = "--param
             raise ParameterError(f"{flag} {item!r}: '{name}' is an option ({'|'.join(p.choices)}): give one "
                                  f"value, {name}=VALUE")
         lo, hi = (p.parse(x, entry.name) for x in parsed[1:3])
-        axes[name] = list(np.linspace(lo, hi, parsed[3]))
+        axes[name] = [float(x) for x in decimal_linspace(lo, hi, parsed[3])]
     names = list(axes)
     return [dict(zip(names, combo)) for combo in product(*(axes[n] for n in names))]
 
@@ -165,8 +166,9 @@ def _inside(p, x: np.ndarray) -> np.ndarray:
 
 
 def evaluate_points(entry: ModelEntry, points: Sequence[Mapping[str, object]], executor=None,
-                    workers: int | None = None, quiet: bool = False) -> StudyResult:
-    """Run ``points`` (user values per point) and return the model's derived quantities.
+                    workers: int | None = None, quiet: bool = False, label: str = "sweep") -> StudyResult:
+    """Run ``points`` (user values per point) and return the model's derived quantities
+    (``label``: the progress bar's, e.g. ``"mc"``).
 
     Raises
     ------
@@ -191,7 +193,8 @@ def evaluate_points(entry: ModelEntry, points: Sequence[Mapping[str, object]], e
                              f"when the model is compiled); these can: {', '.join(sorted(sweepable))}")
     graph_values = {n: np.array([v[n] for v in values], float) for n in first if n in sweepable}
     res = sweep(model, graph_values, spec.t_end(first), list(spec.outputs), executor=executor, workers=workers,
-                rtol=spec.rtol, atol=spec.rtol, max_step=spec.max_step, quiet=quiet, parallel="serial")
+                rtol=spec.rtol, atol=spec.rtol, max_step=spec.max_step, quiet=quiet, parallel="serial",
+                label=label)
     finals = {o: res.values[:, k] for k, o in enumerate(spec.outputs)}
     derived = spec.derive(model, graph_values, finals)
     failed = [{"index": i, "parameters": pars, "error": err} for i, pars, err in res.failed]

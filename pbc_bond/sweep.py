@@ -119,7 +119,7 @@ def sweep(model: Model, points: Mapping[str, Sequence[float]], t_end: float, out
           fixed: Mapping[str, float] | None = None, parallel: str = "thread", workers: int | None = None,
           rtol: float = 1e-8, atol: float = 1e-8, executor="auto", chunk_size: int | None = None,
           trajectories: bool = False, n_out: int = 101, max_step: float | None = None,
-          max_num_steps: int = 200000, quiet: bool = False) -> SweepResult:
+          max_num_steps: int = 200000, quiet: bool = False, label: str = "sweep") -> SweepResult:
     """Evaluate ``outputs`` at ``t_end`` for every point (columns of ``points`` have equal length).
 
     Parameters
@@ -143,6 +143,8 @@ def sweep(model: Model, points: Mapping[str, Sequence[float]], t_end: float, out
         Also return each output on ``n_out`` times over ``[0, t_end]``.
     quiet : bool
         No progress bar (otherwise one appears on stderr when a sweep runs longer than 2 s).
+    label : str
+        The progress bar's label (``"mc"`` for a Monte Carlo study).
 
     Returns
     -------
@@ -165,7 +167,7 @@ def sweep(model: Model, points: Mapping[str, Sequence[float]], t_end: float, out
     if not (isinstance(size, (int, np.integer)) and size >= 1):
         raise ParameterError(f"sweep: chunk_size must be a positive integer, not {chunk_size!r}")
     local = lambda Pc: _evaluate_here(F, Pc, parallel, workers or 2)
-    bar = ex.Progress(n, quiet)
+    bar = ex.Progress(n, quiet, label=label)
     Y = np.full((F.sparsity_out(0).numel(), n), np.nan)
     failed: list[tuple[int, dict, str]] = []
     try:
