@@ -188,7 +188,7 @@ class Result:
         """
         from .series import BOND_RANK, series_rank
         info = self.series_info()
-        eager = set(getattr(self.series, "eager_names", self.series))
+        eager = set(self.series.eager_names if isinstance(self.series, Series) else self.series)
         ranked = sorted(((series_rank(self.graph, n, i, n in eager), k, n) for k, (n, i) in enumerate(info.items())))
         return [n for rank, _, n in ranked if bonds or rank < BOND_RANK]
 
