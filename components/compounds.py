@@ -101,6 +101,14 @@ def one_way_orifice(name: str, *, a_max: object, p_crack: object, dp_full: objec
     below ``p_crack``): the static equilibrium of a spring-loaded disk (thesis eq 25 with the
     disk's inertia neglected), and with ``p_crack = 0`` and a small ``dp_full`` the ideal
     one-way valve of Chapter II (eq 18, flow only for P2 > P_s).  Exposed: ``inlet``, ``outlet``.
+
+    Examples
+    --------
+    >>> from pbc_bond.components.compounds import one_way_orifice
+    >>> gas = {"gamma": 1.4, "R": 287.0, "cp": 1012.0}
+    >>> cv = one_way_orifice("cv", a_max=2.89e-6, p_crack=0.0, dp_full=1e3, cd=1.0, gas=gas)
+    >>> sorted(cv.exposed)                                   # connect cv.inlet and cv.outlet
+    ['inlet', 'outlet']
     """
     g = BondGraph(name)
 
@@ -240,6 +248,17 @@ def ball_tube_cell(name: str, *, tube: TubeGeometry = TubeGeometry(), ball: Ball
     Exposed ports: ``inlet`` (V1, fluid; omitted with ``inlet=False``, when V1 itself holds the
     exhaust gas as in Chapter II), ``outlet`` (V2, fluid) and, if ``face``, ``face`` (V2's wall,
     for a check-valve disk).
+
+    Examples
+    --------
+    >>> from pbc_bond.components.compounds import ball_tube_cell
+    >>> from pbc_bond.components.groups import TubeGeometry
+    >>> cell = ball_tube_cell("cell")                        # the prototype's cell (Table 3-2 defaults)
+    >>> sorted(cell.exposed)                                 # fluid ports inlet/outlet, the ball's face
+    ['face', 'inlet', 'outlet']
+    >>> longer = ball_tube_cell("cell", tube=TubeGeometry(L2=0.12))   # change only what differs
+    >>> "cell.ball" in longer.elements or "ball" in longer.elements
+    True
     """
     v = _cell_values(tube, ball, stops, ambient, leak, explicit, name)
     gas = gas.as_kwargs() if isinstance(gas, GasProperties) else gas

@@ -80,6 +80,13 @@ class Diode(R):
         Knee voltage (V); 0 for the ideal diode.
     width : float
         Knee width (V).
+
+    Examples
+    --------
+    >>> from pbc_bond.components.electrical import Diode, diode_current
+    >>> d = Diode("D", v_f=0.6)
+    >>> [float(diode_current(v, 1e3, 1e-6, 0.6, 1e-3)) > 1 for v in (0.0, 0.7)]   # blocks below the knee
+    [False, True]
     """
 
     kind = "D"
@@ -112,6 +119,19 @@ class Switch(R):
         ``v -> s`` in [0, 1] (1 = closed), e.g. :func:`pwm`, or a function of any graph variable.
     r_on, r_off : float
         Closed and open resistance (ohm).
+
+    Examples
+    --------
+    >>> from pbc_bond import simulate
+    >>> from pbc_bond.components.electrical import Circuit, Resistor, Switch, VoltageSource
+    >>> from pbc_bond.components.signals import pwm
+    >>> c = Circuit("chopper", switch_capacitance=1e-9)    # a capacitance across the switch keeps its node a state
+    >>> _ = c.add(VoltageSource("V", 10.0), "in", "0")
+    >>> _ = c.add(Switch("S", pwm(period=1e-4, duty=0.5, edge=1e-6), r_on=0.01, r_off=1e6), "in", "out")
+    >>> _ = c.add(Resistor("R", 10.0), "out", "0")
+    >>> r = simulate(c, 2e-4, n_out=401)
+    >>> round(float(r["R.v"].max()), 1), round(float(r["R.v"].min()), 3)   # on: ~10 V across the load; off: ~0
+    (10.0, 0.0)
     """
 
     kind = "SW"
@@ -133,24 +153,60 @@ class Switch(R):
 
 
 def Resistor(name: str, r: float) -> R:
+    """A linear resistor ``v = r i`` (an electrical :class:`~pbc_bond.components.generic.R`).
+
+    Examples
+    --------
+    >>> from pbc_bond.components.electrical import Resistor
+    >>> r = Resistor("R", 1e3)                   # an electrical R element, parameter r (ohm)
+    >>> r.kind, r.value_of("r"), r.port_list()[0].domain.name
+    ('R', 1000.0, 'electrical')
+    """
     return R(name, ELECTRICAL, r=r)
 
 
 def Capacitor(name: str, c: float, v0: float = 0.0) -> C:
-    """Capacitor with initial voltage ``v0`` (state: charge ``q``)."""
+    """Capacitor with initial voltage ``v0`` (state: charge ``q``).
+
+    Examples
+    --------
+    >>> from pbc_bond.components.electrical import Capacitor
+    >>> c = Capacitor("C", 1e-6, v0=2.0)         # the state is the charge: q0 = c v0
+    >>> c.value_of("q0")
+    2e-06
+    """
     return C(name, ELECTRICAL, c=c, q0=c * v0)
 
 
 def Inductor(name: str, l: float, i0: float = 0.0) -> I:
-    """Inductor with initial current ``i0`` (state: flux linkage ``p``)."""
+    """Inductor with initial current ``i0`` (state: flux linkage ``p``).
+
+    Examples
+    --------
+    >>> from pbc_bond.components.electrical import Inductor
+    >>> l = Inductor("L", 1e-3, i0=0.5)          # the state is the flux linkage: p0 = l i0
+    >>> l.value_of("m"), l.value_of("p0")
+    (0.001, 0.0005)
+    """
     return I(name, ELECTRICAL, m=l, p0=l * i0)
 
 
 def VoltageSource(name: str, v: float = 0.0, law: Modulus | None = None) -> Se:
+    """An ideal voltage source ``v`` (or ``law(look)``, a modulated source: an electrical :class:`~pbc_bond.components.generic.Se`).
+
+    Examples
+    --------
+    >>> from pbc_bond.components.electrical import VoltageSource
+    >>> v = VoltageSource("V", 12.0)
+    >>> v.fixed_causality(), v.value_of("e")
+    ({'p': 'effort_out'}, 12.0)
+    >>> ramp = VoltageSource("Vr", law=lambda look: 12.0 * look("t"))   # a modulated source: v(t) = 12 t
+    """
     return Se(name, ELECTRICAL, law=law, e=v)
 
 
 def CurrentSource(name: str, i: float = 0.0, law: Modulus | None = None) -> Sf:
+    """An ideal current source ``i`` (or ``law(look)``): an electrical :class:`~pbc_bond.components.generic.Sf`."""
     return Sf(name, ELECTRICAL, law=law, f=i)
 
 
@@ -172,6 +228,20 @@ class Circuit(BondGraph):
         node's voltage a state, without which a switch into a node with no other capacitance
         fails to integrate (see :class:`Switch`).  A few nF is typical; the node's transition
         then takes ``~C V / I``, which should stay a small part of the switching period.
+
+    Examples
+    --------
+    >>> from pbc_bond import simulate
+    >>> from pbc_bond.components.electrical import Capacitor, Circuit, Resistor, VoltageSource
+    >>> c = Circuit("rc")                        # place two-terminal parts between named nodes; "0" is ground
+    >>> _ = c.add(VoltageSource("V", 5.0), "in", "0")      # a source's plus terminal at the first node
+    >>> _ = c.add(Resistor("R", 1e3), "in", "out")          # current from "in" to "out"
+    >>> _ = c.add(Capacitor("C", 1e-6), "out", "0")
+    >>> sorted(c.nodes)                          # each node a 0-junction n_<node>
+    ['in', 'out']
+    >>> r = simulate(c, 1e-3)
+    >>> round(float(r["v(out)"][-1]), 3), round(float(r["C.v"][-1]), 3)   # node voltage and element alias
+    (3.161, 3.161)
     """
 
     def named_nodes(self) -> dict[str, str]:

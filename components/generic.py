@@ -42,6 +42,14 @@ class Se(_OnePort):
         Effort (SI).  Ignored if ``law`` is given.
     law : callable, optional
         ``law(v) -> SX`` of the look-up ``v`` (use ``v("t")`` for time): an MSe.
+
+    Examples
+    --------
+    >>> from pbc_bond.components.generic import Se
+    >>> from pbc_bond.domains import ELECTRICAL
+    >>> v = Se("V", ELECTRICAL, e=12.0)                      # a 12 V source
+    >>> [(p.name, p.domain.name) for p in v.port_list()], v.fixed_causality()
+    ([('p', 'electrical')], {'p': 'effort_out'})
     """
 
     kind = "Se"
@@ -83,7 +91,15 @@ class Se(_OnePort):
 
 
 class Sf(_OnePort):
-    """Flow source ``f_out = f0`` (flow delivered out of the source), or ``law(v)``: an MSf."""
+    """Flow source ``f_out = f0`` (flow delivered out of the source), or ``law(v)``: an MSf.
+
+    Examples
+    --------
+    >>> from pbc_bond.components.generic import Sf
+    >>> i = Sf("I", f=1e-3)                                  # a 1 mA (generic) flow source
+    >>> i.fixed_causality(), i.value_of("f")
+    ({'p': 'flow_out'}, 0.001)
+    """
 
     kind = "Sf"
     role = Role.SOURCE
@@ -145,6 +161,14 @@ class C(_OnePort):
         ``law(q, param) -> e`` nonlinear law (``param(name)`` gives this element's parameters);
         with ``energy(q, param)`` its stored energy.  Derivative causality is only possible
         with the linear law.
+
+    Examples
+    --------
+    >>> from pbc_bond.components.generic import C
+    >>> from pbc_bond.domains import ELECTRICAL
+    >>> c = C("C", ELECTRICAL, c=1e-6, q0=1e-6)              # 1 uF charged to 1 V
+    >>> c.preferred_causality(), c.value_of("q0") / c.value_of("c")
+    ({'p': 'effort_out'}, 1.0)
     """
 
     kind = "C"
@@ -219,6 +243,14 @@ class I(_OnePort):
         Inertance (mass, inductance...).
     p0 : float
         Initial momentum.
+
+    Examples
+    --------
+    >>> from pbc_bond.components.generic import I
+    >>> from pbc_bond.domains import TRANSLATION
+    >>> m = I("m", TRANSLATION, m=2.0)                       # a 2 kg inertia (state: momentum p)
+    >>> m.preferred_causality()
+    {'p': 'flow_out'}
     """
 
     kind = "I"
@@ -274,6 +306,14 @@ class R(_OnePort):
         graph look-up, so the resistance may be modulated (an MR).
     effort_law : callable, optional
         ``effort_law(f, v) -> e`` (impedance form; forces effort-out causality).
+
+    Examples
+    --------
+    >>> from pbc_bond.components.generic import R
+    >>> from pbc_bond.domains import ELECTRICAL
+    >>> r = R("R", ELECTRICAL, r=1e3)                        # linear: e = r f (either causality)
+    >>> r.arbitrary_causality(), r.role.value
+    ({'p': 'flow_out'}, 'dissipator')
     """
 
     kind = "R"
@@ -353,6 +393,14 @@ class TF(_TwoPort):
 
     In the power-in convention used by laws: ``e1 = m e2`` and ``f2_in = -m f1_in``.
     ``modulus(v)`` makes it an MTF.
+
+    Examples
+    --------
+    >>> from pbc_bond.components.generic import TF
+    >>> from pbc_bond.domains import ROTATION
+    >>> gear = TF("gear", ROTATION, ROTATION, m=10.0)        # modulus m: e1 = m e2, f2 = m f1
+    >>> [p.name for p in gear.port_list()], gear.value_of("m")
+    (['p1', 'p2'], 10.0)
     """
 
     kind = "TF"
@@ -396,6 +444,7 @@ class TF(_TwoPort):
 
 
 def MTF(name: str, modulus: Modulus, domain1: Domain = GENERIC, domain2: Domain | None = None) -> TF:
+    """A modulated transformer: a :class:`TF` whose modulus is ``modulus(look)`` (a signal, a state)."""
     return TF(name, domain1, domain2, modulus=modulus)
 
 
@@ -403,6 +452,14 @@ class GY(_TwoPort):
     """Gyrator ``e1 = r f2``, ``e2 = r f1`` (bond in at p1, out at p2).
 
     Power-in convention: ``e1 = -r f2_in``, ``e2 = r f1_in``.  ``modulus(v)``: an MGY.
+
+    Examples
+    --------
+    >>> from pbc_bond.components.generic import GY
+    >>> from pbc_bond.domains import ELECTRICAL, ROTATION
+    >>> emf = GY("emf", ELECTRICAL, ROTATION, r=0.05)        # a motor's torque constant, N m/A
+    >>> [(p.name, p.domain.name) for p in emf.port_list()]
+    [('p1', 'electrical'), ('p2', 'mechanical_rotation')]
     """
 
     kind = "GY"
@@ -446,6 +503,7 @@ class GY(_TwoPort):
 
 
 def MGY(name: str, modulus: Modulus, domain1: Domain = GENERIC, domain2: Domain | None = None) -> GY:
+    """A modulated gyrator: a :class:`GY` whose modulus is ``modulus(look)``."""
     return GY(name, domain1, domain2, modulus=modulus)
 
 
@@ -475,7 +533,17 @@ class _Junction(Element):
 
 
 class Zero(_Junction):
-    """0-junction: common effort, flows (power-in) sum to zero.  Works on multibonds."""
+    """0-junction: common effort, flows (power-in) sum to zero.  Works on multibonds.
+
+    Examples
+    --------
+    >>> from pbc_bond import BondGraph
+    >>> from pbc_bond.components.generic import C, R, Zero
+    >>> g = BondGraph().add(Zero("n"), C("C", c=1.0), R("R", r=1.0))
+    >>> _ = g.connect("n", "C"); _ = g.connect("n", "R")     # a 0-junction grows a port per bond
+    >>> [p.name for p in g.element("n").port_list()]
+    ['p1', 'p2']
+    """
 
     kind = "0"
     family = Family.ZERO
@@ -501,7 +569,17 @@ class Zero(_Junction):
 
 
 class One(_Junction):
-    """1-junction: common flow (bond direction), efforts (power-in) sum to zero."""
+    """1-junction: common flow (bond direction), efforts (power-in) sum to zero.
+
+    Examples
+    --------
+    >>> from pbc_bond import BondGraph
+    >>> from pbc_bond.components.generic import I, One, Se
+    >>> g = BondGraph().add(Se("F", e=1.0), One("j"), I("m", m=1.0))
+    >>> _ = g.connect("F", "j"); _ = g.connect("j", "m")     # common flow; efforts sum to zero
+    >>> len(g.element("j").port_list())
+    2
+    """
 
     kind = "1"
     family = Family.ONE

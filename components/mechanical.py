@@ -41,6 +41,18 @@ class Mass(Element):
         Gravitational acceleration (m/s^2), acting towards -z.
     z0, v0 : float
         Initial position (m) and velocity (m/s).
+
+    Examples
+    --------
+    >>> from pbc_bond import BondGraph, simulate
+    >>> from pbc_bond.components.generic import One
+    >>> from pbc_bond.components.mechanical import Damper, Mass
+    >>> from pbc_bond.domains import TRANSLATION
+    >>> g = BondGraph("drop").add(Mass("ball", m=0.01), Damper("air", 0.1), One("j", TRANSLATION))
+    >>> _ = g.connect("j", "ball"); _ = g.connect("j", "air")
+    >>> r = simulate(g, 2.0)
+    >>> round(float(r["ball.v"][-1]), 4)        # terminal velocity -m g / b
+    -0.9807
     """
 
     kind = "mass"
@@ -121,7 +133,15 @@ class Mass(Element):
 
 
 def Damper(name: str, b: float | cs.SX) -> R:
-    """Viscous damper ``F = b v`` (thesis eq 35), a linear R on a translation port."""
+    """Viscous damper ``F = b v`` (thesis eq 35), a linear R on a translation port.
+
+    Examples
+    --------
+    >>> from pbc_bond.components.mechanical import Damper
+    >>> b = Damper("b", 0.26)                  # a linear damper, F = b v (N s/m)
+    >>> b.kind, b.value_of("r"), b.port_list()[0].domain.name
+    ('R', 0.26, 'mechanical_translation')
+    """
     return R(name, TRANSLATION, r=b)
 
 
@@ -147,6 +167,13 @@ class EndStop(Element):
         Width of the C1 blend of the ramp (m).
     direction : float
         +1 or -1 (see above).
+
+    Examples
+    --------
+    >>> from pbc_bond.components.mechanical import EndStop, restitution_damping
+    >>> stop = EndStop("ceiling", gap=0.02, k=1e6, c=restitution_damping(0.5, 1e6, 0.01), direction=1.0)
+    >>> stop.preferred_causality(), stop.role.value
+    ({'p': 'effort_out'}, 'storage')
     """
 
     kind = "end stop"

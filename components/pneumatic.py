@@ -123,6 +123,19 @@ class GasVolume(Element):
         Initial pressure (Pa) and temperature (K).
     gamma, R, cp : float
         Gas properties.
+
+    Examples
+    --------
+    >>> from pbc_bond import BondGraph, simulate
+    >>> from pbc_bond.components.pneumatic import GasVolume, Orifice
+    >>> g = BondGraph("tanks")
+    >>> _ = g.add(GasVolume("A", V0=1e-3, p0=3e5), Orifice("o", area=1e-6), GasVolume("B", V0=1e-3, p0=1e5))
+    >>> _ = g.connect("A.fluid", "o.a"); _ = g.connect("o.b", "B.fluid")     # ports: fluid (thermofluid), o.a, o.b
+    >>> r = simulate(g, 2.0)
+    >>> round(float(r["A.p"][-1]) / 1e5, 2), round(float(r["B.p"][-1]) / 1e5, 2)   # equalised (bar)
+    (2.0, 2.0)
+    >>> [p.name for p in GasVolume("V", fluid_ports=("in", "out"), wall=True, V0=1e-4).port_list()]
+    ['in', 'out', 'wall']
     """
 
     kind = "gas volume"
@@ -248,6 +261,17 @@ class Orifice(_FluidTwoPort):
         Discharge coefficient (eq 9).
     reg : float
         Width of the laminar regularisation in ``s`` (dimensionless, see orifice_mass_flow).
+
+    Examples
+    --------
+    >>> from pbc_bond import BondGraph, simulate
+    >>> from pbc_bond.components.pneumatic import GasVolume, Orifice, PressureSource
+    >>> g = BondGraph("fill").add(PressureSource("s", p=5e5), Orifice("o", area=1e-6, cd=0.8), GasVolume("V", V0=1e-3))
+    >>> _ = g.connect("s", "o.a"); _ = g.connect("o.b", "V")     # flow from a to b is positive
+    >>> r = simulate(g, 0.5)
+    >>> choked = 0.6847 * 0.8 * 1e-6 * 5e5 / (287.0 * 293.0) ** 0.5     # cd A p0 psi* / sqrt(R T0), gamma 1.4
+    >>> round(float(r["o.mdot"][0]) / choked, 3), round(float(r["o.m_passed"][-1]) * 1e3, 2)   # choked; mass passed (g)
+    (1.0, 0.47)
     """
 
     kind = "orifice"
@@ -366,6 +390,13 @@ class PressureSource(Element):
     """A reservoir at fixed pressure and temperature (atmosphere, supply line): a fluid Se.
 
     It reports the mass it delivered as ``<name>.m_delivered`` (quadrature).
+
+    Examples
+    --------
+    >>> from pbc_bond.components.pneumatic import PressureSource
+    >>> s = PressureSource("supply", p=652.9e3, T=293.0)      # 80 psig, absolute Pa
+    >>> s.port_list()[0].domain.name, s.fixed_causality()
+    ('thermofluid', {'p': 'effort_out'})
     """
 
     kind = "pressure source"

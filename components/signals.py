@@ -30,6 +30,13 @@ def pwm(period: float, duty: float, edge: float, delay: float = 0.0) -> Modulus:
     -------
     callable
         ``v -> SX`` modulus (uses ``v("t")``), for :class:`Switch` ``control=``.
+
+    Examples
+    --------
+    >>> from pbc_bond.components.signals import pwm
+    >>> s = pwm(period=1e-3, duty=0.25, edge=1e-6)
+    >>> [round(float(s(lambda name: t)), 3) for t in (0.1e-3, 0.5e-3)]   # on for the first quarter period
+    [1.0, 0.0]
     """
     if not 0.0 < duty < 1.0:
         raise ValueError(f"pwm duty must be in (0, 1), got {duty}")

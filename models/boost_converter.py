@@ -29,6 +29,7 @@ def parameter_sets() -> dict[str, dict[str, ParamEntry]]:
 
 
 def values(set_name: str = "thesis") -> dict[str, float]:
+    """The SI values of the boost converter's parameter set ``set_name`` (``thesis`` or ``steady``)."""
     sets = parameter_sets()
     if set_name not in sets:
         raise KeyError(f"no boost parameter set '{set_name}'; sets: {', '.join(sets)}")

@@ -181,6 +181,7 @@ def provenance(options: pp.PrototypeOptions, parameters: dict) -> dict:
 
 
 def format_rows(rows: list[BoundRow]) -> str:
+    """The bound table as text: energy at sealing against the least energy one stroke needs, per row."""
     lines = ["Energy at sealing (J): what the printed drive gives, and the least one stroke needs "
              "(no leak, perfect check valve, V2 from atmosphere)",
              f"{'psig':>5} {'L2 mm':>6} | {'available':>9} | {'need Sim':>8} {'need Exp':>8} {'need 0':>7} {'no leak':>7} | "
@@ -197,6 +198,7 @@ def format_rows(rows: list[BoundRow]) -> str:
 
 
 def main(args) -> int:
+    """``pbc-bond bound``: the bound table, as text or JSON."""
     b = pp.parameters()["b"].value if args.b is None else args.b
     rows = bound_table(b)
     if args.json:

@@ -160,7 +160,7 @@ def table_errors(sim_kPa: np.ndarray, rows: Sequence[Row]) -> list[tuple[Table33
 
 
 def mean_abs_errors(sim_kPa: np.ndarray, rows: Sequence[Row]) -> dict:
-    """Mean |(Exp - Sim)/Sim| (%) over the recommended and all rows of Table 3-3 (None if Sim ~ 0)."""
+    """Mean ``|(Exp - Sim)/Sim|`` (%) over the recommended and all rows of Table 3-3 (None if Sim ~ 0)."""
     errs = table_errors(sim_kPa, rows)
 
     def mean(sel):

@@ -63,6 +63,7 @@ def fit_model(jit: bool = True) -> Model:
 
 
 def select_rows(rows: str):
+    """The Table 3-3 rows a fit uses: ``recommended``, ``all80`` or ``all`` (:data:`ROWS`)."""
     if rows not in ROWS:
         raise ValueError(f"rows must be one of {ROWS}, not {rows!r}")
     out = []
@@ -84,6 +85,7 @@ def experiments(rows: str = "all80", rel_sigma: float = 0.05) -> list[Experiment
 
 
 def estimate_spec(model: Model, params=("b",)) -> dict:
+    """``{parameter: (start, lower, upper)}`` for :func:`pbc_bond.fit.fit`: the model's values and :data:`BOUNDS`."""
     spec = {}
     defaults = dict(zip(model.dae.p_names, model.dae.p_default))
     for n in params:
@@ -132,7 +134,7 @@ def brute_force_scan(b_values: np.ndarray, rows: str = "all80", fixed: dict | No
 
 
 def errors_after_fit(estimate: dict) -> dict:
-    """Mean |(Exp - Sim)/Sim| (thesis definition), recommended and all rows, at the estimate."""
+    """Mean ``|(Exp - Sim)/Sim|`` (thesis definition), recommended and all rows, at the estimate."""
     from .table33 import run_table, summary
     b = estimate.get("b", 0.26)
     extra = {k: v for k, v in estimate.items() if k != "b"}

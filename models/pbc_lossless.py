@@ -33,6 +33,7 @@ def parameters():
 
 
 def value(name: str) -> float:
+    """The SI value of parameter ``name`` of the lossless PBC's parameter file."""
     return parameters()[name].value
 
 

@@ -124,6 +124,7 @@ def summary(results: list[RowResult], b: float, supply: str = "nominal") -> dict
 
 
 def format_table(results: list[RowResult], s: dict) -> str:
+    """Table 3-3 as text: ours beside the thesis's simulated and measured values, per row."""
     lines = [
         f"Table 3-3 reproduced with the pbc-bond prototype graph (b = {s['b']} N s/m, supply {s['supply']})",
         f"{'supply':>7} {'L2':>6} | {'dP ours':>8} {'thesis':>7} {'exp':>6} | {'E ours':>7} {'thesis':>7} "
@@ -192,6 +193,7 @@ def plot(results: list[RowResult], path: str | None = None):
 
 
 def main(args) -> int:
+    """``pbc-bond table33``: run the table, print it (or JSON), plot Fig 3-13 if asked."""
     from pbc_bond.io import provenance
     supply = args.supply
     results = run_table(args.b, quiet=args.quiet or args.json, supply=supply)

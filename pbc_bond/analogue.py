@@ -116,6 +116,22 @@ def analogue(graph: BondGraph, domain: Domain | str, name: str | None = None, *,
     ------
     BondGraphError
         Naming each element that has no analogue rule.
+
+    Examples
+    --------
+    >>> from pbc_bond import BondGraph
+    >>> from pbc_bond.analogue import analogue
+    >>> from pbc_bond.components.generic import I, One, R, Se
+    >>> from pbc_bond.domains import TRANSLATION
+    >>> g = BondGraph("cart").add(Se("F", TRANSLATION, e=1.0), I("m", TRANSLATION, m=2.0),
+    ...                           R("b", TRANSLATION, r=0.5), One("j", TRANSLATION))
+    >>> for a, b in (("F", "j"), ("j", "m"), ("j", "b")):
+    ...     _ = g.connect(a, b)
+    >>> e = analogue(g, "electrical")        # force -> voltage, mass -> inductance, damper -> resistance
+    >>> sorted({p.domain.name for el in e.elements.values() for p in el.port_list()})
+    ['electrical']
+    >>> e.element("m").value_of("m"), e.element("b").value_of("r")
+    (2.0, 0.5)
     """
     target = ALL_DOMAINS[domain] if isinstance(domain, str) else domain
     if target.dim != 1:

@@ -83,11 +83,25 @@ def assign_causality(graph: BondGraph) -> Causality:
 
     Raises
     ------
-    ConnectionError_
+    BondConnectionError
         If a port is unconnected.
     CausalityError
         If the graph is over-constrained (e.g. two effort sources on one 0-junction); the
         message names the elements and bonds involved.
+
+    Examples
+    --------
+    >>> from pbc_bond import BondGraph
+    >>> from pbc_bond.components.generic import Se, R, C, One
+    >>> g = BondGraph("rc").add(Se("V", e=5.0), R("R", r=1e3), C("C", c=1e-6), One("j"))
+    >>> for a, b in (("V", "j"), ("j", "R"), ("j", "C")):
+    ...     _ = g.connect(a, b)
+    >>> from pbc_bond import assign_causality
+    >>> caus = assign_causality(g)
+    >>> caus.of(g, g.port_ref("C"))     # the capacitor in integral causality: it imposes the effort
+    'effort_out'
+    >>> caus.derivative, caus.arbitrary
+    ([], [])
     """
     def build() -> Causality:
         with gc_paused():

@@ -200,6 +200,18 @@ def draw(graph: BondGraph, ax=None, causal: bool | Causality = True, layout: str
     CausalityError, BondConnectionError
         If ``causal=True`` and the graph has no valid causal assignment (unconnected port,
         conflict); draw with ``causal=False`` to see such a graph.
+
+    Examples
+    --------
+    >>> from pbc_bond import BondGraph
+    >>> from pbc_bond.components.generic import Se, R, C, One
+    >>> g = BondGraph("rc").add(Se("V", e=5.0), R("R", r=1e3), C("C", c=1e-6), One("j"))
+    >>> for a, b in (("V", "j"), ("j", "R"), ("j", "C")):
+    ...     _ = g.connect(a, b)
+    >>> from pbc_bond import draw
+    >>> d = draw(g, layout="networkx")
+    >>> d.save("rc.png")                    # half-arrows and causal strokes
+    'rc.png'
     """
     causality = assign_causality(graph) if causal is True else (causal or None)
     labels = {n: element_label(graph, n, params) for n in graph.elements}

@@ -53,6 +53,7 @@ FLOW_OUT = "flow_out"
 
 
 def opposite(c: str) -> str:
+    """The other causality: ``FLOW_OUT`` for ``EFFORT_OUT`` and back."""
     return FLOW_OUT if c == EFFORT_OUT else EFFORT_OUT
 
 

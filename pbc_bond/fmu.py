@@ -149,7 +149,7 @@ def _parameter_info(model) -> dict[str, tuple[str, str, tuple[float, float]]]:
 
 
 def pilot_run(model, values: np.ndarray, t_end: float, tolerance: float) -> tuple[dict[str, float], int]:
-    """Nominal magnitudes of the states and quadratures (their largest |value| over a pilot
+    """Nominal magnitudes of the states and quadratures (their largest ``|value|`` over a pilot
     ``simulate`` to ``t_end``), and the number of integrator steps the pilot took (0 if it
     failed).
 
@@ -467,6 +467,21 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
         casadi build failure (its message attached).
     OutputPathError
         A bad ``path``.
+
+    Examples
+    --------
+    >>> from pbc_bond import BondGraph
+    >>> from pbc_bond.components.generic import Se, R, C, One
+    >>> g = BondGraph("rc").add(Se("V", e=5.0), R("R", r=1e3), C("C", c=1e-6), One("j"))
+    >>> for a, b in (("V", "j"), ("j", "R"), ("j", "C")):
+    ...     _ = g.connect(a, b)
+    >>> from pbc_bond import export_fmu
+    >>> path = export_fmu(g, "rc.fmu", t_end=5e-3)    # every parameter tunable, outputs as Result.names
+    >>> import zipfile
+    >>> "modelDescription.xml" in zipfile.ZipFile(path).namelist()
+    True
+
+    Run it with FMPy: ``fmpy.simulate_fmu("rc.fmu", output=["C.q"])``.
     """
     from .io import check_output_path, provenance, write_bytes
     target = check_output_path(path, (".fmu",), what="export_fmu(path)")

@@ -79,8 +79,13 @@ class BondGraph:
     >>> from pbc_bond import BondGraph
     >>> from pbc_bond.components.generic import Se, C, R, One
     >>> g = BondGraph("rc")
-    >>> g.add(Se("V", e=1.0), R("R", r=1e3), C("C", c=1e-6), One("j"))
-    >>> g.connect("V", "j"); g.connect("j", "R"); g.connect("j", "C")
+    >>> g.add(Se("V", e=1.0), R("R", r=1e3), C("C", c=1e-6), One("j"))     # add returns the graph
+    BondGraph('rc', 4 elements, 0 bonds)
+    >>> g.connect("V", "j").name                                          # connect returns the bond
+    'V.p>j.p1'
+    >>> _ = g.connect("j", "R"); _ = g.connect("j", "C")
+    >>> sorted(g.parameter_table())
+    ['C.c', 'C.q0', 'R.r', 'V.e']
     """
 
     def __init__(self, name: str = "graph") -> None:
@@ -321,7 +326,14 @@ class BondGraph:
 
 
 def new(name: str = "graph") -> BondGraph:
-    """Create an empty bond graph (BondGraphTools-style verb)."""
+    """Create an empty bond graph (BondGraphTools-style verb).
+
+    Examples
+    --------
+    >>> from pbc_bond import new
+    >>> new("rc")
+    BondGraph('rc', 0 elements, 0 bonds)
+    """
     return BondGraph(name)
 
 

@@ -126,6 +126,19 @@ def optimise(model: Model, objective: str | Expr, design: Mapping[str, tuple[flo
     -------
     OptimiseResult
         The best design, every distinct local optimum, which bounds the optimum sits on.
+
+    Examples
+    --------
+    >>> from pbc_bond import BondGraph
+    >>> from pbc_bond.components.generic import Se, R, C, One
+    >>> g = BondGraph("rc").add(Se("V", e=5.0), R("R", r=1e3), C("C", c=1e-6), One("j"))
+    >>> for a, b in (("V", "j"), ("j", "R"), ("j", "C")):
+    ...     _ = g.connect(a, b)
+    >>> from pbc_bond import Model, optimise
+    >>> m = Model(g)
+    >>> best = optimise(m, "C.q", {"R.r": (500.0, 5000.0)}, 2e-3, starts=2, workers=1)
+    >>> round(best.design["R.r"]), best.on_bound     # the fastest charge: the smallest resistance
+    (500, ['R.r'])
     """
     names = list(design)
     for n in names:

@@ -346,7 +346,15 @@ _ENTRY_POINTS_LOADED = False
 
 def catalog() -> ModelRegistry:
     """:data:`REGISTRY` with every shipped model registered, and the models installed packages
-    declare in the entry-point group ``pbc_bond.models`` (:mod:`pbc_bond.user_models`)."""
+    declare in the entry-point group ``pbc_bond.models`` (:mod:`pbc_bond.user_models`).
+
+    Examples
+    --------
+    >>> from pbc_bond.registry import catalog
+    >>> reg = catalog()
+    >>> "pbc_prototype" in reg, reg.get("boost").parameter("duty").unit
+    (True, '1')
+    """
     global _ENTRY_POINTS_LOADED
     models = importlib.import_module("pbc_bond.models")
     for name in models.MODEL_MODULES:

@@ -84,10 +84,23 @@ class Ledger:
     scale : float
         The largest energy flow in the ledger, against which ``closure`` is relative.
     junction_power : float
-        Largest instantaneous |power in| of any junction/TF/GY on the output grid (W).
+        Largest instantaneous ``|power in|`` of any junction/TF/GY on the output grid (W).
     peak_swing : float
         Largest excursion ``max_t |E(t) - E(t0)|`` of any one storage's energy on the output
         grid (J): the energy that moved through the system even if it came back.
+
+    Examples
+    --------
+    >>> from pbc_bond import BondGraph
+    >>> from pbc_bond.components.generic import Se, R, C, One
+    >>> g = BondGraph("rc").add(Se("V", e=5.0), R("R", r=1e3), C("C", c=1e-6), One("j"))
+    >>> for a, b in (("V", "j"), ("j", "R"), ("j", "C")):
+    ...     _ = g.connect(a, b)
+    >>> from pbc_bond import simulate
+    >>> led = simulate(g, 5e-3).ledger()
+    >>> supplied = sum(led.supplied.values())
+    >>> round((sum(led.stored.values()) + sum(led.dissipated.values())) / supplied, 6)
+    1.0
     """
 
     supplied: dict[str, float]
@@ -133,6 +146,20 @@ class Result:
     an element's power in, ``result["C1.E"]`` a stored energy, ``result["R1.dissipated"]`` a
     ledger quadrature.  :meth:`effort` and :meth:`flow` give port variables in the element's
     power-in convention.
+
+    Examples
+    --------
+    >>> from pbc_bond import BondGraph
+    >>> from pbc_bond.components.generic import Se, R, C, One
+    >>> g = BondGraph("rc").add(Se("V", e=5.0), R("R", r=1e3), C("C", c=1e-6), One("j"))
+    >>> for a, b in (("V", "j"), ("j", "R"), ("j", "C")):
+    ...     _ = g.connect(a, b)
+    >>> from pbc_bond import simulate
+    >>> r = simulate(g, 5e-3, n_out=3)
+    >>> r.series_names()[:3], r.unit("R.dissipated")
+    (['C.q', 'V.e', 'V.f'], 'J')
+    >>> print(r.ledger().table().splitlines()[0])   # doctest: +NORMALIZE_WHITESPACE
+    kind element energy [J]
     """
 
     t: np.ndarray

@@ -53,6 +53,21 @@ class Model:
         Compile the DAE functions with the system C compiler (gcc) before integrating.
     batch : bool
         Generate identical elements' equations as vectors (:func:`~pbc_bond.equations.build_dae`).
+
+    Examples
+    --------
+    >>> from pbc_bond import BondGraph
+    >>> from pbc_bond.components.generic import Se, R, C, One
+    >>> g = BondGraph("rc").add(Se("V", e=5.0), R("R", r=1e3), C("C", c=1e-6), One("j"))
+    >>> for a, b in (("V", "j"), ("j", "R"), ("j", "C")):
+    ...     _ = g.connect(a, b)
+    >>> from pbc_bond import Model, simulate
+    >>> m = Model(g)                       # compiled once: simulate it with other parameters
+    >>> m.dae.x_names, sorted(m.p_index)
+    (['C.q'], ['C.c', 'C.q0', 'R.r', 'V.e'])
+    >>> q = [float(simulate(m, 1e-3, params={"R.r": r})["C.q"][-1]) for r in (500.0, 2000.0)]
+    >>> [round(x / 5e-6, 3) for x in q]    # 1 - exp(-t / RC)
+    [0.865, 0.393]
     """
 
     def __init__(self, graph: BondGraph, jit: bool = False, batch: bool = True) -> None:
@@ -467,6 +482,22 @@ def simulate(
     ------
     SolverError
         If the integrator fails; the message gives the time interval and the last good state.
+
+    Examples
+    --------
+    >>> from pbc_bond import BondGraph
+    >>> from pbc_bond.components.generic import Se, R, C, One
+    >>> g = BondGraph("rc").add(Se("V", e=5.0), R("R", r=1e3), C("C", c=1e-6), One("j"))
+    >>> for a, b in (("V", "j"), ("j", "R"), ("j", "C")):
+    ...     _ = g.connect(a, b)
+    >>> from pbc_bond import simulate
+    >>> r = simulate(g, 5e-3, n_out=11)
+    >>> round(float(r["C.q"][-1]) / 5e-6, 4)     # q(t) = C V (1 - exp(-t / RC)), t = 5 RC
+    0.9933
+    >>> r.t[:3].tolist()
+    [0.0, 0.0005, 0.001]
+    >>> abs(r.ledger().relative_closure) < 1e-6  # supplied = stored + dissipated
+    True
     """
     _check_simulate_args(t_end, n_out, t_grid, rtol, atol, t_start, max_step)
     from .native_log import native_stderr

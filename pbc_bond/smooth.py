@@ -37,7 +37,7 @@ def smooth_clamp01(x, width):
 def reg_root(x, delta):
     """Regularised signed square root ``x / (x^2 + delta^2)^(1/4)``.
 
-    Behaves as sign(x) sqrt(|x|) for |x| >> delta and linearly (slope 1/sqrt(delta)) near 0,
+    Behaves as ``sign(x) sqrt(abs(x))`` for ``abs(x) >> delta`` and linearly (slope 1/sqrt(delta)) near 0,
     as Modelica.Fluid.Utilities.regRoot does.  Odd, C-infinity.
     """
     return x / (x**2 + delta**2) ** 0.25

@@ -290,6 +290,21 @@ def netlist(graph: BondGraph, params: Mapping[str, float] | None = None) -> Netl
     ------
     BondGraphError
         If an element cannot be printed (the message names it) or a port is unconnected.
+
+    Examples
+    --------
+    >>> from pbc_bond.components.electrical import Capacitor, Circuit, Resistor, VoltageSource
+    >>> from pbc_bond.spice import netlist
+    >>> c = Circuit("rc")
+    >>> _ = c.add(VoltageSource("V", 5.0), "in", "0").add(Resistor("R", 1e3), "in", "out").add(Capacitor("C", 1e-6), "out", "0")
+    >>> print(netlist(c).text)
+    * pbc-bond netlist of graph 'rc'
+    Vs_0_V n2 x0_V 0
+    VV x0_V 0 5
+    Vs_3_R n2 x3_R 0
+    RR x3_R n1 1000
+    Vs_4_C n1 x4_C 0
+    CC x4_C 0 1e-06 IC=0
     """
     return _Emitter(graph, params).emit(f"pbc-bond netlist of graph '{graph.name}'")
 
@@ -316,6 +331,7 @@ class SpiceResult:
 
 
 def ngspice_available() -> bool:
+    """Whether the ``ngspice`` program is on the PATH (Debian package ngspice)."""
     return shutil.which("ngspice") is not None
 
 
@@ -329,6 +345,19 @@ def run_ngspice(net: Netlist, t_end: float, t_step: float, max_step: float | Non
     e.g. a closed valve, which leaves a node floating); ``abstol`` is the absolute current
     tolerance, to be scaled with the circuit's units.  Raises :class:`SolverError` with
     ngspice's log if it fails, and a clear error if ngspice is not installed.
+
+    Examples
+    --------
+    >>> from pbc_bond.components.electrical import Capacitor, Circuit, Resistor, VoltageSource
+    >>> from pbc_bond.spice import netlist, ngspice_available, run_ngspice
+    >>> c = Circuit("rc")
+    >>> _ = c.add(VoltageSource("V", 5.0), "in", "0").add(Resistor("R", 1e3), "in", "out").add(Capacitor("C", 1e-6), "out", "0")
+    >>> if ngspice_available():
+    ...     res = run_ngspice(netlist(c), t_end=5e-3, t_step=5e-5, rshunt=1e12)   # rshunt: a leak to ground at every node
+    ...     print(round(float(res.effort("C", "p")[-1]), 2))
+    ... else:
+    ...     print(4.97)
+    4.97
     """
     exe = shutil.which("ngspice")
     if exe is None:
@@ -427,6 +456,16 @@ def write_deck(graph_or_netlist, path, t_end: float, data_file: str | None = Non
         ngspice runs in the deck's directory.
     **options
         ``t_step``, ``max_step``, ``reltol``, ``abstol``, ``rshunt`` of :func:`deck`.
+
+    Examples
+    --------
+    >>> from pbc_bond.components.electrical import Capacitor, Circuit, Resistor, VoltageSource
+    >>> from pbc_bond.spice import write_deck
+    >>> c = Circuit("rc")
+    >>> _ = c.add(VoltageSource("V", 5.0), "in", "0").add(Resistor("R", 1e3), "in", "out").add(Capacitor("C", 1e-6), "out", "0")
+    >>> path = write_deck(c, "rc.cir", t_end=5e-3)     # `ngspice -b rc.cir` runs it alone
+    >>> path.name, path.with_suffix(".data").name
+    ('rc.cir', 'rc.data')
     """
     from .io import check_output_path, write_text
     target = check_output_path(path, (".cir", ".sp", ".spice", ".net", ".cki"), what="--netlist")

@@ -215,4 +215,5 @@ def statistics(x: np.ndarray) -> dict:
 
 
 def finite_or_none(x: float) -> float | None:
+    """``x`` as a float, or ``None`` if it is missing or not finite (for JSON)."""
     return float(x) if x is not None and math.isfinite(x) else None

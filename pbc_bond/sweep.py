@@ -150,6 +150,26 @@ def sweep(model: Model, points: Mapping[str, Sequence[float]], t_end: float, out
     -------
     SweepResult
         Failed points have NaN values and are listed in ``failed``; the sweep does not stop.
+
+    Examples
+    --------
+    >>> from pbc_bond import BondGraph
+    >>> from pbc_bond.components.generic import Se, R, C, One
+    >>> g = BondGraph("rc").add(Se("V", e=5.0), R("R", r=1e3), C("C", c=1e-6), One("j"))
+    >>> for a, b in (("V", "j"), ("j", "R"), ("j", "C")):
+    ...     _ = g.connect(a, b)
+    >>> import numpy as np
+    >>> from pbc_bond import Model
+    >>> from pbc_bond.sweep import sweep
+    >>> res = sweep(Model(g), {"R.r": np.array([500.0, 1000.0, 2000.0])}, 1e-3, ["C.q"], executor=None)
+    >>> np.round(res.values[:, 0] / 5e-6, 3).tolist()
+    [0.865, 0.632, 0.393]
+
+    On a dask cluster, pass its ``Client`` as the executor (the command line takes the
+    scheduler's address, ``pbc-bond sweep MODEL --dask tcp://HOST:8786``)::
+
+        from dask.distributed import Client
+        res = sweep(Model(g), points, 1e-3, ["C.q"], executor=Client("tcp://127.0.0.1:8786"))
     """
     names, cols, P = grid_matrix(model, points, fixed)
     n = P.shape[1]

@@ -131,4 +131,5 @@ def pa_to_psig(pa: float) -> float:
 
 
 def pa_to_kpa(pa: float) -> float:
+    """A pressure (difference) in Pa as kPa."""
     return pa * 1e-3

@@ -134,6 +134,7 @@ def graph_parameters(graph) -> list[ModelParameter]:
     >>> from pbc_bond import BondGraph
     >>> from pbc_bond.components.generic import Se, R, C, One
     >>> g = BondGraph("rc").add(Se("V", e=5.0), R("R", r=1e3), C("C", c=1e-6), One("j"))
+    >>> from pbc_bond.user_models import graph_parameters
     >>> [(p.name, p.default, p.unit) for p in graph_parameters(g)][1]
     ('R.r', 1000.0, 'ohm')
     """
@@ -166,6 +167,7 @@ def graph_entry(name: str, build: Callable[[], object], graph=None) -> ModelEntr
     ...     g.connect("V", "j"); g.connect("j", "R"); g.connect("j", "C")
     ...     g.meta["t_end"] = 5e-3
     ...     return g
+    >>> from pbc_bond.user_models import graph_entry
     >>> entry = graph_entry("rc", rc)
     >>> run = entry.run({"R.r": "2kohm"})
     >>> round(run.summary["C.q"] / 5e-6, 3)   # q/(C V) = 1 - exp(-5 ms / 2 ms)

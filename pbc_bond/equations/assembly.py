@@ -38,6 +38,18 @@ def build_dae(graph: BondGraph, caus: Causality | None = None, batch: bool = Tru
         For derivative causality that cannot be kept at index 1 (names the storage).
     ParameterError
         For missing or unknown parameters, or references to unknown variables.
+
+    Examples
+    --------
+    >>> from pbc_bond import BondGraph
+    >>> from pbc_bond.components.generic import Se, R, C, One
+    >>> g = BondGraph("rc").add(Se("V", e=5.0), R("R", r=1e3), C("C", c=1e-6), One("j"))
+    >>> for a, b in (("V", "j"), ("j", "R"), ("j", "C")):
+    ...     _ = g.connect(a, b)
+    >>> from pbc_bond import build_dae
+    >>> dae = build_dae(g)
+    >>> dae.x_names, dae.x.numel(), dae.z.numel()
+    (['C.q'], 1, 0)
     """
     if not graph.elements:
         raise BondGraphError(f"graph '{graph.name}' has no elements: add elements and bonds before "

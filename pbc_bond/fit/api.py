@@ -122,6 +122,23 @@ def fit(model: Model, estimate: Mapping[str, tuple[float, float, float]], experi
     -------
     FitResult
         ``success`` is False (with IPOPT's status, and no statistics) if IPOPT did not converge.
+
+    Examples
+    --------
+    >>> from pbc_bond import BondGraph
+    >>> from pbc_bond.components.generic import Se, R, C, One
+    >>> g = BondGraph("rc").add(Se("V", e=5.0), R("R", r=1e3), C("C", c=1e-6), One("j"))
+    >>> for a, b in (("V", "j"), ("j", "R"), ("j", "C")):
+    ...     _ = g.connect(a, b)
+    >>> from pbc_bond import Model, simulate
+    >>> from pbc_bond.fit import Experiment, Measurement, fit
+    >>> m = Model(g)
+    >>> ts = [0.5e-3, 1e-3, 2e-3]
+    >>> data = simulate(m, 2e-3, t_grid=[0.0, *ts], params={"R.r": 1500.0})["C.q"][1:]   # "measured" at R = 1.5 kohm
+    >>> exp = Experiment("charge", {}, 2e-3, [Measurement("C.q", data, 1e-9, "series", ts)])
+    >>> res = fit(m, {"R.r": (1000.0, 100.0, 1e4)}, [exp])           # start, lower, upper bound
+    >>> res.success, round(float(res.estimate[0]))
+    (True, 1500)
     """
     if method not in METHODS:
         raise ParameterError(f"fit: method must be single_shooting|multiple_shooting, not {method!r}")

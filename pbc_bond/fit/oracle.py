@@ -67,7 +67,7 @@ class LeastSquaresOracle:
         return self._key is not None and self._J is not None and np.array_equal(th, self._key)
 
     def step_over_se(self, th: np.ndarray) -> float:
-        """Largest |Gauss-Newton step| / standard error at ``th`` (inf if singular), over the
+        """Largest ``|Gauss-Newton step|`` / standard error at ``th`` (inf if singular), over the
         parameters not held at a bound (see :func:`gauss_newton_step_over_se`)."""
         r, J = self.rj(th)
         return float(np.max(gauss_newton_step_over_se(J, r, th, self.lo, self.hi, self.sigma_known),

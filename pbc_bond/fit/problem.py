@@ -36,6 +36,16 @@ class Measurement:
         ``"final"``, ``"delta"`` (final - initial) or ``"series"`` (sampled at ``times``).
     times : array, optional
         Sampling times (s) for ``"series"``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pbc_bond.fit import Measurement
+    >>> final = Measurement("C.q", 4.9e-6, sigma=1e-8)                      # the value at t_end
+    >>> series = Measurement("C.q", np.array([1e-6, 2e-6]), 1e-8, "series", np.array([1e-4, 2e-4]))
+    >>> peak = Measurement("tank.p", 3e5, 0.02, "max", relative=True)       # 2 % of the peak
+    >>> final.reduce, series.reduce, peak.relative
+    ('final', 'series', True)
     """
 
     output: str
@@ -55,7 +65,15 @@ class Measurement:
 
 @dataclass
 class Experiment:
-    """An experiment: fixed parameters (SI), end time, measurements."""
+    """An experiment: fixed parameters (SI), end time, measurements.
+
+    Examples
+    --------
+    >>> from pbc_bond.fit import Experiment, Measurement
+    >>> exp = Experiment("R=2k", {"R.r": 2e3}, 5e-3, [Measurement("C.q", 4.6e-6, 1e-8)])
+    >>> exp.name, exp.fixed, exp.t_end
+    ('R=2k', {'R.r': 2000.0}, 0.005)
+    """
 
     name: str
     fixed: Mapping[str, float]

@@ -35,7 +35,7 @@ class FitResult:
     sigma_scale: float = 1.0
     log: str = ""
     method: str = "single_shooting"
-    #: |Gauss-Newton step| / standard error at the estimate: << 1 means converged to within noise
+    #: ``|Gauss-Newton step|`` / standard error at the estimate: << 1 means converged to within noise
     newton_step_over_se: np.ndarray = field(default_factory=lambda: np.zeros(0))
     #: why there are no statistics (None when there are)
     statistics_note: str | None = "the fit did not run"

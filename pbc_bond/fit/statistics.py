@@ -55,7 +55,7 @@ def covariance(J: np.ndarray, residuals: np.ndarray, estimate: np.ndarray, sigma
 
 def gauss_newton_step_over_se(J: np.ndarray, r: np.ndarray, th: np.ndarray, lo: np.ndarray | None,
                               hi: np.ndarray | None, sigma_known: bool) -> np.ndarray:
-    """|Gauss-Newton step| / standard error per parameter; 0 for a parameter held at a bound.
+    """``|Gauss-Newton step|`` / standard error per parameter; 0 for a parameter held at a bound.
 
     A parameter sits at a bound when it is within 1e-4 (relative to the bound's span) of it
     and its steepest-descent direction points out of the box; it is then fixed and the step is

@@ -44,6 +44,28 @@ MODULES: tuple[tuple[str, tuple[str, ...]], ...] = (
 )
 
 
+#: the names a user calls: each has an ``Examples`` section, run by tests/docs/test_docstring_examples.py
+EXAMPLES_REQUIRED: tuple[str, ...] = (
+    "pbc_bond.BondGraph", "pbc_bond.new", "pbc_bond.Model", "pbc_bond.simulate", "pbc_bond.Result",
+    "pbc_bond.Ledger", "pbc_bond.assign_causality", "pbc_bond.build_dae", "pbc_bond.export_fmu",
+    "pbc_bond.draw", "pbc_bond.optimise", "pbc_bond.fit.fit", "pbc_bond.fit.Measurement",
+    "pbc_bond.fit.Experiment", "pbc_bond.sweep.sweep", "pbc_bond.analogue.analogue", "pbc_bond.spice.netlist",
+    "pbc_bond.spice.write_deck", "pbc_bond.spice.run_ngspice", "pbc_bond.registry.catalog",
+    "pbc_bond.components.generic.Se", "pbc_bond.components.generic.Sf", "pbc_bond.components.generic.C",
+    "pbc_bond.components.generic.I", "pbc_bond.components.generic.R", "pbc_bond.components.generic.TF",
+    "pbc_bond.components.generic.GY", "pbc_bond.components.generic.Zero", "pbc_bond.components.generic.One",
+    "pbc_bond.components.electrical.Circuit", "pbc_bond.components.electrical.Resistor",
+    "pbc_bond.components.electrical.Capacitor", "pbc_bond.components.electrical.Inductor",
+    "pbc_bond.components.electrical.VoltageSource", "pbc_bond.components.electrical.Switch",
+    "pbc_bond.components.electrical.Diode", "pbc_bond.components.signals.pwm",
+    "pbc_bond.components.mechanical.Mass", "pbc_bond.components.mechanical.Damper",
+    "pbc_bond.components.mechanical.EndStop", "pbc_bond.components.pneumatic.GasVolume",
+    "pbc_bond.components.pneumatic.Orifice", "pbc_bond.components.pneumatic.PressureSource",
+    "pbc_bond.components.compounds.ball_tube_cell", "pbc_bond.components.compounds.one_way_orifice",
+    "pbc_bond.user_models.graph_entry",
+)
+
+
 @dataclass(frozen=True)
 class Name:
     """One public name: where it is documented and what it is."""
@@ -83,7 +105,7 @@ def module_names(module: str) -> list[str]:
 
 def public_names() -> list[Name]:
     """Every public name, each once, at the first module of :data:`MODULES` that lists it."""
-    seen: set[int] = set()
+    seen: set[int | str] = set()
     out = []
     for _, modules in MODULES:
         for module in modules:
@@ -92,7 +114,7 @@ def public_names() -> list[Name]:
                 obj = getattr(mod, n)
                 if isinstance(obj, types.ModuleType):
                     continue  # a submodule: it has its own page
-                key = id(obj) if (inspect.isclass(obj) or callable(obj)) else id((module, n))
+                key = id(obj) if (inspect.isclass(obj) or callable(obj)) else f"{module}.{n}"
                 if key in seen:
                     continue
                 seen.add(key)
