@@ -43,9 +43,9 @@ class Measurement:
     >>> from pbc_bond.fit import Measurement
     >>> final = Measurement("C.q", 4.9e-6, sigma=1e-8)                      # the value at t_end
     >>> series = Measurement("C.q", np.array([1e-6, 2e-6]), 1e-8, "series", np.array([1e-4, 2e-4]))
-    >>> peak = Measurement("tank.p", 3e5, 0.02, "max", relative=True)       # 2 % of the peak
-    >>> final.reduce, series.reduce, peak.relative
-    ('final', 'series', True)
+    >>> rise = Measurement("tank.p", 3e4, 0.02, "delta", relative=True)     # final - initial, sigma 2 %
+    >>> final.reduce, series.reduce, float(rise.sigmas()[0])
+    ('final', 'series', 600.0)
     """
 
     output: str

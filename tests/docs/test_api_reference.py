@@ -90,3 +90,11 @@ def test_docstring_examples_run(qualified, tmp_path, monkeypatch):
 def test_module_examples_run(module):
     result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
     assert result.attempted and result.failed == 0
+
+
+def test_ci_builds_the_site_with_warnings_as_errors():
+    root = EXT.parents[2]
+    script = (root / ".ci" / "docs").read_text()
+    assert "sphinx -W" in script and '".[docs]"' in script and "bash .ci/docs" in (root / ".ci" / "run").read_text()
+    conf = (EXT.parent / "conf.py").read_text()
+    assert 'nb_execution_mode = "off"' in conf and "numpydoc" in conf and "pydata_sphinx_theme" in conf

@@ -14,6 +14,9 @@ def test_composing_guide_runs(tmp_path, monkeypatch, capsys):
         exec(compile(block, f"docs/composing.md block {k + 1}", "exec"), namespace)
     out = capsys.readouterr().out
     assert "closure" in out and "b_bearing = " in out
+    for section in ("buck: mean output", "after 1 s: A", "from two end values", "drum speed at 6, 12, 24 V",
+                    "electrical twin"):
+        assert section in out, section
     assert (tmp_path / "winch.csv").read_text().splitlines()[1].startswith("t [s],motor.L_a.i [A]")
     for name in ("winch.png", "winch_graph.png", "winch.fmu"):
         assert (tmp_path / name).stat().st_size > 0, name
