@@ -5,14 +5,21 @@ from __future__ import annotations
 import json
 import sys
 
-from pbc_bond.cli import UsageError, output_option
+from pbc_bond.cli import UsageError, add_model_params, output_option
 from pbc_bond.io import FIGURE_SUFFIXES
 
 from . import pbc_fit as pf
 
 
 def register_cli(sub) -> None:
-    f = sub.add_parser("fit", help="fit b (and up to two more uncertain parameters) to the measurements")
+    f = sub.add_parser("fit", help="fit b (and up to two more uncertain parameters) to the measurements; or "
+                                   "fit MODEL --data FILE.csv --estimate NAME[=LO:HI],... (any model, your own too)")
+    f.add_argument("model", nargs="?", metavar="MODEL", help="a model (FILE.py:FUNCTION too) to fit to --data; "
+                                                             "without it, the thesis's fit of Table 3-3")
+    f.add_argument("--data", metavar="FILE.csv", help="MODEL: measured series, the format of `run --csv`")
+    f.add_argument("--estimate", metavar="NAME[=LO:HI],...", help="MODEL: the parameters to estimate, with a box")
+    f.add_argument("--sigma", type=float, default=None, help="MODEL: the noise's SD in SI (default: 1 %% of each value)")
+    add_model_params(f)
     f.add_argument("--params", default="b", help="comma list from: " + ",".join(sorted(pf.BOUNDS)))
     f.add_argument("--rows", default="all80", choices=pf.ROWS, help="Table 3-3 rows to fit (default all80)")
     f.add_argument("--no-jit", action="store_true", help="do not compile the model with gcc")
@@ -39,6 +46,9 @@ def register_cli(sub) -> None:
 
 
 def main(args) -> int:
+    if args.model:
+        from .model_fit import main as fit_model
+        return fit_model(args)
     params = tuple(p.strip() for p in args.params.split(",") if p.strip())
     unknown = [p for p in params if p not in pf.BOUNDS]
     if unknown or not params:

@@ -241,14 +241,14 @@ def entry_point_entries() -> tuple[list[ModelEntry], dict[str, str]]:
 
 def not_applicable(entry: ModelEntry, command: str) -> str | None:
     """Why ``command`` does not apply to ``entry`` (one line), or ``None`` if it does."""
-    if command in ("sweep", "mc", "optimise") and entry.sweep is None:
+    if command in ("sweep", "mc", "optimise", "fit") and entry.sweep is None:
         return (f"model '{entry.name}' runs one point at a time (its parameters are fixed when it is built), so "
                 f"`{command}` does not apply: use `pbc-bond run {entry.name} --param ...` per point")
     return None
 
 
 #: the commands a model may support, in the order ``list-models`` shows them
-COMMANDS = ("run", "params", "draw", "analogue", "export", "sweep", "mc", "optimise")
+COMMANDS = ("run", "params", "draw", "analogue", "export", "sweep", "mc", "optimise", "fit")
 
 
 def supported(entry: ModelEntry) -> list[str]:

@@ -56,6 +56,7 @@ def test_the_names_a_user_calls_are_public_and_have_examples():
 def test_element_pages_list_ports_and_parameters(pages):
     gas = (pages / "pbc_bond.components.pneumatic.GasVolume.rst").read_text()
     assert "Contract" in gas and "thermofluid" in gas and "preferred (integral): imposes the effort" in gas
+    assert "Thesis equations the law implements" in gas and "eq 7" in gas
     assert re.search(r"- V0\n\s+- m\^3\n\s+- \[1e-15, inf\)\n\s+- required", gas)
     orifice = (pages / "pbc_bond.components.pneumatic.Orifice.rst").read_text()
     assert re.search(r"- a\n\s+- thermofluid\n\s+- fixed: imposes the flow", orifice) and "- cd" in orifice

@@ -120,6 +120,7 @@ def test_list_models_says_which_commands_each_model_supports(capsys):
     d = _json(capsys, ["list-models", "--json"])
     by = {m["name"]: m["commands"] for m in d["models"]}
     assert "sweep" in by["pbc_lossless"] and "sweep" not in by["boost"] and "export" in by["boost"]
+    assert "fit" in by["pbc_lossless"] and "fit" not in by["boost"]
 
 
 def test_an_entry_point_registers_a_model(tmp_path):
@@ -148,3 +149,17 @@ def test_module_reference_and_the_registry_lookup(tmp_path, monkeypatch):
     run = entry.run({"C.c": "2uF", "t_end": "2ms"})
     assert run.summary["C.q"] == pytest.approx(_charge(1e3, c=2e-6, t=2e-3), rel=1e-6)
     assert np.isfinite(run.summary["ledger_relative_closure"])
+
+
+def test_fit_a_model_file_to_its_own_csv(rc_file, tmp_path, capsys):
+    data = tmp_path / "measured.csv"
+    assert main(["run", rc_file, "--param", "R.r=1500", "--vars", "C.q", "--csv", str(data)]) == 0
+    capsys.readouterr()
+    d = _json(capsys, ["fit", rc_file, "--data", str(data), "--estimate", "R.r=200:10000", "--json"])
+    assert d["success"] and d["estimate"]["R.r"] == pytest.approx(1500, rel=1e-6)
+    lo, hi = d["ci95"]["R.r"]
+    assert lo < d["estimate"]["R.r"] < hi and hi - lo < 1e-3 * 1500  # noise-free data: a narrow interval
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t [s],C.v [V]\n0,0\n1e-3,1\n")
+    assert main(["fit", rc_file, "--data", str(bad), "--estimate", "R.r=200:10000"]) == 2
+    assert "--data column 'C.v'" in capsys.readouterr().err

@@ -17,6 +17,7 @@ from __future__ import annotations
 import importlib
 import inspect
 import math
+import re
 import types
 from dataclasses import dataclass
 from pathlib import Path
@@ -187,6 +188,10 @@ def element_contract(cls) -> str:
     if doc:
         out.append(f"Law ({cls.__name__}.law):\n")
         out.append("\n".join(f"   {line}" for line in ["::", "", *[f"   {ln}" for ln in doc.splitlines()]]) + "\n")
+    eqs = sorted(set(re.findall(r"\beqs? ?\d+(?:[-–]\d+)?(?:, \d+(?:[-–]\d+)?)*", " ".join(
+        filter(None, (inspect.getdoc(cls), doc))))))
+    if eqs:
+        out.append(f"Thesis equations the law implements: {'; '.join(eqs)} (see the description above).\n")
     out.append(f"Ledger role: ``{cls.role.value}``; family: ``{cls.family.value}``.\n")
     return "\n".join(out)
 
