@@ -192,7 +192,8 @@ def Inductor(name: str, l: float, i0: float = 0.0) -> I:
 
 
 def VoltageSource(name: str, v: float = 0.0, law: Modulus | None = None) -> Se:
-    """An ideal voltage source ``v`` (or ``law(look)``, a modulated source: an electrical :class:`~pbc_bond.components.generic.Se`).
+    """An ideal voltage source ``v`` (or ``law(look)``, a modulated source): an electrical
+    :class:`~pbc_bond.components.generic.Se`.
 
     Examples
     --------

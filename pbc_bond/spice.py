@@ -296,7 +296,8 @@ def netlist(graph: BondGraph, params: Mapping[str, float] | None = None) -> Netl
     >>> from pbc_bond.components.electrical import Capacitor, Circuit, Resistor, VoltageSource
     >>> from pbc_bond.spice import netlist
     >>> c = Circuit("rc")
-    >>> _ = c.add(VoltageSource("V", 5.0), "in", "0").add(Resistor("R", 1e3), "in", "out").add(Capacitor("C", 1e-6), "out", "0")
+    >>> _ = c.add(VoltageSource("V", 5.0), "in", "0").add(Resistor("R", 1e3), "in", "out")
+    >>> _ = c.add(Capacitor("C", 1e-6), "out", "0")
     >>> print(netlist(c).text)
     * pbc-bond netlist of graph 'rc'
     Vs_0_V n2 x0_V 0
@@ -351,9 +352,11 @@ def run_ngspice(net: Netlist, t_end: float, t_step: float, max_step: float | Non
     >>> from pbc_bond.components.electrical import Capacitor, Circuit, Resistor, VoltageSource
     >>> from pbc_bond.spice import netlist, ngspice_available, run_ngspice
     >>> c = Circuit("rc")
-    >>> _ = c.add(VoltageSource("V", 5.0), "in", "0").add(Resistor("R", 1e3), "in", "out").add(Capacitor("C", 1e-6), "out", "0")
+    >>> _ = c.add(VoltageSource("V", 5.0), "in", "0").add(Resistor("R", 1e3), "in", "out")
+    >>> _ = c.add(Capacitor("C", 1e-6), "out", "0")
     >>> if ngspice_available():
-    ...     res = run_ngspice(netlist(c), t_end=5e-3, t_step=5e-5, rshunt=1e12)   # rshunt: a leak to ground at every node
+    ...     # rshunt: a resistance from every node to ground (a DC path for ngspice's operating point)
+    ...     res = run_ngspice(netlist(c), t_end=5e-3, t_step=5e-5, rshunt=1e12)
     ...     print(round(float(res.effort("C", "p")[-1]), 2))
     ... else:
     ...     print(4.97)
@@ -462,7 +465,8 @@ def write_deck(graph_or_netlist, path, t_end: float, data_file: str | None = Non
     >>> from pbc_bond.components.electrical import Capacitor, Circuit, Resistor, VoltageSource
     >>> from pbc_bond.spice import write_deck
     >>> c = Circuit("rc")
-    >>> _ = c.add(VoltageSource("V", 5.0), "in", "0").add(Resistor("R", 1e3), "in", "out").add(Capacitor("C", 1e-6), "out", "0")
+    >>> _ = c.add(VoltageSource("V", 5.0), "in", "0").add(Resistor("R", 1e3), "in", "out")
+    >>> _ = c.add(Capacitor("C", 1e-6), "out", "0")
     >>> path = write_deck(c, "rc.cir", t_end=5e-3)     # `ngspice -b rc.cir` runs it alone
     >>> path.name, path.with_suffix(".data").name
     ('rc.cir', 'rc.data')

@@ -2,7 +2,8 @@
 
 :data:`MODULES` lists the public modules; a module's public names are its ``__all__`` or, without
 one, the classes, functions and constants it defines whose names do not start with ``_``.  Each
-module gets a page ``api/modules/<module>``, each public name one page, ``api/<module>.<name>``, under the module it is documented in first
+module gets a page ``api/modules/<module>``, each public name one page, ``api/<module>.<name>``,
+under the module it is documented in first
 (``pbc_bond.BondGraph``, not again as ``pbc_bond.graph.BondGraph``).  The page of an element
 class carries its *contract*, read from the class itself (:mod:`pbc_bond.element`): its ports
 with their domain and causal preference, its parameters with unit, bounds, default and doc, and
@@ -31,7 +32,8 @@ MODULES: tuple[tuple[str, tuple[str, ...]], ...] = (
                                    "pbc_bond.fmu", "pbc_bond.spice", "pbc_bond.analogue", "pbc_bond.draw",
                                    "pbc_bond.plotting")),
     ("Models and the catalogue", ("pbc_bond.registry", "pbc_bond.user_models", "pbc_bond.models",
-                                  "pbc_bond.models.catalog", "pbc_bond.models.pbc_prototype",
+                                  "pbc_bond.models.catalog", "pbc_bond.models.model_fit",
+                                  "pbc_bond.models.pbc_prototype",
                                   "pbc_bond.models.pbc_lossless", "pbc_bond.models.boost_converter",
                                   "pbc_bond.models.converters", "pbc_bond.models.pneumatic_converters",
                                   "pbc_bond.models.pbc_fit", "pbc_bond.models.calibration",
@@ -261,7 +263,8 @@ def write_pages(outdir: Path) -> list[Path]:
              "Every public name of ``pbc_bond``, ``pbc_bond.components`` and ``pbc_bond.models``, "
              "generated from the code (element pages carry the element's declared contract).\n"]
     for title, modules in MODULES:
-        index += [_title(title, "-"), ".. toctree::", "   :maxdepth: 1", ""] + [f"   modules/{m}" for m in modules] + [""]
+        index += [_title(title, "-"), ".. toctree::", "   :maxdepth: 1", ""]
+        index += [f"   modules/{m}" for m in modules] + [""]
         for m in modules:
             path = outdir / "modules" / f"{m}.rst"
             path.write_text(module_page(m, names))
