@@ -7,6 +7,7 @@ its error instead of stopping.
 from __future__ import annotations
 
 import json
+import re
 import sys
 
 import numpy as np
@@ -185,7 +186,8 @@ def _unit(name: str, entry) -> str:
     for suffix, unit in _UNIT_SUFFIXES:
         if name.endswith(suffix):
             return unit
-    return "1"
+    declared = re.search(r"\(([^()]+)\)\s*$", entry.derived.get(name, ""))  # "... (C)": the derived doc's unit
+    return declared.group(1) if declared and declared.group(1) != "?" else "1"
 
 
 def _header(name: str, entry) -> str:

@@ -163,3 +163,10 @@ def test_fit_a_model_file_to_its_own_csv(rc_file, tmp_path, capsys):
     bad.write_text("t [s],C.v [V]\n0,0\n1e-3,1\n")
     assert main(["fit", rc_file, "--data", str(bad), "--estimate", "R.r=200:10000"]) == 2
     assert "--data column 'C.v'" in capsys.readouterr().err
+
+
+def test_sweep_csv_of_a_model_file_names_the_state_units(rc_file, tmp_path, capsys):
+    out = tmp_path / "sweep.csv"
+    assert main(["sweep", rc_file, "--param", "R.r=100:1000:2", "--out", str(out), "--quiet"]) == 0
+    head = [line for line in out.read_text().splitlines() if not line.startswith("#")][0]
+    assert head == "R.r [ohm],C.q [C]"
