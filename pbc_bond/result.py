@@ -57,6 +57,11 @@ class Series(Mapping):
     def __contains__(self, name: object) -> bool:
         return name in self._eager or name in self._lazy
 
+    @property
+    def eager_names(self) -> list[str]:
+        """The names integrated rather than computed from them (states, algebraic variables, quadratures)."""
+        return list(self._eager)
+
     def __reduce__(self):  # pickled (to another process) with every row computed
         return (Series, (dict(self.items()),))
 
@@ -79,10 +84,23 @@ class Ledger:
     scale : float
         The largest energy flow in the ledger, against which ``closure`` is relative.
     junction_power : float
-        Largest instantaneous |power in| of any junction/TF/GY on the output grid (W).
+        Largest instantaneous ``|power in|`` of any junction/TF/GY on the output grid (W).
     peak_swing : float
         Largest excursion ``max_t |E(t) - E(t0)|`` of any one storage's energy on the output
         grid (J): the energy that moved through the system even if it came back.
+
+    Examples
+    --------
+    >>> from pbc_bond import BondGraph
+    >>> from pbc_bond.components.generic import Se, R, C, One
+    >>> g = BondGraph("rc").add(Se("V", e=5.0), R("R", r=1e3), C("C", c=1e-6), One("j"))
+    >>> for a, b in (("V", "j"), ("j", "R"), ("j", "C")):
+    ...     _ = g.connect(a, b)
+    >>> from pbc_bond import simulate
+    >>> led = simulate(g, 5e-3).ledger()
+    >>> supplied = sum(led.supplied.values())
+    >>> round((sum(led.stored.values()) + sum(led.dissipated.values())) / supplied, 6)
+    1.0
     """
 
     supplied: dict[str, float]
@@ -128,6 +146,20 @@ class Result:
     an element's power in, ``result["C1.E"]`` a stored energy, ``result["R1.dissipated"]`` a
     ledger quadrature.  :meth:`effort` and :meth:`flow` give port variables in the element's
     power-in convention.
+
+    Examples
+    --------
+    >>> from pbc_bond import BondGraph
+    >>> from pbc_bond.components.generic import Se, R, C, One
+    >>> g = BondGraph("rc").add(Se("V", e=5.0), R("R", r=1e3), C("C", c=1e-6), One("j"))
+    >>> for a, b in (("V", "j"), ("j", "R"), ("j", "C")):
+    ...     _ = g.connect(a, b)
+    >>> from pbc_bond import simulate
+    >>> r = simulate(g, 5e-3, n_out=3)
+    >>> r.series_names()[:3], r.unit("R.dissipated")
+    (['C.q', 'V.e', 'V.f'], 'J')
+    >>> print(r.ledger().table().splitlines()[0])   # doctest: +NORMALIZE_WHITESPACE
+    kind element energy [J]
     """
 
     t: np.ndarray
@@ -161,6 +193,31 @@ class Result:
         """Every series name: the bond-level and element series, then the aliases
         (``C1.v``, ``L1.i``, ``v(out)``; see :mod:`pbc_bond.series`)."""
         return list(self.series_info())
+
+    def series_names(self, bonds: bool = False) -> list[str]:
+        """The series a reader looks at first, grouped: states, element quantities and aliases
+        (``C1.v``, ``L1.i``, ``v(out)``), element outputs, energies, powers; with ``bonds`` the
+        bond-level variables (``"V.p>j.p1.e"``) follow.  :attr:`names` lists them all in the
+        order of the compiled model.
+
+        Examples
+        --------
+        >>> from pbc_bond import BondGraph, simulate
+        >>> from pbc_bond.components.generic import Se, R, C, One
+        >>> g = BondGraph("rc").add(Se("V", e=1.0), R("R", r=1e3), C("C", c=1e-6), One("j"))
+        >>> for a, b in (("V", "j"), ("j", "R"), ("j", "C")):
+        ...     _ = g.connect(a, b)
+        >>> r = simulate(g, 1e-3, n_out=3)
+        >>> r.series_names()[:3]
+        ['C.q', 'V.e', 'V.f']
+        >>> [n for n in r.series_names(bonds=True) if ">" in n][:1]
+        ['V.p>j.p1.e']
+        """
+        from .series import BOND_RANK, series_rank
+        info = self.series_info()
+        eager = set(self.series.eager_names if isinstance(self.series, Series) else self.series)
+        ranked = sorted(((series_rank(self.graph, n, i, n in eager), k, n) for k, (n, i) in enumerate(info.items())))
+        return [n for rank, _, n in ranked if bonds or rank < BOND_RANK]
 
     def series_info(self) -> dict:
         """``{name: SeriesInfo(name, unit, description, source, sign)}`` for every series and alias."""
@@ -262,7 +319,8 @@ class Result:
         :attr:`names` by default).  If :attr:`provenance` is set and ``provenance`` is true,
         the first line is ``# provenance: {json}``: read the file with
         ``pandas.read_csv(path, comment="#")`` or ``numpy.genfromtxt(..., names=True)``.
-        Values are SI, printed with 17 significant digits (round-trip exact).
+        Values are SI, each printed as the shortest decimal that reads back as the same float
+        (Python's ``repr``).
         """
         import csv
         import io as _io

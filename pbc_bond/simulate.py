@@ -25,6 +25,7 @@ import numpy as np
 from .equations import DAE, build_dae
 from .diagnostics import failure_message
 from .errors import ParameterError, SolverError
+from .grids import decimal_linspace
 from .interrupt import raise_if_interrupted, sigint_guard
 from .graph import BondGraph
 from .result import Result, Series
@@ -53,6 +54,21 @@ class Model:
         Compile the DAE functions with the system C compiler (gcc) before integrating.
     batch : bool
         Generate identical elements' equations as vectors (:func:`~pbc_bond.equations.build_dae`).
+
+    Examples
+    --------
+    >>> from pbc_bond import BondGraph
+    >>> from pbc_bond.components.generic import Se, R, C, One
+    >>> g = BondGraph("rc").add(Se("V", e=5.0), R("R", r=1e3), C("C", c=1e-6), One("j"))
+    >>> for a, b in (("V", "j"), ("j", "R"), ("j", "C")):
+    ...     _ = g.connect(a, b)
+    >>> from pbc_bond import Model, simulate
+    >>> m = Model(g)                       # compiled once: simulate it with other parameters
+    >>> m.dae.x_names, sorted(m.p_index)
+    (['C.q'], ['C.c', 'C.q0', 'R.r', 'V.e'])
+    >>> q = [float(simulate(m, 1e-3, params={"R.r": r})["C.q"][-1]) for r in (500.0, 2000.0)]
+    >>> [round(x / 5e-6, 3) for x in q]    # 1 - exp(-t / RC)
+    [0.865, 0.393]
     """
 
     def __init__(self, graph: BondGraph, jit: bool = False, batch: bool = True) -> None:
@@ -511,11 +527,33 @@ def simulate(
     ------
     SolverError
         If the integrator fails; the message gives the time interval and the last good state.
+
+    Examples
+    --------
+    >>> from pbc_bond import BondGraph
+    >>> from pbc_bond.components.generic import Se, R, C, One
+    >>> g = BondGraph("rc").add(Se("V", e=5.0), R("R", r=1e3), C("C", c=1e-6), One("j"))
+    >>> for a, b in (("V", "j"), ("j", "R"), ("j", "C")):
+    ...     _ = g.connect(a, b)
+    >>> from pbc_bond import simulate
+    >>> r = simulate(g, 5e-3, n_out=11)
+    >>> round(float(r["C.q"][-1]) / 5e-6, 4)     # q(t) = C V (1 - exp(-t / RC)), t = 5 RC
+    0.9933
+    >>> r.t[:3].tolist()
+    [0.0, 0.0005, 0.001]
+    >>> abs(r.ledger().relative_closure) < 1e-6  # supplied = stored + dissipated
+    True
     """
     _check_simulate_args(t_end, n_out, t_grid, rtol, atol, t_start, max_step)
-    with sigint_guard():
-        return _simulate(_model_of(graph_or_model, jit), t_end, n_out, t_grid, params, x0, rtol, atol, max_step,
-                         max_num_steps, jit, t_start)
+    from .native_log import native_stderr
+    try:
+        with sigint_guard(), native_stderr() as log:  # SUNDIALS' own lines: kept, shown with --debug
+            return _simulate(_model_of(graph_or_model, jit), t_end, n_out, t_grid, params, x0, rtol, atol, max_step,
+                             max_num_steps, jit, t_start)
+    except SolverError as exc:
+        if not log.lines:
+            raise
+        raise SolverError(f"{exc} [{log.summary()}]") from exc
 
 
 def _simulate(model: Model, t_end, n_out, t_grid, params, x0, rtol, atol, max_step, max_num_steps, jit,
@@ -525,7 +563,7 @@ def _simulate(model: Model, t_end, n_out, t_grid, params, x0, rtol, atol, max_st
     if hints and (max_step is None or max_step > min(hints)):
         max_step = min(hints)  # an element (a clocked switch) must not be stepped over
     o = SolverOptions(rtol, atol, max_num_steps, max_step, jit)
-    grid = np.asarray(t_grid, float) if t_grid is not None else np.linspace(t_start, t_end, n_out)
+    grid = np.asarray(t_grid, float) if t_grid is not None else decimal_linspace(t_start, t_end, n_out)
     p = model.parameters(params)
     x_init, nom = model.start(p, x0)
     t_wall = _time.perf_counter()

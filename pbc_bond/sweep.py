@@ -119,7 +119,8 @@ def sweep(model: Model, points: Mapping[str, Sequence[float]], t_end: float, out
           fixed: Mapping[str, float] | None = None, parallel: str = "thread", workers: int | None = None,
           rtol: float = 1e-8, atol: float = 1e-8, executor="auto", chunk_size: int | None = None,
           trajectories: bool = False, n_out: int = 101, max_step: float | None = None,
-          max_num_steps: int = 200000, quiet: bool = False, checkpoint=None) -> SweepResult:
+          max_num_steps: int = 200000, quiet: bool = False, checkpoint=None,
+          label: str = "sweep") -> SweepResult:
     """Evaluate ``outputs`` at ``t_end`` for every point (columns of ``points`` have equal length).
 
     Parameters
@@ -149,11 +150,33 @@ def sweep(model: Model, points: Mapping[str, Sequence[float]], t_end: float, out
         to the same sweep (grid, outputs, time span and tolerances), its points are taken as
         done and only the others run: an interrupted or killed sweep restarted with the same
         checkpoint ends with the same values as an uninterrupted one.
+    label : str
+        The progress bar's label (``"mc"`` for a Monte Carlo study).
 
     Returns
     -------
     SweepResult
         Failed points have NaN values and are listed in ``failed``; the sweep does not stop.
+
+    Examples
+    --------
+    >>> from pbc_bond import BondGraph
+    >>> from pbc_bond.components.generic import Se, R, C, One
+    >>> g = BondGraph("rc").add(Se("V", e=5.0), R("R", r=1e3), C("C", c=1e-6), One("j"))
+    >>> for a, b in (("V", "j"), ("j", "R"), ("j", "C")):
+    ...     _ = g.connect(a, b)
+    >>> import numpy as np
+    >>> from pbc_bond import Model
+    >>> from pbc_bond.sweep import sweep
+    >>> res = sweep(Model(g), {"R.r": np.array([500.0, 1000.0, 2000.0])}, 1e-3, ["C.q"], executor=None)
+    >>> np.round(res.values[:, 0] / 5e-6, 3).tolist()
+    [0.865, 0.632, 0.393]
+
+    On a dask cluster, pass its ``Client`` as the executor (the command line takes the
+    scheduler's address, ``pbc-bond sweep MODEL --dask tcp://HOST:8786``)::
+
+        from dask.distributed import Client
+        res = sweep(Model(g), points, 1e-3, ["C.q"], executor=Client("tcp://127.0.0.1:8786"))
     """
     names, cols, P = grid_matrix(model, points, fixed)
     n = P.shape[1]
@@ -179,7 +202,7 @@ def sweep(model: Model, points: Mapping[str, Sequence[float]], t_end: float, out
     if not (isinstance(size, (int, np.integer)) and size >= 1):
         raise ParameterError(f"sweep: chunk_size must be a positive integer, not {chunk_size!r}")
     local = lambda Pc: _evaluate_here(F, Pc, parallel, workers or 2)
-    bar = ex.Progress(n, quiet)
+    bar = ex.Progress(n, quiet, label=label)
     Y = np.full((F.sparsity_out(0).numel(), n), np.nan)
     failed: list[tuple[int, dict, str]] = []
     if ckpt is not None:
