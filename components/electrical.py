@@ -131,6 +131,20 @@ class Switch(R):
         super().__init__(name, ELECTRICAL, flow_law=lambda v, look: g(look) * v,
                          effort_law=lambda i, look: i / g(look), **params)
 
+    def averaged_phases(self):
+        """The clock's duty and this switch held closed (``r_on``) and held open (``r_off``)."""
+        duty = getattr(self.control, "duty", None)
+        if duty is None:
+            return None
+        return duty, self._held(1.0), self._held(0.0)
+
+    def _held(self, level: float) -> "Switch":
+        new = self.copy()
+        g = lambda look: switch_conductance(level, 1 / look("r_on"), 1 / look("r_off"))
+        new.control, new.max_step_hint = (lambda v: level), None
+        new.flow_law, new.effort_law = (lambda v, look: g(look) * v), (lambda i, look: i / g(look))
+        return new
+
 
 def Resistor(name: str, r: float) -> R:
     return R(name, ELECTRICAL, r=r)

@@ -13,7 +13,7 @@ from pbc_bond.errors import ParameterError
 from pbc_bond.smooth import smooth_step
 
 
-def pwm(period: float, duty: float, edge: float, delay: float = 0.0) -> Modulus:
+def pwm(period: float, duty: float, edge: float, delay: float = 0.0, duty_param: str | None = None) -> Modulus:
     """A clock ``s(t)`` in [0, 1]: on for ``duty * period`` from ``delay`` on, every period.
 
     Parameters
@@ -25,11 +25,19 @@ def pwm(period: float, duty: float, edge: float, delay: float = 0.0) -> Modulus:
         jump at the period boundary (mid-off, where ``s ~ exp(-off/edge)``) is negligible.
     delay : float
         Start of the first on-interval (s).
+    duty_param : str, optional
+        A graph-level parameter (:meth:`~pbc_bond.graph.BondGraph.param`) the clock reads its duty
+        from, so that the duty is a parameter of the DAE (a small-signal input: linearisation,
+        periodic steady state, averaged models); ``duty`` is then its value, used for the checks
+        and the step bound.  The on-interval starts at ``delay`` and its trailing edge moves
+        with the duty (trailing-edge modulation).
 
     Returns
     -------
     callable
-        ``v -> SX`` modulus (uses ``v("t")``), for :class:`Switch` ``control=``.
+        ``v -> SX`` modulus (uses ``v("t")``), for :class:`Switch` ``control=``; it carries
+        ``duty`` (the value, or the name ``duty_param``) and ``period`` for the averaged model
+        (:meth:`~pbc_bond.element.Element.averaged_phases`).
     """
     if not 0.0 < duty < 1.0:
         raise ValueError(f"pwm duty must be in (0, 1), got {duty}")
@@ -37,14 +45,16 @@ def pwm(period: float, duty: float, edge: float, delay: float = 0.0) -> Modulus:
         raise ValueError(f"pwm edge {edge} s must be positive and well below the on/off times")
 
     def s(v):
-        x = (v("t") - delay) / period - duty / 2 + 0.5  # centre of on-interval at phase 0.5
-        u = x - cs.floor(x) - 0.5                         # distance (periods) from the centre
-        half = duty / 2
+        d = v(duty_param) if duty_param else duty
+        x = (v("t") - delay) / period - d / 2 + 0.5  # centre of on-interval at phase 0.5
+        u = x - cs.floor(x) - 0.5                     # distance (periods) from the centre
+        half = d / 2
         dist = cs.sqrt(u**2 + (1e-3 * half) ** 2)
         return smooth_step((half - dist) * period, edge)
 
     # a step longer than the on- or off-time could jump over a whole pulse unnoticed
     s.max_step = min(duty, 1 - duty) * period / 4
+    s.duty, s.period = (duty_param or duty), period
     return s
 
 

@@ -41,7 +41,9 @@ def build(set_name: str = "thesis", **overrides: float) -> Circuit:
     c = Circuit(f"boost_{set_name}")
     c.add(VoltageSource("V_in", v["V_in"]), "in", "0")
     c.add(Inductor("L", v["L"]), "in", "sw")
-    c.add(Switch("SW", pwm(v["period"], v["duty"], v["edge"]), r_on=v["r_on"], r_off=v["r_off"]), "sw", "0")
+    c.param("duty", v["duty"], "1", (0.0, 1.0), "PWM duty cycle")  # a graph parameter: a small-signal input
+    c.add(Switch("SW", pwm(v["period"], v["duty"], v["edge"], duty_param="duty"), r_on=v["r_on"], r_off=v["r_off"]),
+          "sw", "0")
     c.add(Capacitor("C_sw", v["C_sw"]), "sw", "0")
     c.add(Diode("D", g_on=v["g_on"], g_off=v["g_off"], v_f=v["v_f"], width=v["width"]), "sw", "out")
     c.add(Capacitor("C_load", v["C_load"]), "out", "0")

@@ -21,8 +21,10 @@ def _circuit(name: str, v: dict) -> Circuit:
     return c
 
 
-def _switch(v: dict) -> Switch:
-    return Switch("SW", pwm(v["period"], v["duty"], v["edge"]), r_on=v["r_on"], r_off=v["r_off"])
+def _switch(c: Circuit, v: dict) -> Switch:
+    """The PWM switch; its duty is the graph parameter ``duty`` (a small-signal input)."""
+    c.param("duty", v["duty"], "1", (0.0, 1.0), "PWM duty cycle")
+    return Switch("SW", pwm(v["period"], v["duty"], v["edge"], duty_param="duty"), r_on=v["r_on"], r_off=v["r_off"])
 
 
 def _diode(v: dict) -> Diode:
@@ -40,7 +42,7 @@ def buck_boost(**overrides) -> Circuit:
     """Switch in -> sw, inductor sw -> 0, diode out -> sw (inverting), C || R at out."""
     v = {**DEFAULTS, **overrides}
     c = _circuit("buck_boost", v)
-    c.add(_switch(v), "in", "sw")
+    c.add(_switch(c, v), "in", "sw")
     c.add(Inductor("L", v["L"]), "sw", "0")
     c.add(Capacitor("C_sw", v["C_sw"]), "sw", "0")
     c.add(_diode(v), "out", "sw")
@@ -52,7 +54,7 @@ def cuk(**overrides) -> Circuit:
     v = {**DEFAULTS, **overrides}
     c = _circuit("cuk", v)
     c.add(Inductor("L1", v["L"]), "in", "a")
-    c.add(_switch(v), "a", "0")
+    c.add(_switch(c, v), "a", "0")
     c.add(Capacitor("C_sw", v["C_sw"]), "a", "0")
     c.add(Capacitor("C1", v["C1"]), "a", "b")
     c.add(_diode(v), "b", "0")

@@ -299,6 +299,7 @@ class Element:
     :meth:`reflected`             :func:`pbc_bond.analogue.analogue`     refused
     :meth:`analogue_part`         analogues (multibond elements)         None (keep the law)
     :meth:`operating_point`       analogue rules                         None
+    :meth:`averaged_phases`       :func:`pbc_bond.averaging.averaged`    None (not clocked)
     :meth:`constant_modulus`      analogues (reflection through a TF)    None
     :attr:`DOMAIN_ATTRIBUTES`     :meth:`copy` (``domain=``)             ``()``
     :meth:`drawn_law`             :func:`pbc_bond.draw.element_label`    None
@@ -516,6 +517,13 @@ class Element:
         """A transformer's or gyrator's modulus if it is constant (a parameter), None if it
         is modulated or the element has none (the default).  Analogues reflect mechanics
         through constant transformers only."""
+        return None
+
+    def averaged_phases(self) -> "tuple[ParamValue | str, Element, Element] | None":
+        """A clocked switch's ``(duty, closed, open)``: its clock's duty (a value, or the name of
+        the graph parameter the clock reads) and copies of the element held closed and held
+        open, for the state-space averaged model (:func:`pbc_bond.averaging.averaged`); None
+        (the default) for an element that does not switch on a clock."""
         return None
 
     # ---------------------------------------------------------------- SPICE hooks

@@ -475,10 +475,7 @@ def simulate(
 
 def _simulate(model: Model, t_end, n_out, t_grid, params, x0, rtol, atol, max_step, max_num_steps, jit,
               t_start) -> Result:
-    hints = [h for el in model.graph.elements.values()
-             if (h := el.max_step_hint) is not None]
-    if hints and (max_step is None or max_step > min(hints)):
-        max_step = min(hints)  # an element (a clocked switch) must not be stepped over
+    max_step = step_bound(model, max_step)
     o = SolverOptions(rtol, atol, max_num_steps, max_step, jit)
     grid = np.asarray(t_grid, float) if t_grid is not None else np.linspace(t_start, t_end, n_out)
     p = model.parameters(params)
@@ -498,6 +495,15 @@ def _simulate(model: Model, t_end, n_out, t_grid, params, x0, rtol, atol, max_st
         raise SolverError(f"non-finite state at t={grid[bad]:.6g}; last good state: "
                           f"{_state_text(model, X[:, max(bad - 1, 0)])}")
     return _result(model, grid, p, X, Z, Q, stats, log, losses)
+
+
+def step_bound(model: Model, max_step: float | None = None) -> float | None:
+    """``max_step`` lowered to the smallest step an element tolerates (a clocked switch must not
+    be stepped over: :attr:`~pbc_bond.element.Element.max_step_hint`)."""
+    hints = [h for el in model.graph.elements.values() if (h := el.max_step_hint) is not None]
+    if hints and (max_step is None or max_step > min(hints)):
+        return min(hints)
+    return max_step
 
 
 def _check_simulate_args(t_end, n_out, t_grid, rtol, atol, t_start, max_step) -> None:
