@@ -11,7 +11,8 @@ import math
 from dataclasses import fields
 from typing import Iterable, Mapping
 
-from pbc_bond.registry import REGISTRY, ExportHints, ModelEntry, ModelParameter, ModelRun, Quantity, SweepSpec
+from pbc_bond.registry import (REGISTRY, ExportHints, FrequencySpec, ModelEntry, ModelParameter, ModelRun, Quantity,
+                               SweepSpec)
 from pbc_bond.units import pa_to_psig, si_unit
 
 POSITIVE = ((0.0, math.inf), (True, False))
@@ -214,12 +215,23 @@ def _boost_run(values: Mapping) -> ModelRun:
 
 _CIRCUIT_QUANTITIES = (Quantity("C_load.v", "output voltage", "V"), Quantity("L.i", "inductor current", "A"))
 
+
+def _mid_off(values: Mapping) -> float:
+    """The middle of the first off-time (the PWM is on from 0 to duty * period): a shooting
+    period starts away from the edges."""
+    return 0.5 * (1.0 + values["duty"]) * values["period"]
+
+
+def _frequency(supply: str, outputs: Mapping[str, str]) -> FrequencySpec:
+    return FrequencySpec({"duty": "duty", supply: "V_in.e"}, outputs, t0=_mid_off)
+
 REGISTRY.register(ModelEntry(
     "boost", "Chapter II electrical boost converter (Fig 2-1..2-5), parameter sets thesis|steady",
     _boost_parameters, _boost_build, _boost_run, quantities=_CIRCUIT_QUANTITIES,
     # tighter than boost_converter.run's 1e-7: FMPy's CVode (finite-difference Jacobian) at 1e-7 ends 0.4 % off
     # in the diode current; at 1e-9 every column but the near-zero switch-node capacitor current agrees to 1e-3
     export=ExportHints(tolerance=1e-9, intervals=48_000),
+    frequency=_frequency("V_in", {"v_out": "C_load.v", "i_L": "L.i"}),
     derived={"v_out_peak_V": "peak output voltage (V)", "i_L_peak_A": "peak inductor current (A)",
              "v_out_mean_last20pct_V": "mean output voltage over the last 20 % (V)",
              "ideal_ratio_V": "ideal V_in/(1-D) (V)", "ledger_relative_closure": "energy ledger closure (1)"}))
@@ -261,6 +273,8 @@ def _converter(name: str, doc: str) -> None:
         name, doc, _converter_parameters, build, run,
         quantities=(Quantity("C_out.v", "output voltage", "V"),
                     Quantity("L.i" if name == "buck_boost" else "L2.i", "inductor current", "A")),
+        frequency=_frequency("V_in", {"v_out": "C_out.v", "i_L": "L.i"} if name == "buck_boost" else
+                             {"v_out": "C_out.v", "i_L": "L2.i", "i_L1": "L1.i", "i_L2": "L2.i", "v_C1": "C1.v"}),
         derived={"v_out_mean_V": "mean output voltage over the last 20 % (V)", "ideal_V": "ideal -V_in D/(1-D) (V)",
                  "efficiency": "load power / supply power (1)", "ledger_relative_closure": "energy ledger closure (1)"}))
 
@@ -324,6 +338,8 @@ def _volume_flow(name: str) -> None:
     REGISTRY.register(ModelEntry(
         f"{name}_volume_flow", f"{name.replace('_', '-')} mapped to the volume-flow domain by analogue()",
         parameters, build, run, quantities=(Quantity("C_out.p", "output gauge pressure", "Pa", "kPa"),),
+        frequency=_frequency("p_in", {"p_out": "C_out.p", "Q_L": "L.Q"} if name == "buck_boost" else
+                             {"p_out": "C_out.p", "Q_L": "L2.Q", "Q_L1": "L1.Q", "Q_L2": "L2.Q"}),
         derived={"p_out_gauge_Pa": "mean output gauge pressure (Pa)", "ideal_gauge_Pa": "ideal output (Pa)",
                  "efficiency": "load power / supply power (1)", "ledger_relative_closure": "energy ledger closure (1)"}))
 

@@ -11,6 +11,11 @@ domains, smooth, units  energy domains, smooth regularisations, unit helpers at 
 io                      the one writer of every output file (atomic), provenance
 optimise                design optimisation with exact sensitivities, multistart (pbc_bond.optimise)
 export_fmu              an FMI 3.0 Model-Exchange FMU of a graph (pbc_bond.fmu)
+linearise, equilibrium  named state-space systems from exact Jacobians (pbc_bond.linear)
+periodic_steady_state   a clocked model's periodic steady state by Newton shooting (pbc_bond.pss)
+averaged                the state-space averaged model of a switched graph (pbc_bond.averaging)
+switched_response       small-signal response of a switched model about its PSS (pbc_bond.switched)
+transfer_function       either of them as a Bode (pbc_bond.frequency)
 """
 from . import domains, io, smooth, units
 from .causality import Causality, assign_causality
@@ -24,6 +29,11 @@ from .graph import BondGraph, PortRef, new
 from .result import Ledger, Result
 from .simulate import Model, simulate
 from .optimise import OptimiseResult, optimise, verify_grid  # noqa: E402  (the function shadows its module name)
+from .linear import StateSpace, equilibrium, linearise
+from .pss import PeriodicSteadyState, periodic_steady_state
+from .averaging import AveragedModel, averaged
+from .switched import FrequencyResponse, switched_response
+from .frequency import Bode, transfer_function
 
 __all__ = [
     "BondGraph", "new", "PortRef", "Element", "Parameter", "Port", "EFFORT_OUT", "FLOW_OUT",
@@ -31,5 +41,7 @@ __all__ = [
     "BondGraphError", "BondConnectionError", "CausalityError", "FMUExportError", "OutputPathError",
     "ParameterError", "SolverError", "export_fmu",
     "draw", "Drawing", "domains", "io", "smooth", "units", "optimise", "OptimiseResult", "verify_grid",
+    "linearise", "equilibrium", "StateSpace", "periodic_steady_state", "PeriodicSteadyState", "averaged",
+    "AveragedModel", "switched_response", "FrequencyResponse", "transfer_function", "Bode",
 ]
 __version__ = "0.1.0"

@@ -186,6 +186,42 @@ class ExportHints:
     intervals: int = 40_000
 
 
+def _period_parameter(values: Mapping) -> float:
+    return float(values["period"])
+
+
+def _start_of_period(values: Mapping) -> float:
+    return 0.0
+
+
+@dataclass(frozen=True)
+class FrequencySpec:
+    """A switched model's small-signal interface (``pbc-bond pss``, ``pbc-bond bode``).
+
+    Attributes
+    ----------
+    inputs : mapping
+        ``{input name: model parameter}`` (``{"duty": "duty", "V_in": "V_in.e"}``): the signals
+        a transfer function may start from.
+    outputs : mapping
+        ``{output name: series}`` (``{"v_out": "C_out.v"}``): what a transfer function or a
+        periodic steady state reports.
+    period : callable
+        ``(values) -> s``: the clock's period (default: the ``period`` parameter).
+    t0 : callable
+        ``(values) -> s``: where a shooting period starts (away from the switching edges).
+    quasi_static : tuple of str, optional
+        States the averaged model holds quasi-static per phase (default: found by
+        :func:`pbc_bond.averaging.averaged`).
+    """
+
+    inputs: Mapping[str, str]
+    outputs: Mapping[str, str]
+    period: Callable[[Mapping], float] = _period_parameter
+    t0: Callable[[Mapping], float] = _start_of_period
+    quasi_static: tuple[str, ...] | None = None
+
+
 @dataclass
 class ModelRun:
     """What :meth:`ModelEntry.run` returns.
@@ -227,6 +263,8 @@ class ModelEntry:
         How the model runs many points at once (sweeps, Monte Carlo); ``None``: one at a time.
     export : ExportHints
         The default experiment of an exported FMU.
+    frequency : FrequencySpec, optional
+        Its small-signal inputs and outputs (a switched converter); ``None``: not declared.
     """
 
     name: str
@@ -238,6 +276,7 @@ class ModelEntry:
     derived: Mapping[str, str] = field(default_factory=dict)
     sweep: SweepSpec | None = None
     export: ExportHints = ExportHints()
+    frequency: FrequencySpec | None = None
 
     @property
     def parameters(self) -> dict[str, ModelParameter]:
