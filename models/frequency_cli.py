@@ -26,7 +26,7 @@ def register_cli(sub) -> None:
                                     "pbc-bond pss MODEL [--param NAME=VALUE ...]")
     ps.add_argument("model", metavar="MODEL", help="one of: " + names)
     add_model_params(ps)
-    ps.add_argument("--tol", type=positive_float, default=1e-8,
+    ps.add_argument("--tol", type=positive_float, default=1e-7,
                     help="relative cycle-to-cycle tolerance every state must meet")
     ps.add_argument("--max-iter", type=positive_int, default=20, help="Newton iterations at most")
     ps.add_argument("--json", action="store_true", help="print one JSON object")
