@@ -38,19 +38,23 @@ def _load(c: Circuit, v: dict) -> Circuit:
     return c
 
 
-def buck_boost(**overrides) -> Circuit:
-    """Switch in -> sw, inductor sw -> 0, diode out -> sw (inverting), C || R at out."""
+def buck_boost(load=None, **overrides) -> Circuit:
+    """Switch in -> sw, inductor sw -> 0, diode out -> sw (inverting), C || R at out.
+
+    ``load(circuit, values)`` places another output capacitor and load at node ``out``
+    (:func:`pbc_bond.models.gas_twin.gas_load`); default the linear ``C_out || R_load``."""
     v = {**DEFAULTS, **overrides}
     c = _circuit("buck_boost", v)
     c.add(_switch(c, v), "in", "sw")
     c.add(Inductor("L", v["L"]), "sw", "0")
     c.add(Capacitor("C_sw", v["C_sw"]), "sw", "0")
     c.add(_diode(v), "out", "sw")
-    return _load(c, v)
+    return (load or _load)(c, v)
 
 
-def cuk(**overrides) -> Circuit:
-    """L1 in -> a, switch a -> 0, coupling C1 a -> b, diode b -> 0, L2 b -> out, C || R at out."""
+def cuk(load=None, **overrides) -> Circuit:
+    """L1 in -> a, switch a -> 0, coupling C1 a -> b, diode b -> 0, L2 b -> out, C || R at out
+    (``load``: as for :func:`buck_boost`)."""
     v = {**DEFAULTS, **overrides}
     c = _circuit("cuk", v)
     c.add(Inductor("L1", v["L"]), "in", "a")
@@ -59,7 +63,7 @@ def cuk(**overrides) -> Circuit:
     c.add(Capacitor("C1", v["C1"]), "a", "b")
     c.add(_diode(v), "b", "0")
     c.add(Inductor("L2", v["L"]), "b", "out")
-    return _load(c, v)
+    return (load or _load)(c, v)
 
 
 BUILDERS = {"buck_boost": buck_boost, "cuk": cuk}
