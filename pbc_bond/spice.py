@@ -21,6 +21,7 @@ Nonlinear laws are printed from the same casadi expressions we simulate
 """
 from __future__ import annotations
 
+import io
 import os
 import re
 import shutil
@@ -330,26 +331,45 @@ def run_ngspice(net: Netlist, t_end: float, t_step: float, max_step: float | Non
     tolerance, to be scaled with the circuit's units.  Raises :class:`SolverError` with
     ngspice's log if it fails, and a clear error if ngspice is not installed.
     """
-    exe = shutil.which("ngspice")
-    if exe is None:
-        raise MissingDependencyError("ngspice is not installed: `apt-get install -y ngspice` (Debian package)")
     vecs = []
     for a, b, vs in net.probes.values():
         vecs += [f"v({n})" for n in (a, b) if n != "0"] + [f"i({vs})"]
     vecs = list(dict.fromkeys(vecs))
+    tmax = max_step if max_step is not None else t_step
+    deck = lambda out: "\n".join([
+        net.text,
+        f".options reltol={reltol} abstol={abstol:g} vntol=1e-9 method=gear maxord=2 itl4=100"
+        + (f" rshunt={rshunt:g}" if rshunt else ""),
+        f".tran {t_step:.6g} {t_end:.6g} 0 {tmax:.6g} uic",
+        ".control", "set wr_singlescale", "set wr_vecnames", "run",
+        f"wrdata {out} " + " ".join(vecs), ".endc", ".end", ""])
+    log, written = ngspice_batch(deck, timeout_s)
+    header = written.splitlines()[0].split()
+    data = np.loadtxt(io.StringIO(written), skiprows=1, ndmin=2)
+    cols = {h.lower(): data[:, i] for i, h in enumerate(header)}
+    t = cols.pop("time")
+    return SpiceResult(t, cols, net.probes, log)
+
+
+def ngspice_batch(deck, timeout_s: float = 300.0) -> tuple[str, str]:
+    """Run ``ngspice -b`` on ``deck(out_path)`` (the deck's text, which writes its results to
+    ``out_path``) in a temporary directory: ``(log, text written to out_path)``.
+
+    Raises
+    ------
+    MissingDependencyError
+        If ngspice is not installed.
+    SolverError
+        If ngspice fails or writes nothing (the end of its log in the message).
+    """
+    exe = shutil.which("ngspice")
+    if exe is None:
+        raise MissingDependencyError("ngspice is not installed: `apt-get install -y ngspice` (Debian package)")
     with tempfile.TemporaryDirectory() as d:
         out = os.path.join(d, "out.txt")
-        tmax = max_step if max_step is not None else t_step
-        text = "\n".join([
-            net.text,
-            f".options reltol={reltol} abstol={abstol:g} vntol=1e-9 method=gear maxord=2 itl4=100"
-            + (f" rshunt={rshunt:g}" if rshunt else ""),
-            f".tran {t_step:.6g} {t_end:.6g} 0 {tmax:.6g} uic",
-            ".control", "set wr_singlescale", "set wr_vecnames", "run",
-            f"wrdata {out} " + " ".join(vecs), ".endc", ".end", ""])
         cir = os.path.join(d, "circuit.cir")
         with open(cir, "w") as fh:
-            fh.write(text)
+            fh.write(deck(out))
         try:
             proc = subprocess.run([exe, "-b", cir], capture_output=True, text=True, timeout=timeout_s)
         except subprocess.TimeoutExpired:
@@ -361,11 +381,7 @@ def run_ngspice(net: Netlist, t_end: float, t_step: float, max_step: float | Non
         if failed or not os.path.exists(out):
             raise SolverError(f"ngspice failed (exit {proc.returncode}):\n{log[-3000:]}")
         with open(out) as fh:
-            header = fh.readline().split()
-        data = np.loadtxt(out, skiprows=1, ndmin=2)
-    cols = {h.lower(): data[:, i] for i, h in enumerate(header)}
-    t = cols.pop("time")
-    return SpiceResult(t, cols, net.probes, log)
+            return log, fh.read()
 
 
 # ----------------------------------------------------------------------------- standalone decks

@@ -16,19 +16,15 @@ largest derivative, so ngspice's absolute tolerances fit every row.
 """
 from __future__ import annotations
 
-import os
-import re
-import shutil
-import subprocess
-import tempfile
+import io
 from typing import Mapping, Sequence
 
 import casadi as cs
 import numpy as np
 
-from .errors import MissingDependencyError, SolverError
 from .infix import to_infix
 from .linear import equilibrium, system_of
+from .spice import ngspice_batch
 
 
 def ac_netlist(model, input: str, outputs: Sequence[str], f_Hz: tuple[float, float], points_per_decade: int = 20,
@@ -87,26 +83,12 @@ def ngspice_ac(model, input: str, outputs: Sequence[str], f_Hz: tuple[float, flo
     SolverError
         If ngspice fails (its log's end in the message).
     """
-    exe = shutil.which("ngspice")
-    if exe is None:
-        raise MissingDependencyError("ngspice is not installed: `apt-get install -y ngspice` (Debian package)")
     net = ac_netlist(model, input, outputs, f_Hz, points_per_decade, params)
-    with tempfile.TemporaryDirectory() as d:
-        out = os.path.join(d, "ac.txt")
-        vecs = " ".join(f"v(y{m})" for m in range(len(outputs)))
-        text = net + "\n".join([".control", "set wr_singlescale", "run", f"wrdata {out} {vecs}", ".endc", ".end", ""])
-        cir = os.path.join(d, "ac.cir")
-        with open(cir, "w") as fh:
-            fh.write(text)
-        try:
-            proc = subprocess.run([exe, "-b", cir], capture_output=True, text=True, timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            raise SolverError(f"ngspice did not finish within {timeout_s} s") from None
-        log = proc.stdout + proc.stderr
-        if re.search(r"^\s*(error|fatal)|simulation\(s\) aborted", log, re.IGNORECASE | re.MULTILINE) \
-                or not os.path.exists(out):
-            raise SolverError(f"ngspice AC analysis failed (exit {proc.returncode}):\n{log[-3000:]}")
-        data = np.loadtxt(out, ndmin=2)
+    vecs = " ".join(f"v(y{m})" for m in range(len(outputs)))
+    deck = lambda out: net + "\n".join([".control", "set wr_singlescale", "run", f"wrdata {out} {vecs}", ".endc",
+                                         ".end", ""])
+    _, written = ngspice_batch(deck, timeout_s)
+    data = np.loadtxt(io.StringIO(written), ndmin=2)
     f = data[:, 0]
     H = data[:, 1::2] + 1j * data[:, 2::2]
     return f, H
