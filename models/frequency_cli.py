@@ -139,7 +139,8 @@ def bode_main(args) -> int:
                           "switching_frequency_Hz": fs, "wall_s": wall, "provenance": prov}, indent=2))
         return 0
     print(f"{entry.name}: {args.output}/{args.input} ({args.method}), {len(f)} points from {fmin:g} to {fmax:g} Hz "
-          f"in {wall:.2f} s; operating point {args.input} = {op[args.input]:.6g}, {args.output} = {op[args.output]:.6g}")
+          f"in {wall:.2f} s; operating point {args.input} = {op[args.input]:.6g}, "
+          f"{args.output} = {op[args.output]:.6g}")
     for k in np.unique(np.linspace(0, len(f) - 1, min(len(f), 9)).astype(int)):
         print(f"  {f[k]:12.5g} Hz  {mag[k]:8.3f} dB  {ph[k]:8.2f} deg")
     for flag, path in (("plot", args.plot), ("csv", args.csv)):

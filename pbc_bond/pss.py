@@ -123,8 +123,9 @@ class _Shooter:
             xf, J = self.fun(*args)
         except RuntimeError as exc:
             raise_if_interrupted(exc)
+            said = str(exc).strip().splitlines()[-1][:200]
             raise SolverError(f"periodic steady state: the integration of one period from t={self.t0:.6g} s failed "
-                              f"at x0 = {_named(m.dae.x_names, x)}: {str(exc).strip().splitlines()[-1][:200]}") from None
+                              f"at x0 = {_named(m.dae.x_names, x)}: {said}") from None
         xf = np.array(xf, float).ravel() * nom
         M = np.array(J, float) * nom[:, None] / nom[None, :]
         return xf, M
