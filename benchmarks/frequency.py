@@ -48,10 +48,13 @@ def brute_force(model, T: float, tol: float = TOL, chunk: int = 200, max_periods
 
 
 def settled_within(model, T: float, mean_pss: float, series: str, rel: float = 5e-3, periods: int = 1500):
-    """The first period whose mean of ``series`` is within ``rel`` of the PSS mean (and stays)."""
+    """The first period from which the mean of ``series`` over each period stays within ``rel``
+    of the PSS mean (1-based), or None if the last of ``periods`` periods is still outside."""
     res = simulate(model, periods * T, n_out=periods * 20 + 1, rtol=1e-9, atol=1e-9)
     y = res[series].reshape(-1)[:-1].reshape(periods, 20).mean(axis=1)
     bad = np.abs(y - mean_pss) > rel * abs(mean_pss)
+    if bad[-1]:
+        return None
     return int(np.max(np.flatnonzero(bad)) + 2) if bad.any() else 1
 
 
@@ -81,14 +84,27 @@ def bench(name: str) -> dict:
     return row
 
 
+def settle_only(name: str, periods: int) -> dict:
+    entry = catalog().get(name)
+    values = entry.values({"set": "steady"} if name == "boost" else None)
+    spec = entry.frequency
+    T, t0 = spec.period(values), spec.t0(values)
+    series = next(iter(spec.outputs.values()))
+    pss = periodic_steady_state(Model(entry.build(values)), T, t0=t0, tol=TOL)
+    return {"periods_to_mean_within_0.5pct": settled_within(Model(entry.build(values)), T, pss.mean(series), series,
+                                                            periods=periods), "run_periods": periods}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--models", default="buck_boost,cuk,boost")
+    ap.add_argument("--settle-only", type=int, default=0, metavar="N",
+                    help="only the periods to a mean within 0.5 %%, over a run of N periods")
     a = ap.parse_args()
     out = {"load_average": os.getloadavg()}
     for name in a.models.split(","):
-        out[name] = bench(name)
+        out[name] = settle_only(name, a.settle_only) if a.settle_only else bench(name)
     if a.json:
         print(json.dumps(out, indent=2))
         return
