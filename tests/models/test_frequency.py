@@ -86,23 +86,30 @@ def test_dc_gain_is_the_slope_of_the_periodic_steady_state():
     assert abs(H0) == pytest.approx(abs(V) / (0.5 * 0.5), rel=0.01)
 
 
-def test_switched_response_matches_a_modulated_transient_at_the_resonance():
-    """Line-to-output at 800 Hz (the double pole): the supply modulated by 50 mV, the transient
-    started on the periodic orbit, the output's component at 800 Hz over the last two cycles."""
-    T, fm, a = cv.DEFAULTS["period"], 800.0, 0.05
+@pytest.mark.parametrize("fm, window", [(800.0, 2), (20e3, 20)])
+def test_switched_response_matches_a_modulated_transient(fm, window):
+    """Line-to-output at 800 Hz (the double pole) and at 20 kHz (0.4 fs): the supply modulated by
+    50 mV, the transient started on the periodic orbit and run 600 periods (the homogeneous part
+    decays as 0.988^600), the output's component at ``fm`` over the last ``window`` modulation
+    periods (a whole number of switching periods too)."""
+    T, a = cv.DEFAULTS["period"], 0.05
     model = Model(cv.buck_boost())
     pss = periodic_steady_state(model, T, t0=0.0)
     H = switched_response(model, pss, "V_in", ["C_out.v"], [fm]).H[0, 0]
     g = cv.buck_boost()
     g.elements["V_in"] = VoltageSource("V_in", 12.0, law=lambda v: 12.0 + a * cs.sin(2 * np.pi * fm * v("t")))
-    Tm = 1 / fm
-    t_end = 12 * Tm
-    res = simulate(Model(g), t_end, n_out=12 * 2000 + 1, x0=pss.x0, rtol=1e-9, atol=1e-9)
-    k = res.t >= t_end - 2 * Tm - 1e-12
+    t_end, Tw = 600 * T, window / fm
+    res = simulate(Model(g), t_end, n_out=600 * 40 + 1, x0=pss.x0, rtol=1e-9, atol=1e-9)
+    k = res.t >= t_end - Tw - 1e-12
     t, y = res.t[k], res["C_out.v"][k]
-    Y = np.trapezoid((y - y.mean()) * np.exp(-2j * np.pi * fm * t), t) / Tm  # = H a / j for a sin(w t)
-    assert abs(H) > 3.0  # the resonance: 12 dB above the DC line gain D/D' = 1
+    Y = 2 * np.trapezoid((y - y.mean()) * np.exp(-2j * np.pi * fm * t), t) / Tw  # = H a / j for a sin(w t)
     assert Y * 1j / a == pytest.approx(H, rel=5e-3)
+    if fm < 1e3:
+        assert abs(H) > 3.0  # the resonance: 12 dB above the DC line gain D/D' = 1
+    else:  # near half the switching frequency the averaged model is 1.3 dB low; the switched one is not
+        from pbc_bond import averaged, linearise
+        Ha = linearise(averaged(cv.buck_boost()), ["V_in"], ["C_out.v"]).transfer("C_out.v", "V_in", [fm])[0]
+        assert 20 * np.log10(abs(H / Ha)) > 1.0
 
 
 def _json(capsys, argv, status=0):
