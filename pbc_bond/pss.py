@@ -19,7 +19,11 @@ compares with a transient that simply runs until the ripple repeats.
 """
 from __future__ import annotations
 
+import os
+import sys
+import tempfile
 import time as _time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 
@@ -93,6 +97,34 @@ class PeriodicSteadyState:
         return ev[np.argsort(-np.abs(ev))]
 
 
+@contextmanager
+def _held_output():
+    """Hold what C code writes to file descriptors 1 and 2 meanwhile: ``{1: text, 2: text}``.
+
+    casadi prints a failing nested integrator's inputs before it raises; the shooting drops that
+    dump when it fails (its own error names the state) and passes everything on otherwise."""
+    held: dict[int, str] = {1: "", 2: ""}
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        saved = {fd: os.dup(fd) for fd in (1, 2)}
+    except (OSError, ValueError, AttributeError):  # no file descriptors to hold
+        yield held
+        return
+    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+        files = {1: out, 2: err}
+        for fd, f in files.items():
+            os.dup2(f.fileno(), fd)
+        try:
+            yield held
+        finally:
+            for fd, f in files.items():
+                os.dup2(saved[fd], fd)
+                os.close(saved[fd])
+                f.seek(0)
+                held[fd] = f.read().decode(errors="replace")
+
+
 class _Shooter:
     """One period's end state and monodromy matrix, ``(x0, p) -> (x(t0+T), M)``, unscaled."""
 
@@ -119,13 +151,19 @@ class _Shooter:
         args = [x / nom, np.concatenate([p, nom])]
         if m.nz:
             args.append(m.consistent_z(x, p, self.t0))
-        try:
-            xf, J = self.fun(*args)
-        except RuntimeError as exc:
-            raise_if_interrupted(exc)
-            said = str(exc).strip().splitlines()[-1][:200]
+        failure = None
+        with _held_output() as held:
+            try:
+                xf, J = self.fun(*args)
+            except RuntimeError as exc:
+                failure = exc
+        if failure is not None:
+            raise_if_interrupted(failure)
+            said = str(failure).strip().splitlines()[-1][:200]
             raise SolverError(f"periodic steady state: the integration of one period from t={self.t0:.6g} s failed "
                               f"at x0 = {_named(m.dae.x_names, x)}: {said}") from None
+        sys.stdout.write(held[1])
+        sys.stderr.write(held[2])
         xf = np.array(xf, float).ravel() * nom
         M = np.array(J, float) * nom[:, None] / nom[None, :]
         return xf, M
