@@ -132,11 +132,12 @@ class Switch(R):
                          effort_law=lambda i, look: i / g(look), **params)
 
     def averaged_phases(self):
-        """The clock's duty and this switch held closed (``r_on``) and held open (``r_off``)."""
+        """The clock's duty and period (:func:`pwm` carries them) and this switch held closed
+        (``r_on``) and held open (``r_off``)."""
         duty = getattr(self.control, "duty", None)
         if duty is None:
             return None
-        return duty, self._held(1.0), self._held(0.0)
+        return duty, getattr(self.control, "period", None), self._held(1.0), self._held(0.0)
 
     def _held(self, level: float) -> "Switch":
         new = self.copy()

@@ -43,7 +43,7 @@ def _with_elements(graph: BondGraph, replace: dict) -> BondGraph:
 
 
 def switches(graph: BondGraph) -> dict[str, tuple]:
-    """``{element: (duty, closed, open)}`` of the graph's clocked switches."""
+    """``{element: (duty, period, closed, open)}`` of the graph's clocked switches."""
     out = {}
     for n, el in graph.elements.items():
         ph = el.averaged_phases()
@@ -67,7 +67,7 @@ class AveragedModel:
     quasi_static : list of str
         The states held at their per-phase quasi-static values.
     period : float or None
-        The clocks' period (s), when they declare one.
+        The clocks' period (s), when they declare one and the same.
     """
 
     def __init__(self, graph: BondGraph, quasi_static: Sequence[str] | None = None, fast: float = 100.0) -> None:
@@ -76,17 +76,17 @@ class AveragedModel:
         if not sw:
             raise BondGraphError(f"graph '{graph.name}' has no clocked switch to average (an element whose "
                                  "averaged_phases() gives its clock's duty)")
-        duties = {str(d) for d, _, _ in sw.values()}
+        duties = {str(d) for d, _, _, _ in sw.values()}
         if len(duties) > 1:
             raise BondGraphError(f"averaged: the switches {sorted(sw)} run on different duties {sorted(duties)}; "
                                  "one clock's duty weights the phases")
         self.graph = graph
         self.switches = list(sw)
         duty = next(iter(sw.values()))[0]
-        self.period = next((getattr(graph.elements[n], "control", None) for n in sw), None)
-        self.period = getattr(self.period, "period", None)
-        on = Model(_with_elements(graph, {n: c for n, (_, c, _) in sw.items()}))
-        off = Model(_with_elements(graph, {n: o for n, (_, _, o) in sw.items()}))
+        periods = {T for _, T, _, _ in sw.values()}
+        self.period = periods.pop() if len(periods) == 1 else None
+        on = Model(_with_elements(graph, {n: c for n, (_, _, c, _) in sw.items()}))
+        off = Model(_with_elements(graph, {n: o for n, (_, _, _, o) in sw.items()}))
         s_on, s_off = model_system(on), model_system(off)
         if s_on.x_names != s_off.x_names or s_on.p_names != s_off.p_names or s_on.y_names != s_off.y_names:
             raise BondGraphError("averaged: the closed and open phases compile to different states or parameters")

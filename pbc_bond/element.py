@@ -519,11 +519,12 @@ class Element:
         through constant transformers only."""
         return None
 
-    def averaged_phases(self) -> "tuple[ParamValue | str, Element, Element] | None":
-        """A clocked switch's ``(duty, closed, open)``: its clock's duty (a value, or the name of
-        the graph parameter the clock reads) and copies of the element held closed and held
-        open, for the state-space averaged model (:func:`pbc_bond.averaging.averaged`); None
-        (the default) for an element that does not switch on a clock."""
+    def averaged_phases(self) -> "tuple[ParamValue | str, float | None, Element, Element] | None":
+        """A clocked switch's ``(duty, period, closed, open)``: its clock's duty (a value, or the
+        name of the graph parameter the clock reads), its period (s, or None) and copies of the
+        element held closed and held open, for the state-space averaged model
+        (:func:`pbc_bond.averaging.averaged`); None (the default) for an element that does not
+        switch on a clock."""
         return None
 
     # ---------------------------------------------------------------- SPICE hooks

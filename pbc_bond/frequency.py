@@ -93,10 +93,10 @@ def transfer_function(graph, input: str, outputs: Sequence[str], f_Hz: Sequence[
     from .simulate import _model_of
     from .switched import switched_response
     if period is None:
-        clocks = {getattr(getattr(el, "control", None), "period", None) for el in graph.elements.values()
-                  if el.averaged_phases() is not None} or {None}
-        period = next(iter(clocks))
-        if period is None or len(clocks) > 1:
+        from .averaging import switches
+        clocks = {T for _, T, _, _ in switches(graph).values()}
+        period = clocks.pop() if len(clocks) == 1 else None
+        if period is None:
             raise ParameterError("transfer_function: give the switching period (the clocks declare none, or several)")
     if f.size and f.max() >= 0.5 / period:
         raise ParameterError(f"transfer_function: the switched method is valid below half the switching frequency "
