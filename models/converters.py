@@ -22,8 +22,10 @@ def _circuit(name: str, v: dict) -> Circuit:
     return c
 
 
-def _switch(v: dict) -> Switch:
-    return Switch("SW", pwm(v["period"], v["duty"], v["edge"]), r_on=v["r_on"], r_off=v["r_off"])
+def _switch(c: Circuit, v: dict) -> Switch:
+    """The PWM switch; its duty is the graph parameter ``duty`` (a small-signal input)."""
+    c.param("duty", v["duty"], "1", (0.0, 1.0), "PWM duty cycle")
+    return Switch("SW", pwm(v["period"], v["duty"], v["edge"], duty_param="duty"), r_on=v["r_on"], r_off=v["r_off"])
 
 
 def _diode(v: dict) -> Diode:
@@ -37,28 +39,32 @@ def _load(c: Circuit, v: dict) -> Circuit:
     return c
 
 
-def buck_boost(**overrides) -> Circuit:
-    """Switch in -> sw, inductor sw -> 0, diode out -> sw (inverting), C || R at out."""
+def buck_boost(load=None, **overrides) -> Circuit:
+    """Switch in -> sw, inductor sw -> 0, diode out -> sw (inverting), C || R at out.
+
+    ``load(circuit, values)`` places another output capacitor and load at node ``out``
+    (:func:`pbc_bond.models.gas_twin.gas_load`); default the linear ``C_out || R_load``."""
     v = merge_overrides(DEFAULTS, overrides, "buck_boost")
     c = _circuit("buck_boost", v)
-    c.add(_switch(v), "in", "sw")
+    c.add(_switch(c, v), "in", "sw")
     c.add(Inductor("L", v["L"]), "sw", "0")
     c.add(Capacitor("C_sw", v["C_sw"]), "sw", "0")
     c.add(_diode(v), "out", "sw")
-    return _load(c, v)
+    return (load or _load)(c, v)
 
 
-def cuk(**overrides) -> Circuit:
-    """L1 in -> a, switch a -> 0, coupling C1 a -> b, diode b -> 0, L2 b -> out, C || R at out."""
+def cuk(load=None, **overrides) -> Circuit:
+    """L1 in -> a, switch a -> 0, coupling C1 a -> b, diode b -> 0, L2 b -> out, C || R at out
+    (``load``: as for :func:`buck_boost`)."""
     v = merge_overrides(DEFAULTS, overrides, "cuk")
     c = _circuit("cuk", v)
     c.add(Inductor("L1", v["L"]), "in", "a")
-    c.add(_switch(v), "a", "0")
+    c.add(_switch(c, v), "a", "0")
     c.add(Capacitor("C_sw", v["C_sw"]), "a", "0")
     c.add(Capacitor("C1", v["C1"]), "a", "b")
     c.add(_diode(v), "b", "0")
     c.add(Inductor("L2", v["L"]), "b", "out")
-    return _load(c, v)
+    return (load or _load)(c, v)
 
 
 BUILDERS = {"buck_boost": buck_boost, "cuk": cuk}

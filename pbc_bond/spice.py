@@ -21,6 +21,7 @@ Nonlinear laws are printed from the same casadi expressions we simulate
 """
 from __future__ import annotations
 
+import io
 import os
 import re
 import shutil
@@ -473,43 +474,69 @@ def run_ngspice(net: Netlist, t_end: float, t_step: float, max_step: float | Non
     4.97
     """
     opts = tran_options(reltol=reltol, abstol=abstol, rshunt=rshunt, **options)
-    exe = shutil.which("ngspice")
-    if exe is None:
-        raise MissingDependencyError("ngspice is not installed: `apt-get install -y ngspice` (Debian package)")
     vecs = []
     for a, b, vs in net.probes.values():
         vecs += [f"v({n})" for n in (a, b) if n != "0"] + [f"i({vs})"]
     vecs = list(dict.fromkeys(vecs))
+    tmax = max_step if max_step is not None else default_max_step(net, t_step)
+    deck = lambda out: "\n".join([
+        net.text, opts.card(),
+        f".tran {t_step:.6g} {t_end:.6g} 0 {tmax:.6g} uic",
+        ".control", "set wr_singlescale", "set wr_vecnames", "run",
+        f"wrdata {out} " + " ".join(vecs), ".endc", ".end", ""])
+    log, written, code = _ngspice(deck, timeout_s)
+    header: list[str] = []
+    data = np.zeros((0, 0))
+    if written:
+        header = written.splitlines()[0].split()
+        data = np.loadtxt(io.StringIO(written), skiprows=1, ndmin=2)
+    t_last = float(data[-1, 0]) if data.size else None
+    why = transient_failure(log, t_last, t_end)
+    if why:
+        # ngspice -b exits 1 after a successful .control run without .print lines: judge by output
+        raise SolverError(f"ngspice transient aborted (exit {code}): {why} {_abort_hint(opts)}")
+    cols = {h.lower(): data[:, i] for i, h in enumerate(header)}
+    t = cols.pop("time")
+    return SpiceResult(t, cols, net.probes, log)
+
+
+def _ngspice(deck, timeout_s: float) -> tuple[str, str | None, int]:
+    """``ngspice -b`` on ``deck(out_path)`` in a temporary directory: ``(log, text written to
+    out_path or None, exit status)``; raises only if ngspice is missing or times out."""
+    exe = shutil.which("ngspice")
+    if exe is None:
+        raise MissingDependencyError("ngspice is not installed: `apt-get install -y ngspice` (Debian package)")
     with tempfile.TemporaryDirectory() as d:
         out = os.path.join(d, "out.txt")
-        tmax = max_step if max_step is not None else default_max_step(net, t_step)
-        text = "\n".join([
-            net.text, opts.card(),
-            f".tran {t_step:.6g} {t_end:.6g} 0 {tmax:.6g} uic",
-            ".control", "set wr_singlescale", "set wr_vecnames", "run",
-            f"wrdata {out} " + " ".join(vecs), ".endc", ".end", ""])
         cir = os.path.join(d, "circuit.cir")
         with open(cir, "w") as fh:
-            fh.write(text)
+            fh.write(deck(out))
         try:
             proc = subprocess.run([exe, "-b", cir], capture_output=True, text=True, timeout=timeout_s)
         except subprocess.TimeoutExpired:
             raise SolverError(f"ngspice did not finish within {timeout_s} s") from None
-        log = proc.stdout + proc.stderr
-        header: list[str] = []
-        data = np.zeros((0, 0))
+        written = None
         if os.path.exists(out):
             with open(out) as fh:
-                header = fh.readline().split()
-            data = np.loadtxt(out, skiprows=1, ndmin=2)
-        t_last = float(data[-1, 0]) if data.size else None
-        why = transient_failure(log, t_last, t_end)
-        if why:
-            # ngspice -b exits 1 after a successful .control run without .print lines: judge by output
-            raise SolverError(f"ngspice transient aborted (exit {proc.returncode}): {why} {_abort_hint(opts)}")
-    cols = {h.lower(): data[:, i] for i, h in enumerate(header)}
-    t = cols.pop("time")
-    return SpiceResult(t, cols, net.probes, log)
+                written = fh.read()
+        return proc.stdout + proc.stderr, written, proc.returncode
+
+
+def ngspice_batch(deck, timeout_s: float = 300.0) -> tuple[str, str]:
+    """Run ``ngspice -b`` on ``deck(out_path)`` (the deck's text, which writes its results to
+    ``out_path``) in a temporary directory: ``(log, text written to out_path)``.
+
+    Raises
+    ------
+    MissingDependencyError
+        If ngspice is not installed.
+    SolverError
+        If ngspice fails or writes nothing (the end of its log in the message).
+    """
+    log, written, code = _ngspice(deck, timeout_s)
+    if _ABORTED.search(log) or written is None:
+        raise SolverError(f"ngspice failed (exit {code}):\n{log[-3000:]}")
+    return log, written
 
 
 # ----------------------------------------------------------------------------- standalone decks
