@@ -87,6 +87,7 @@ def switched_valve(name: str, *, a_max: object, control, cd: object, gas: Gas, r
     g = BondGraph(name)
     valve = Orifice("orifice", area_law=lambda v: a_max * control(v), cd=cd, reg=reg,
                     max_step=getattr(control, "max_step", None), **gas)
+    valve.time_events = getattr(control, "time_events", ())  # (a clock's edges: FMU time events)
     g.add(valve)
     g.expose("orifice.a", "inlet")
     g.expose("orifice.b", "outlet")

@@ -123,6 +123,7 @@ class Switch(R):
     def __init__(self, name: str, control: Modulus, **params) -> None:
         self.control = control
         self.max_step_hint = getattr(control, "max_step", None)
+        self.time_events = getattr(control, "time_events", ())
 
         def g(look):
             return switch_conductance(control(look), 1 / look("r_on"), 1 / look("r_off"))

@@ -2,13 +2,16 @@
 
 A signal is a modulus ``v -> SX`` (a function of the graph look-up, here of time ``v("t")``)
 and carries ``max_step``, the integrator step it needs so that no pulse is stepped over
-(:func:`pbc_bond.simulate.simulate` honours it).
+(:func:`pbc_bond.simulate.simulate` honours it), and ``time_events``, the instants its edges
+begin (:class:`pbc_bond.element.TimeEvents`; an exported FMU makes them FMI time events).
+The element the signal drives hands both on (:attr:`pbc_bond.element.Element.max_step_hint`,
+:attr:`pbc_bond.element.Element.time_events`).
 """
 from __future__ import annotations
 
 import casadi as cs
 
-from pbc_bond.element import Element, Modulus, Parameter, Role
+from pbc_bond.element import Element, Modulus, Parameter, Role, TimeEvents
 from pbc_bond.errors import ParameterError
 from pbc_bond.smooth import smooth_step
 
@@ -29,7 +32,10 @@ def pwm(period: float, duty: float, edge: float, delay: float = 0.0) -> Modulus:
     Returns
     -------
     callable
-        ``v -> SX`` modulus (uses ``v("t")``), for :class:`Switch` ``control=``.
+        ``v -> SX`` modulus (uses ``v("t")``), for :class:`Switch` ``control=``, with
+        ``max_step`` and ``time_events`` (the start of each edge, :data:`EDGE_LEAD` edge
+        widths before the switching instants ``delay + k period`` and
+        ``delay + (k + duty) period``).
     """
     if not 0.0 < duty < 1.0:
         raise ValueError(f"pwm duty must be in (0, 1), got {duty}")
@@ -45,7 +51,15 @@ def pwm(period: float, duty: float, edge: float, delay: float = 0.0) -> Modulus:
 
     # a step longer than the on- or off-time could jump over a whole pulse unnoticed
     s.max_step = min(duty, 1 - duty) * period / 4
+    # each edge's tanh ramp begins EDGE_LEAD widths before its switching instant
+    lead = EDGE_LEAD * edge
+    s.time_events = (TimeEvents(period, (delay - lead, delay + duty * period - lead)),)
     return s
+
+
+#: how many edge widths before a switching instant its time event lies: the tanh ramp is then
+#: within 1.2e-7 of its plateau, and the integrator restarted there resolves the whole edge
+EDGE_LEAD = 8.0
 
 
 class Relay(Element):

@@ -291,6 +291,7 @@ class Element:
     :attr:`family`                analogues, drawings                    ``Family.OTHER``
     :attr:`max_step_hint`         :func:`pbc_bond.simulate.simulate`     None
     :attr:`max_order_hint`        :class:`pbc_bond.simulate.Model`       None
+    :attr:`time_events`           :func:`pbc_bond.fmi.export_fmu`        ``()`` (no clock)
     :attr:`scope`                 :mod:`pbc_bond.names`                  ``()``
     :meth:`batch_signature`       :mod:`pbc_bond.equations.batching`     None (not batched)
     :meth:`spice`                 :func:`pbc_bond.spice.netlist`         no card (refused)
@@ -326,6 +327,10 @@ class Element:
     #: the highest BDF order the integrator may use, or None (5): an element with a stiff,
     #: lightly damped mode outside BDF5's stability wedge lowers it (a check valve's seat)
     max_order_hint: int | None = None
+    #: the instants at which the element's law changes fast (a clock's switching edges), as
+    #: :class:`TimeEvents`: an exported FMU stops the importer's integrator there (FMI time
+    #: events), so that it restarts at each edge instead of stepping into it; ``()``: none
+    time_events: tuple["TimeEvents", ...] = ()
     #: whether the element switches between conducting and blocking (a PWM switch, a switched
     #: valve): a solver failure on its node suggests a small node capacitance
     switching: ClassVar[bool] = False
@@ -607,6 +612,16 @@ def paired(a: str, b: str, assigned: dict[str, str | None], same: bool, element:
 
 Modulus = Callable[[Callable[[str], cs.SX]], cs.SX]
 """A modulating expression: a function of a look-up ``v(name)`` of graph variables."""
+
+
+@dataclass(frozen=True)
+class TimeEvents:
+    """The instants ``phase + k * period`` (every integer ``k``, each phase) at which an
+    element's law changes fast; period and phases are floats or expressions of graph-level
+    parameters (s)."""
+
+    period: "ParamValue"
+    phases: tuple["ParamValue", ...]
 
 
 @dataclass

@@ -1,0 +1,158 @@
+"""Export a bond graph as an FMI 2.0 or 3.0 Model-Exchange FMU.
+
+One generated C source serves both versions: casadi's code generation writes the model's
+functions (right-hand side, outputs, event indicators and resets, initial states, the exact
+Jacobian, the clocks' time events) into ``model_functions.c``, and our wrapper
+(``wrapper.c``, package data) implements the FMI API on top of them, for FMI 2.0 or 3.0 by
+``-DFMI_VERSION``; gcc compiles both into the FMU's ``binaries/``, and the sources go into
+``sources/``.  No Python runs inside the FMU.  Model Exchange (not Co-Simulation): the
+importing tool integrates the model.
+
+What the FMU carries is described in :mod:`pbc_bond.fmi.content` (variables, events) and
+:mod:`pbc_bond.fmi.description` (the model description, the default experiment); how it is
+built in :mod:`pbc_bond.fmi.build`.
+
+Events
+------
+* A clock's switching edges (:attr:`pbc_bond.element.Element.time_events`, e.g.
+  :func:`pbc_bond.components.signals.pwm`) are *time events* (``nextEventTime``): the
+  importer's integrator stops at the start of each edge and restarts there, so that it
+  resolves the edge with fresh small steps instead of stepping into it.
+* A state event (``ctx.event``: an impact's reset) is an event indicator; at the event the
+  FMU applies the reset if the indicator has crossed zero in its direction and is still moving
+  that way (so a reset that reverses the motion fires once).
+
+Defaults an importer reads
+--------------------------
+FMPy's ``simulate_fmu(F)`` reads the default experiment's ``stopTime`` and ``tolerance``
+(its CVode's relative tolerance; the absolute one is ``tolerance * nominal`` of each state)
+and, for Model Exchange, ignores ``stepSize``: its output interval is ``10**(round(log10(T))
+- 3)``, doubled until at most 1000 intervals, with at most 500 CVode steps per interval and a
+largest step of ``T / 50``.  The FMU's ``tolerance`` is therefore the one the model needs in
+such an integrator (BDF up to order 5, finite-difference Jacobian), and the states' nominals
+are their magnitudes over a pilot run.
+"""
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import FMUExportError
+from .build import PROVENANCE_FILE, build_fmu
+from .content import build_content, check_exportable, select_outputs, series_names
+from .description import Experiment, model_description
+from .units import fmi_unit, si_base_exponents
+
+__all__ = ["export_fmu", "FMUExportError", "PROVENANCE_FILE", "si_base_exponents", "fmi_unit", "series_names",
+           "pilot_run", "FMI_VERSIONS"]
+
+#: the FMI versions :func:`export_fmu` writes
+FMI_VERSIONS = (2, 3)
+
+
+def _as_model(model_or_graph):
+    from ..graph import BondGraph
+    from ..simulate import Model
+    if isinstance(model_or_graph, Model):
+        return model_or_graph
+    if isinstance(model_or_graph, BondGraph):
+        return Model(model_or_graph)
+    raise TypeError(f"export_fmu: expected a Model or a BondGraph, not {type(model_or_graph).__name__}")
+
+
+def pilot_run(model, values: np.ndarray, t_end: float, tolerance: float) -> dict[str, float]:
+    """Nominal magnitudes of the states and quadratures: their largest |value| over a pilot
+    ``simulate`` to ``t_end`` (empty if it failed; the engine's nominals are used then).
+
+    An importer's absolute tolerance of a state is ``rtol * nominal`` (FMPy's is); the
+    engine's nominals come from initial values (a capacitor starting empty gets its
+    capacitance) and a ledger quadrature has none.
+    """
+    from ..errors import SolverError
+    from ..simulate import simulate
+    d = model.dae
+    try:
+        r = simulate(model, t_end, n_out=201, params=dict(zip(d.p_names, values)), rtol=tolerance, atol=tolerance)
+    except SolverError:
+        return {}
+    out = {}
+    for n in (*d.x_names, *d.q_names):
+        if n in r.series:
+            peak = float(np.max(np.abs(r.series[n])))
+            if np.isfinite(peak) and peak > 0:
+                out[n] = peak
+    return out
+
+
+def _identifier(name: str) -> str:
+    ident = re.sub(r"\W", "_", name)
+    return ident if re.match(r"[A-Za-z_]", ident) else f"m_{ident}"
+
+
+def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
+               outputs: Sequence[str] | None = None, t_end: float = 1.0, tolerance: float = 1e-8,
+               name: str | None = None, output_interval: float | None = None, fmi_version: int = 2) -> Path:
+    """Write an FMI Model-Exchange FMU of a bond graph; returns its path.
+
+    Parameters
+    ----------
+    model_or_graph : Model or BondGraph
+    path : str or PathLike
+        The ``.fmu`` file; checked before anything is built, written atomically.
+    params : mapping, optional
+        Parameter values (SI) overriding the graph's, validated as ``simulate`` does; they are
+        the FMU parameters' start values (all stay tunable).
+    outputs : sequence of str, optional
+        Series to expose (names of ``Result.names``); default: all of them.
+    t_end : float
+        Stop time of the FMU's default experiment (s).
+    tolerance : float
+        Relative tolerance of the default experiment (what FMPy's ``simulate_fmu`` uses).
+    name : str, optional
+        Model identifier (default: the graph's name, made a C identifier).
+    output_interval : float, optional
+        The default experiment's ``stepSize`` (s); default ``t_end / 1000``.
+    fmi_version : int
+        2 (FMI 2.0, what every importer takes) or 3 (FMI 3.0).
+
+    Notes
+    -----
+    The FMU carries its provenance (:func:`pbc_bond.io.provenance`: versions, model, options,
+    the parameter values of the export) as JSON at :data:`PROVENANCE_FILE`, and names pbc-bond
+    in ``generationTool``.
+
+    Raises
+    ------
+    FMUExportError
+        Algebraic unknowns, a two-sided event, an unknown output name, an FMI version other
+        than 2 or 3, FMPy (the FMI headers) or gcc missing, or a compilation failure.
+    OutputPathError
+        A bad ``path``.
+    """
+    from ..io import check_output_path, provenance, write_bytes
+    target = check_output_path(path, (".fmu",), what="export_fmu(path)")
+    if fmi_version not in FMI_VERSIONS:
+        raise FMUExportError(f"export_fmu: fmi_version must be 2 or 3, not {fmi_version!r}")
+    if not (t_end > 0 and math.isfinite(t_end)):
+        raise FMUExportError(f"export_fmu: t_end must be a positive number of seconds, not {t_end!r}")
+    model = _as_model(model_or_graph)
+    check_exportable(model)
+    values = np.asarray(model.parameters(params), float)
+    chosen = select_outputs(model, outputs)
+    nominals = pilot_run(model, values, t_end, tolerance)
+    ident = _identifier(name or model.graph.name)
+    content = build_content(model, values, chosen, nominals, ident)
+    step = float(output_interval) if output_interval is not None else t_end / 1000
+    prov = provenance(model.graph.name, {"t_end": t_end, "tolerance": tolerance, "output_interval": step,
+                                         "fmi": f"{fmi_version}.0 model exchange"},
+                      dict(zip(model.dae.p_names, values)))
+    text = f"pbc-bond model '{prov['model']}'; provenance: {PROVENANCE_FILE}"
+    experiment = Experiment(float(t_end), float(tolerance), step)
+    data = build_fmu(content, fmi_version,
+                     lambda token: model_description(content, fmi_version, token, experiment, prov, text), prov)
+    write_bytes(target, data, what="export_fmu(path)")
+    return target

@@ -1,0 +1,220 @@
+"""What an FMU of a bond graph contains: its variables and the casadi Functions of its equations.
+
+One :class:`FmuContent` serves both FMI versions: the model description
+(:mod:`pbc_bond.fmi.description`) lists its variables, and the C code generated from its
+Functions (:mod:`pbc_bond.fmi.build`) runs behind the wrapper ``wrapper.c``.
+
+* **Parameters**: every parameter of the graph, tunable, with its unit (``Parameter.unit``
+  through :meth:`~pbc_bond.graph.BondGraph.parameter_table`), bounds and description.
+* **States**: the DAE's states (named ``state(<name>)``), then its ledger quadratures
+  (``<source>.supplied``, ``<R>.dissipated``, integrals) starting at 0.  A state whose
+  initial value depends on parameters is ``initial="calculated"``: the FMU computes it from
+  the parameters as :func:`pbc_bond.simulate` does; the others start at their value and may
+  be set.  Each state's nominal is its peak magnitude over a pilot run: an importer's
+  absolute tolerance is ``rtol * nominal``.
+* **Outputs**: the columns of :meth:`pbc_bond.result.Result.to_csv` (or a selection).
+* **State events** (``ctx.event``): an event indicator each, with its reset.
+* **Time events**: the clock edges the elements declare (:attr:`pbc_bond.element.Element.time_events`).
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import casadi as cs
+import numpy as np
+
+from ..errors import FMUExportError
+from ..series import SeriesInfo, series_catalog
+from .units import fmi_unit
+
+
+@dataclass
+class Variable:
+    """One FMU variable (a Float64 / Real)."""
+
+    name: str
+    description: str = ""
+    unit: str | None = None
+    start: float | None = None
+    min: float | None = None
+    max: float | None = None
+    nominal: float | None = None
+    calculated: bool = False  # a state computed from the parameters at initialisation
+
+
+@dataclass
+class FmuContent:
+    """The variables (in value-reference order after ``time``) and the equations of an FMU."""
+
+    ident: str
+    parameters: list[Variable]
+    inputs: list[Variable]
+    states: list[Variable]
+    outputs: list[Variable]
+    indicators: list[Variable]
+    directions: list[int]
+    clock_phases: list[int]
+    functions: list[cs.Function]
+    aliases: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def units(self) -> set[str]:
+        """Every unit a variable uses (``"s"``: time)."""
+        return {"s"} | {v.unit for v in (*self.parameters, *self.inputs, *self.states, *self.outputs) if v.unit}
+
+
+def series_names(dae) -> list[str]:
+    """The series names of a Result of ``dae``, in its order (states, algebraic unknowns and
+    quadratures first, an output of the same name replacing a state; then the outputs)."""
+    y = set(dae.y_names)
+    eager = [n for n in dae.x_names if n not in y]
+    eager += [n for n in dae.z_names if n not in y and n not in eager]
+    eager += [n for n in dae.q_names if n not in eager]
+    return eager + [n for n in dae.y_names if n not in eager]
+
+
+def check_exportable(model) -> None:
+    """Refuse algebraic unknowns and two-sided events, naming the elements."""
+    d, g = model.dae, model.graph
+    if d.z.numel():
+        bonds = {n.rsplit(".", 1)[0] for n in d.z_names}
+        who = sorted({end.element for b in g.bonds if b.name in bonds for end in (b.tail, b.head)})
+        raise FMUExportError(
+            f"cannot export '{g.name}' as an FMU: algebraic unknowns {d.z_names[:4]} (elements "
+            f"{', '.join(who)}); the FMU does not solve algebraic equations: add a small "
+            "compliance (C) or resistance (R) so that every storage is in integral causality")
+    for e in d.events:
+        if e.direction == 0:
+            raise FMUExportError(
+                f"cannot export '{g.name}' as an FMU: event '{e.name}' of element '{e.element}' fires on "
+                "either crossing, and the FMU's event condition is one-sided; give it direction -1 or +1")
+
+
+def select_outputs(model, outputs: Sequence[str] | None) -> list[SeriesInfo]:
+    import difflib
+    cat = series_catalog(model.graph, series_names(model.dae))
+    if outputs is None:
+        return list(cat.values())
+    chosen = []
+    for n in outputs:
+        if n not in cat:
+            close = difflib.get_close_matches(n, list(cat), n=3)
+            raise FMUExportError(f"export_fmu: no series '{n}' in '{model.graph.name}'; close names: {close}")
+        chosen.append(cat[n])
+    return chosen
+
+
+def parameter_info(model) -> dict[str, tuple[str, str, tuple[float, float]]]:
+    """``{parameter: (unit, doc, bounds)}`` from the graph's parameter table and the DAE's checks."""
+    table = model.graph.parameter_table()
+    info = {}
+    for names, _, bounds, unit in model.dae.param_checks:
+        for n in names:
+            doc = table[n][1].doc if n in table else ""
+            info[n] = (unit, doc, bounds)
+    for n in model.dae.p_names:
+        if n not in info and n in table:
+            spec = table[n][1]
+            info[n] = (spec.unit, spec.doc, spec.bounds)
+    return info
+
+
+def _finite(v: float) -> float | None:
+    return float(v) if math.isfinite(v) else None
+
+
+def _clock_function(model, p: cs.SX) -> tuple[cs.SX, list[int]]:
+    """The elements' time events as one vector ``[period, phase, phase, ..., period, ...]``."""
+    parts, phases = [], []
+    for el in model.graph.elements.values():
+        for ev in el.time_events:
+            parts += [ev.period, *ev.phases]
+            phases.append(len(ev.phases))
+    expr = cs.vertcat(*[cs.SX(v) if not isinstance(v, cs.SX) else v for v in parts]) if parts else cs.SX(0, 1)
+    free = [s for s in cs.symvar(expr) if not any(cs.is_equal(s, q) for q in cs.symvar(p))] if parts else []
+    if free:
+        raise FMUExportError(f"cannot export '{model.graph.name}': a clock's time events depend on {free[:3]}, "
+                             "which are not parameters of the graph")
+    return expr, phases
+
+
+def build_content(model, values: np.ndarray, outputs: list[SeriesInfo], nominals: dict[str, float],
+                  ident: str) -> FmuContent:
+    """The FMU's variables and equations (see the module docstring)."""
+    d = model.dae
+    info = parameter_info(model)
+    nq = d.quad.numel()
+    q = cs.SX.sym("q", nq)
+    u = cs.SX.sym("u", 0)
+    x_full = cs.vertcat(d.x, q)
+    ode_full = cs.vertcat(d.ode, d.quad)
+
+    params = []
+    for n, v in zip(d.p_names, values):
+        unit, doc, (lo, hi) = info.get(n, ("1", "", (-math.inf, math.inf)))
+        params.append(Variable(n, doc or f"parameter {n}", fmi_unit(unit), float(v), _finite(lo), _finite(hi)))
+
+    cat = series_catalog(model.graph, series_names(d))
+    x0f = cs.Function("x0", [d.p], [d.x0, d.x_nominal])
+    x0_num, nom = (np.array(v).ravel() for v in x0f(values))
+    dep_rows = set(cs.jacobian_sparsity(d.x0, d.p).row()) if d.p.numel() else set()
+    states = []
+    for i, n in enumerate(d.x_names):
+        unit = fmi_unit(cat[n].unit) if n in cat else None
+        scale = nominals.get(n, float(abs(nom[i])) or 1.0)
+        states.append(Variable(f"state({n})", f"state {n}", unit, float(x0_num[i]), nominal=scale,
+                               calculated=i in dep_rows))
+    for n in d.q_names:
+        unit = fmi_unit(cat[n].unit) if n in cat else None
+        states.append(Variable(f"state({n})", f"{n} (integral from t = 0)", unit, 0.0, nominal=nominals.get(n, 1.0)))
+
+    values_of: dict[str, cs.SX] = {}
+    for i, n in enumerate(d.x_names):
+        values_of[n] = d.x[i]
+    for i, n in enumerate(d.q_names):
+        values_of[n] = q[i]
+    for i, n in enumerate(d.y_names):  # an output of the same name wins, as in a Result
+        values_of[n] = d.y[i]
+    param_index = {n: i for i, n in enumerate(d.p_names)}
+    outs, out_exprs = [], []
+    for s in outputs:
+        if s.name in param_index:
+            k = param_index[s.name]
+            if s.name in d.y_names and not cs.is_equal(d.y[d.y_names.index(s.name)], d.p[k], 2):
+                raise FMUExportError(f"cannot export: output '{s.name}' differs from the parameter of the same "
+                                     "name; an FMU needs distinct names: rename the element's output")
+            continue  # the tunable parameter of that name carries the value
+        out_exprs.append(values_of[s.name] if s.source is None else s.sign * values_of[s.source])
+        outs.append(Variable(s.name, s.description, fmi_unit(s.unit)))
+    y = cs.vertcat(*out_exprs) if out_exprs else cs.SX(0, 1)
+
+    indicators, directions, resets, ind = [], [], [], []
+    index = {n: i for i, n in enumerate(d.x_names)}
+    for e in d.events:
+        indicators.append(Variable(f"indicator({e.name})", f"event indicator of {e.element} ({e.name})"))
+        directions.append(int(e.direction))
+        ind.append(e.indicator)
+        after = [d.x[i] for i in range(d.x.numel())]
+        for k, val in e.reset.items():
+            after[index[k]] = val
+        resets.append(cs.vertcat(*after, q))
+    g = cs.vertcat(*ind) if ind else cs.SX(0, 1)
+    rate = (cs.jtimes(g, d.x, d.ode) + cs.jacobian(g, d.t)) if ind else cs.SX(0, 1)
+    clock, phases = _clock_function(model, d.p)
+
+    args = [x_full, d.p, d.t, u]
+    names = ["x", "p", "t", "u"]
+    dense = cs.densify
+    fns = [
+        cs.Function("pbc_ode", args, [dense(ode_full)], names, ["dx"]),
+        cs.Function("pbc_out", args, [dense(y)], names, ["y"]),
+        cs.Function("pbc_ind", args, [dense(cs.vertcat(g, rate))], names, ["z"]),
+        cs.Function("pbc_reset", args, [dense(cs.vertcat(*resets)) if resets else cs.SX(0, 1)], names, ["x_after"]),
+        cs.Function("pbc_x0", [d.p], [dense(cs.vertcat(d.x0, cs.SX.zeros(nq)))], ["p"], ["x0"]),
+        cs.Function("pbc_jac", args, [dense(cs.jacobian(cs.vertcat(ode_full, y), cs.vertcat(x_full, u)))], names,
+                    ["jac"]),
+        cs.Function("pbc_clock", [d.p], [dense(clock)], ["p"], ["clock"]),
+    ]
+    return FmuContent(ident, params, [], states, outs, indicators, directions, phases, fns)
