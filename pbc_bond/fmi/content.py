@@ -14,6 +14,12 @@ Functions (:mod:`pbc_bond.fmi.build`) runs behind the wrapper ``wrapper.c``.
   absolute tolerance is ``rtol * nominal``.
 * **Outputs**: the columns of :meth:`pbc_bond.result.Result.to_csv` (or a selection).
 * **State events** (``ctx.event``): an event indicator each, with its reset.
+* **Relations** of the right-hand side (the ``x <= 0`` and ``x < width`` of a piecewise law:
+  a contact's onset, a diode's knee, choked flow) are event indicators without a reset, as a
+  Modelica tool makes every relation a zero-crossing function: the importer's integrator
+  stops at each breakpoint and restarts past it instead of stepping across the kink.  The
+  relations are evaluated as they are (not frozen between events), so the FMU's equations
+  are exactly the engine's.
 * **Time events**: the clock edges the elements declare (:attr:`pbc_bond.element.Element.time_events`).
 """
 from __future__ import annotations
@@ -54,7 +60,7 @@ class FmuContent:
     states: list[Variable]
     outputs: list[Variable]
     indicators: list[Variable]
-    directions: list[int]
+    directions: list[int]  # of the events with a reset (the first ones of ``indicators``)
     clock_phases: list[int]
     functions: list[cs.Function]
     aliases: dict[str, str] = field(default_factory=dict)
@@ -123,6 +129,27 @@ def parameter_info(model) -> dict[str, tuple[str, str, tuple[float, float]]]:
 
 def _finite(v: float) -> float | None:
     return float(v) if math.isfinite(v) else None
+
+
+def relations(expr: cs.SX, limit: int = 5000) -> list[cs.SX]:
+    """The distinct relations ``a <= b``, ``a < b`` in ``expr``, each as ``a - b`` (a relation
+    ``a > b`` is casadi's ``b < a``); at most ``limit``."""
+    seen, found = set(), []
+    stack = [expr[i] for i in range(expr.numel())]
+    while stack:
+        x = stack.pop()
+        h = x.element_hash()
+        if h in seen or x.is_leaf():
+            continue
+        seen.add(h)
+        if x.op() in (cs.OP_LE, cs.OP_LT):
+            diff = x.dep(0) - x.dep(1)
+            if not any(cs.is_equal(diff, f, 64) for f in found):
+                found.append(diff)
+                if len(found) > limit:
+                    break
+        stack.extend(x.dep(k) for k in range(x.n_dep()))
+    return [cs.SX(f) for f in found]
 
 
 def _clock_function(model, p: cs.SX) -> tuple[cs.SX, list[int]]:
@@ -202,19 +229,24 @@ def build_content(model, values: np.ndarray, outputs: list[SeriesInfo], nominals
         resets.append(cs.vertcat(*after, q))
     g = cs.vertcat(*ind) if ind else cs.SX(0, 1)
     rate = (cs.jtimes(g, d.x, d.ode) + cs.jacobian(g, d.t)) if ind else cs.SX(0, 1)
+    kinks = relations(d.ode)
+    for k, r in enumerate(kinks):
+        indicators.append(Variable(f"indicator(relation {k})", f"breakpoint of a piecewise law: {str(r)[:120]}"))
+    g = cs.vertcat(g, *kinks)
     clock, phases = _clock_function(model, d.p)
 
     args = [x_full, d.p, d.t, u]
     names = ["x", "p", "t", "u"]
     dense = cs.densify
+    seed = cs.SX.sym("seed", x_full.numel() + u.numel())
+    rhs_y = cs.vertcat(ode_full, y)
     fns = [
-        cs.Function("pbc_ode", args, [dense(ode_full)], names, ["dx"]),
-        cs.Function("pbc_out", args, [dense(y)], names, ["y"]),
-        cs.Function("pbc_ind", args, [dense(cs.vertcat(g, rate))], names, ["z"]),
+        cs.Function("pbc_eval", args, [dense(ode_full), dense(y), dense(cs.vertcat(g, rate))], names,
+                    ["dx", "y", "z"]),
         cs.Function("pbc_reset", args, [dense(cs.vertcat(*resets)) if resets else cs.SX(0, 1)], names, ["x_after"]),
         cs.Function("pbc_x0", [d.p], [dense(cs.vertcat(d.x0, cs.SX.zeros(nq)))], ["p"], ["x0"]),
-        cs.Function("pbc_jac", args, [dense(cs.jacobian(cs.vertcat(ode_full, y), cs.vertcat(x_full, u)))], names,
-                    ["jac"]),
+        cs.Function("pbc_jvp", [*args, seed], [dense(cs.jtimes(rhs_y, cs.vertcat(x_full, u), seed))],
+                    [*names, "seed"], ["jv"]),
         cs.Function("pbc_clock", [d.p], [dense(clock)], ["p"], ["clock"]),
     ]
     return FmuContent(ident, params, [], states, outs, indicators, directions, phases, fns)

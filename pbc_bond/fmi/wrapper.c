@@ -4,18 +4,21 @@
  * model_data.h together with the sizes, start values, nominals and event data that
  * pbc_bond.fmi writes for each export:
  *
- *   pbc_ode(x, p, t, u)   -> dx/dt                (states: the DAE's states, then its ledger quadratures)
- *   pbc_out(x, p, t, u)   -> y                    (the outputs: the columns of Result.to_csv)
- *   pbc_ind(x, p, t, u)   -> g, dg/dt             (state-event indicators and their rates)
- *   pbc_reset(x, p, t, u) -> x after event 0, ... (the state after each event's reset)
- *   pbc_x0(p)             -> x(0)                 (initial states as functions of the parameters)
- *   pbc_jac(x, p, t, u)   -> d(dx/dt, y)/d(x, u)  (dense, column-major: directional derivatives)
- *   pbc_clock(p)          -> period, phases       (time events: t = phase + k period)
+ *   pbc_eval(x, p, t, u)      -> dx/dt, y, (g, dg/dt)  (states: the DAE's states, then its ledger
+ *                                                      quadratures; y: the columns of Result.to_csv;
+ *                                                      g: the NZ event indicators, the NE events with
+ *                                                      a reset first, then the relations of dx/dt;
+ *                                                      dg/dt of the NE)
+ *   pbc_reset(x, p, t, u)     -> x after event 0, ...  (the state after each event's reset)
+ *   pbc_x0(p)                 -> x(0)                  (initial states as functions of the parameters)
+ *   pbc_jvp(x, p, t, u, seed) -> J seed                (J = d(dx/dt, y)/d(x, u), exact: forward mode)
+ *   pbc_clock(p)              -> period, phases        (time events: t = phase + k period)
  *
  * Value references: 0 time, then parameters, inputs, states, derivatives, outputs, indicators
  * (VR_P, VR_U, VR_X, VR_DX, VR_Y, VR_Z in model_data.h).
  *
- * A state event fires when its indicator g has crossed zero in its direction and is still
+ * A relation's indicator changes nothing at its event (the integrator restarts past the
+ * breakpoint).  A state event with a reset fires when its indicator g has crossed zero in its direction and is still
  * moving that way (direction -1: g <= 0 and dg/dt < 0), so that a reset that reverses the
  * motion does not fire again at the same instant; a time event changes no value (the clocks
  * are smooth functions of time): it stops the integrator at each switching edge so that it
@@ -58,11 +61,12 @@ typedef struct {
     double x[NX + 1];
     double dx[NX + 1];
     double y[NY + 1];
-    double z[2 * NZ + 1];  /* indicators, then their rates */
-    double after[NZ * NX + 1];  /* the state after each event's reset */
-    double jac[(NX + NY) * (NX + NU) + 1];
+    double z[NZ + NE + 1];  /* indicators, then the rates of the NE with a reset */
+    double after[NE * NX + 1];  /* the state after each event's reset */
+    double seed[NX + NU + 1];
+    double jv[NX + NY + 1];
     int x_set[NX + 1];     /* a state set by the importer before initialization keeps its value */
-    int dirty, jac_dirty;
+    int dirty;
     /* casadi work memory, large enough for every function */
     const double **arg;
     double **res;
@@ -91,8 +95,7 @@ static void logf_(Instance *c, Status s, const char *fmt, ...) {
 #endif
 }
 
-static const casadi_work WORKS[] = {pbc_ode_work, pbc_out_work, pbc_ind_work, pbc_reset_work, pbc_x0_work,
-                                    pbc_jac_work, pbc_clock_work};
+static const casadi_work WORKS[] = {pbc_eval_work, pbc_reset_work, pbc_x0_work, pbc_jvp_work, pbc_clock_work};
 
 static int alloc_work(Instance *c) {
     long long int na = 0, nr = 0, ni = 0, nw = 0;
@@ -105,20 +108,23 @@ static int alloc_work(Instance *c) {
         if (i > ni) ni = i;
         if (w > nw) nw = w;
     }
-    c->arg = (const double **)calloc((size_t)na + 1, sizeof(double *));
-    c->res = (double **)calloc((size_t)nr + 1, sizeof(double *));
+    c->arg = (const double **)calloc((size_t)na + 8, sizeof(double *));  /* eval4 fills 5 */
+    c->res = (double **)calloc((size_t)nr + 8, sizeof(double *));
     c->iw = (long long int *)calloc((size_t)ni + 1, sizeof(long long int));
     c->w = (double *)calloc((size_t)nw + 1, sizeof(double));
     return !(c->arg && c->res && c->iw && c->w);
 }
 
-/* f(x, p, t, u) -> out */
-static int eval4(Instance *c, casadi_fun f, double *out) {
+/* f(x, p, t, u[, extra]) -> out0, out1, out2 */
+static int eval4(Instance *c, casadi_fun f, const double *extra, double *out0, double *out1, double *out2) {
     c->arg[0] = c->x;
     c->arg[1] = c->p;
     c->arg[2] = &c->time;
     c->arg[3] = c->u;
-    c->res[0] = out;
+    c->arg[4] = extra;
+    c->res[0] = out0;
+    c->res[1] = out1;
+    c->res[2] = out2;
     return f(c->arg, c->res, c->iw, c->w, 0);
 }
 
@@ -130,7 +136,7 @@ static int initial_states(Instance *c) {
     if (pbc_x0(c->arg, c->res, c->iw, c->w, 0)) return 1;
     for (i = 0; i < NX; i++)
         if (!c->x_set[i]) c->x[i] = x0[i];
-    c->dirty = c->jac_dirty = 1;
+    c->dirty = 1;
     return 0;
 }
 
@@ -138,7 +144,7 @@ static int update(Instance *c) {
     if (c->mode == INSTANTIATED || c->mode == INITIALIZATION)
         if (initial_states(c)) return 1;
     if (!c->dirty) return 0;
-    if (eval4(c, pbc_ode, c->dx) || eval4(c, pbc_out, c->y) || eval4(c, pbc_ind, c->z)) {
+    if (eval4(c, pbc_eval, NULL, c->dx, c->y, c->z)) {
         logf_(c, ERROR, "the model equations could not be evaluated at t = %g", c->time);
         return 1;
     }
@@ -146,7 +152,7 @@ static int update(Instance *c) {
     return 0;
 }
 
-static void changed(Instance *c) { c->dirty = c->jac_dirty = 1; }
+static void changed(Instance *c) { c->dirty = 1; }
 
 /* The next clock edge strictly after t (INFINITY if the model has no clock). */
 static double next_time_event(Instance *c) {
@@ -175,13 +181,13 @@ static double next_time_event(Instance *c) {
 static int state_events(Instance *c, int *fired) {
     int i, j;
     *fired = 0;
-    if (NZ == 0) return 0;
+    if (NE == 0) return 0;
     if (update(c)) return 1;
-    for (i = 0; i < NZ; i++) {
+    for (i = 0; i < NE; i++) {
         double g = c->z[i], rate = c->z[NZ + i];
         int hit = EVENT_DIRECTION[i] < 0 ? (g <= 0 && rate < 0) : (g >= 0 && rate > 0);
         if (hit) {
-            if (eval4(c, pbc_reset, c->after)) return 1;
+            if (eval4(c, pbc_reset, NULL, c->after, NULL, NULL)) return 1;
             for (j = 0; j < NX; j++) c->x[j] = c->after[i * NX + j];
             changed(c);
             logf_(c, OK, "t = %.17g: event %d", c->time, i);
@@ -281,34 +287,25 @@ static Status set_real(Instance *c, const unsigned int vr[], size_t n, const dou
 static Status directional(Instance *c, const unsigned int unknown[], size_t nu, const unsigned int known[],
                           size_t nk, const double seed[], double out[]) {
     size_t a, b;
-    const int rows = NX + NY;
-    if (update(c)) return ERROR;
-    if (c->jac_dirty) {
-        if (eval4(c, pbc_jac, c->jac)) return ERROR;
-        c->jac_dirty = 0;
+    memset(c->seed, 0, sizeof c->seed);
+    for (b = 0; b < nk; b++) {
+        unsigned int k = known[b];
+        if (k >= VR_X && k < VR_DX) c->seed[k - VR_X] += seed[b];
+        else if (k >= VR_U && k < VR_X) c->seed[NX + (k - VR_U)] += seed[b];
+        else {
+            logf_(c, ERROR, "directional derivative: %u is not a state or an input", k);
+            return ERROR;
+        }
     }
+    if (update(c) || eval4(c, pbc_jvp, c->seed, c->jv, NULL, NULL)) return ERROR;
     for (a = 0; a < nu; a++) {
         unsigned int r = unknown[a];
-        int row;
-        double s = 0;
-        if (r >= VR_DX && r < VR_Y) row = (int)(r - VR_DX);
-        else if (r >= VR_Y && r < VR_Z) row = NX + (int)(r - VR_Y);
+        if (r >= VR_DX && r < VR_Y) out[a] = c->jv[r - VR_DX];
+        else if (r >= VR_Y && r < VR_Z) out[a] = c->jv[NX + (r - VR_Y)];
         else {
             logf_(c, ERROR, "directional derivative: %u is not a derivative or an output", r);
             return ERROR;
         }
-        for (b = 0; b < nk; b++) {
-            unsigned int k = known[b];
-            int col;
-            if (k >= VR_X && k < VR_DX) col = (int)(k - VR_X);
-            else if (k >= VR_U && k < VR_X) col = NX + (int)(k - VR_U);
-            else {
-                logf_(c, ERROR, "directional derivative: %u is not a state or an input", k);
-                return ERROR;
-            }
-            s += c->jac[col * rows + row] * seed[b];
-        }
-        out[a] = s;
     }
     return OK;
 }
