@@ -122,9 +122,14 @@ REGISTRY.register(ModelEntry(
                     objective="E_reclaimed_J", derive_uses=("p_tank0", "p_supply"),
                     design_bounds={"L2": (0.0533, 0.1422),  # Table 3-3's range
                                    "A_cv_max": (0.5e-6, 11.82e-6)}),  # up to the seat's cross-section
-    # FMPy's CVode (BDF up to order 5, which the check-valve seat's stiff mode defeats now and then at
-    # rtol 1e-9) runs the event to its end at 1e-10 with 2 us output intervals (the ball's contacts)
-    export=ExportHints(tolerance=1e-10, intervals=200_000)))
+    # the check-valve disk resting on its seat or limiter has a stiff, lightly damped mode outside BDF5's
+    # stability wedge (the model caps the engine's BDF order at 4); FMPy's CVode (order 5, finite-difference
+    # Jacobian) then needs more than 500 steps in some of its 1 ms default output intervals near 35-45 ms
+    export=ExportHints(tolerance=1e-8, intervals=800, importer_note=(
+        "FMPy's simulate_fmu defaults cannot run it: its CVode (BDF order 5; at most 500 steps per output "
+        "interval, 1 ms for 0.4 s) is stability-limited by the check-valve disk resting on its seat or limiter "
+        "(a stiff, lightly damped mode outside BDF5's stability wedge; pbc-bond caps its BDF order at 4). "
+        "Run it with output_interval=5e-4 (the default experiment's stepSize)"))))
 
 
 # ---------------------------------------------------------------------------------- lossless
@@ -217,9 +222,9 @@ _CIRCUIT_QUANTITIES = (Quantity("C_load.v", "output voltage", "V"), Quantity("L.
 REGISTRY.register(ModelEntry(
     "boost", "Chapter II electrical boost converter (Fig 2-1..2-5), parameter sets thesis|steady",
     _boost_parameters, _boost_build, _boost_run, quantities=_CIRCUIT_QUANTITIES,
-    # tighter than boost_converter.run's 1e-7: FMPy's CVode (finite-difference Jacobian) at 1e-7 ends 0.4 % off
-    # in the diode current; at 1e-9 every column but the near-zero switch-node capacitor current agrees to 1e-3
-    export=ExportHints(tolerance=1e-9, intervals=48_000),
+    # tighter than boost_converter.run's 1e-7: the switch node rings (L, C_sw) through each off-phase, and the
+    # final values of its ringing currents agree with `run` to 1e-3 of their range at 1e-9
+    export=ExportHints(tolerance=1e-9),
     derived={"v_out_peak_V": "peak output voltage (V)", "i_L_peak_A": "peak inductor current (A)",
              "v_out_mean_last20pct_V": "mean output voltage over the last 20 % (V)",
              "ideal_ratio_V": "ideal V_in/(1-D) (V)", "ledger_relative_closure": "energy ledger closure (1)"}))

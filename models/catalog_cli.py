@@ -54,14 +54,16 @@ def register_cli(sub) -> None:
     dr.add_argument("--params", type=non_negative_int, default=2, help="parameter values shown per element")
     dr.set_defaults(func=draw_main)
 
-    ex = sub.add_parser("export", help="export a model as an FMI 3.0 Model-Exchange FMU: pbc-bond export MODEL --fmu F.fmu")
+    ex = sub.add_parser("export", help="export a model as an FMI Model-Exchange FMU: pbc-bond export MODEL --fmu F.fmu "
+                                       "[--fmi 2|3]")
     _model_argument(ex)
     add_model_params(ex)
     output_option(ex, "--fmu", (".fmu",), "the FMU file to write", required=True)
+    ex.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version: 2 (2.0) or 3 (3.0)")
     ex.add_argument("--tolerance", type=positive_float, default=None,
-                    help="relative tolerance of the FMU's default experiment (default: the one the model runs with)")
+                    help="relative tolerance of the FMU's default experiment (default: the model's export hint)")
     ex.add_argument("--output-interval", type=positive_float, default=None, metavar="S",
-                    help="the default experiment's output interval (default: the model's hint, e.g. t_end/40000)")
+                    help="the default experiment's output interval, stepSize (default: the model's hint, t_end/1000)")
     ex.set_defaults(func=export_main)
 
     an = sub.add_parser("analogue", help="emit a model's analogue graph in another domain (and its netlist)")
@@ -225,21 +227,24 @@ def draw_main(args) -> int:
 
 def export_main(args) -> int:
     import fmpy
-    from pbc_bond.fmu import export_fmu
+    from pbc_bond.fmi import export_fmu
     entry = catalog().get(args.model)
     values = model_values(entry, args)
     graph = entry.build(values)
     t_end = float(values["t_end"])
     tolerance = args.tolerance or entry.export.tolerance
     interval = args.output_interval or t_end / entry.export.intervals
-    path = export_fmu(graph, args.fmu, t_end=t_end, tolerance=tolerance, name=entry.name, output_interval=interval)
+    note = entry.export.importer_note
+    path = export_fmu(graph, args.fmu, t_end=t_end, tolerance=tolerance, name=entry.name, output_interval=interval,
+                      fmi_version=args.fmi, note=note)
     md = fmpy.read_model_description(str(path))
     n_par = sum(v.causality == "parameter" for v in md.modelVariables)
     n_out = sum(v.causality == "output" for v in md.modelVariables)
-    step = md.defaultExperiment.stepSize
-    print(f"{path}: FMI {md.fmiVersion} Model Exchange, {len(md.derivatives)} "
-          f"states, {n_par} tunable parameters, {n_out} outputs (the CSV columns of `pbc-bond run {entry.name} "
-          f"--csv`), default experiment 0..{t_end:g} s")
-    print(f"run it: fmpy.simulate_fmu({str(path)!r}, output_interval={float(step):.3g})  (FMPy's CVode takes at most "
-          f"500 steps per output interval; rtol {md.defaultExperiment.tolerance})")
+    if note:
+        print(f"{path}: {note}")
+    print(f"{path}: FMI {md.fmiVersion} Model Exchange, {len(md.derivatives)} states, {n_par} tunable parameters, "
+          f"{n_out} outputs (the CSV columns of `pbc-bond run {entry.name} --csv`), {md.numberOfEventIndicators} "
+          f"event indicators, default experiment 0..{t_end:g} s at rtol {md.defaultExperiment.tolerance}")
+    if not note:
+        print(f"run it: fmpy.simulate_fmu({str(path)!r})  (the default experiment is what it needs)")
     return 0

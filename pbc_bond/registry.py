@@ -175,15 +175,20 @@ class ExportHints:
     Attributes
     ----------
     tolerance : float
-        Relative tolerance (the one the model's runner integrates with, so that an importer
-        reproduces ``pbc-bond run MODEL --csv``).
+        Relative tolerance of the default experiment: what the importer's integrator needs (a
+        BDF of order up to 5 with a finite-difference Jacobian, FMPy's CVode) to reproduce
+        ``pbc-bond run MODEL --csv``.
     intervals : int
-        Output intervals over ``t_end``: FMPy's CVode takes at most 500 steps per interval, so a
-        model with locally stiff phases (contacts, switching edges) needs many.
+        Output intervals over ``t_end``: the default experiment's ``stepSize`` is
+        ``t_end / intervals``.
+    importer_note : str
+        Why an importer's defaults cannot run the FMU and the setting that does, if so;
+        ``export`` prints it and the FMU's description carries it ("" when the defaults run it).
     """
 
     tolerance: float = 1e-8
-    intervals: int = 40_000
+    intervals: int = 1000
+    importer_note: str = ""
 
 
 @dataclass

@@ -95,7 +95,8 @@ def _identifier(name: str) -> str:
 
 def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
                outputs: Sequence[str] | None = None, t_end: float = 1.0, tolerance: float = 1e-8,
-               name: str | None = None, output_interval: float | None = None, fmi_version: int = 2) -> Path:
+               name: str | None = None, output_interval: float | None = None, fmi_version: int = 2,
+               note: str = "") -> Path:
     """Write an FMI Model-Exchange FMU of a bond graph; returns its path.
 
     Parameters
@@ -118,6 +119,8 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
         The default experiment's ``stepSize`` (s); default ``t_end / 1000``.
     fmi_version : int
         2 (FMI 2.0, what every importer takes) or 3 (FMI 3.0).
+    note : str
+        A sentence for the FMU's description (what an importer needs to run it).
 
     Notes
     -----
@@ -150,7 +153,7 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
     prov = provenance(model.graph.name, {"t_end": t_end, "tolerance": tolerance, "output_interval": step,
                                          "fmi": f"{fmi_version}.0 model exchange"},
                       dict(zip(model.dae.p_names, values)))
-    text = f"pbc-bond model '{prov['model']}'; provenance: {PROVENANCE_FILE}"
+    text = f"pbc-bond model '{prov['model']}'; provenance: {PROVENANCE_FILE}" + (f". {note}" if note else "")
     experiment = Experiment(float(t_end), float(tolerance), step)
     data = build_fmu(content, fmi_version,
                      lambda token: model_description(content, fmi_version, token, experiment, prov, text), prov)
