@@ -1,0 +1,101 @@
+"""Catalogued models exported with `pbc-bond export MODEL --fmu F [--fmi 2|3]` run in FMPy with
+its defaults (``fmpy.simulate_fmu(F)``, nothing else) and end where `pbc-bond run MODEL --csv`
+ends: the final value of every output the two share within 1e-3 of that signal's range.
+
+Series that are round-off zeros (below 1e-9 of the largest series of the same unit: a
+junction's power in, 1e-15 W against kilowatts) are left out: neither their final value nor
+their range means anything.  The switching converters take about a minute each (export, FMPy,
+`run`); the default run keeps the lossless PBC in both versions and the prototype, and
+``PBC_BOND_FMU_ALL=1`` runs the whole matrix (timings: docs/benchmarks.md).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import os
+
+import numpy as np
+import pytest
+
+fmpy = pytest.importorskip("fmpy")
+from fmpy.validation import validate_fmu  # noqa: E402
+
+from pbc_bond.cli import main  # noqa: E402
+
+ALL = bool(os.environ.get("PBC_BOND_FMU_ALL"))
+DEFAULT_RUN = {("pbc_lossless", 2), ("pbc_lossless", 3)}
+
+
+def _csv(path):
+    rows = [r for r in csv.reader(open(path)) if r and not r[0].startswith("#")]
+    head = [h.rsplit(" [", 1) for h in rows[0]]
+    return [h[0] for h in head], [h[1].rstrip("]") if len(h) > 1 else "" for h in head], np.array(rows[1:], float)
+
+
+def _disagreements(fmu_result, csv_path) -> tuple[int, list]:
+    names, units, data = _csv(csv_path)
+    peak: dict[str, float] = {}
+    for k, u in enumerate(units[1:], start=1):
+        peak[u] = max(peak.get(u, 0.0), float(np.max(np.abs(data[:, k]))))
+    shared, bad = 0, []
+    for k, n in enumerate(names[1:], start=1):
+        if n not in fmu_result.dtype.names:
+            continue
+        col = data[:, k]
+        if float(np.max(np.abs(col))) <= 1e-9 * peak[units[k]]:
+            continue  # a round-off zero
+        shared += 1
+        dev = abs(fmu_result[n][-1] - col[-1]) / max(np.ptp(col), 1e-300)
+        if dev > 1e-3:
+            bad.append((n, float(fmu_result[n][-1]), float(col[-1]), dev))
+    return shared, bad
+
+
+@pytest.mark.parametrize("model,version", [(m, v) for m in ("pbc_lossless", "buck_boost", "boost") for v in (2, 3)])
+def test_fmu_runs_with_fmpy_defaults_and_ends_where_run_csv_ends(tmp_path, capsys, model, version):
+    if (model, version) not in DEFAULT_RUN and not ALL:
+        pytest.skip("about a minute: PBC_BOND_FMU_ALL=1 runs it")
+    fmu, table = tmp_path / f"{model}.fmu", tmp_path / f"{model}.csv"
+    assert main(["export", model, "--fmu", str(fmu), "--fmi", str(version)]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert f"FMI {version}.0 Model Exchange" in first and "cannot" not in first
+    assert validate_fmu(str(fmu)) == []
+    res = fmpy.simulate_fmu(str(fmu))
+    assert main(["run", model, "--csv", str(table)]) == 0
+    shared, bad = _disagreements(res, table)
+    assert shared >= 50 and bad == [], bad[:5]
+
+
+def test_tunable_parameters_carry_the_names_and_units_of_params(tmp_path, capsys):
+    """Every numeric parameter of `pbc-bond params pbc_lossless --json` but the simulated time
+    (the default experiment's stop time) is a tunable FMU parameter with the same unit."""
+    fmu = tmp_path / "lossless.fmu"
+    assert main(["params", "pbc_lossless", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)["parameters"]
+    assert main(["export", "pbc_lossless", "--fmu", str(fmu)]) == 0
+    md = fmpy.read_model_description(str(fmu))
+    tunable = {v.name: v for v in md.modelVariables if v.causality == "parameter" and v.variability == "tunable"}
+    numeric = [r for r in rows if "unit" in r and r["name"] != "t_end"]
+    assert len(numeric) >= 6
+    for r in numeric:
+        assert r["name"] in tunable, r["name"]
+        assert (tunable[r["name"]].unit or "1") == r["unit"], (r["name"], tunable[r["name"]].unit, r["unit"])
+    assert float(md.defaultExperiment.stopTime) == next(r["value"] for r in rows if r["name"] == "t_end")
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_prototype_export_says_fmpy_defaults_cannot_and_its_hint_runs_it(tmp_path, capsys, version):
+    """The prototype's check-valve seat mode defeats FMPy's BDF5 within 500 steps per 1 ms output
+    interval; `export` says so first, and the interval it names runs and agrees with `run`."""
+    if version == 3 and not ALL:
+        pytest.skip("PBC_BOND_FMU_ALL=1 runs it")
+    fmu, table = tmp_path / "proto.fmu", tmp_path / "proto.csv"
+    assert main(["export", "pbc_prototype", "--fmu", str(fmu), "--fmi", str(version)]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert "cannot run it" in first and "output_interval=5e-4" in first
+    with pytest.raises(Exception, match="mxstep|error test"):
+        fmpy.simulate_fmu(str(fmu))  # the note is still true
+    res = fmpy.simulate_fmu(str(fmu), output_interval=5e-4)
+    assert main(["run", "pbc_prototype", "--csv", str(table)]) == 0
+    shared, bad = _disagreements(res, table)
+    assert shared >= 150 and bad == [], bad[:5]
