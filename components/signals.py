@@ -9,6 +9,8 @@ The element the signal drives hands both on (:attr:`pbc_bond.element.Element.max
 """
 from __future__ import annotations
 
+from typing import Mapping
+
 import casadi as cs
 
 from pbc_bond.element import Element, Modulus, Parameter, Role, TimeEvents
@@ -16,7 +18,8 @@ from pbc_bond.errors import ParameterError
 from pbc_bond.smooth import smooth_step
 
 
-def pwm(period: float, duty: float, edge: float, delay: float = 0.0) -> Modulus:
+def pwm(period: float, duty: float, edge: float, delay: float = 0.0,
+        symbols: Mapping[str, cs.SX] | None = None) -> Modulus:
     """A clock ``s(t)`` in [0, 1]: on for ``duty * period`` from ``delay`` on, every period.
 
     Parameters
@@ -28,6 +31,11 @@ def pwm(period: float, duty: float, edge: float, delay: float = 0.0) -> Modulus:
         jump at the period boundary (mid-off, where ``s ~ exp(-off/edge)``) is negligible.
     delay : float
         Start of the first on-interval (s).
+    symbols : mapping, optional
+        Graph-level parameters (:meth:`pbc_bond.graph.BondGraph.param`) of these values, by
+        name (``"period"``, ``"duty"``, ``"edge"``, ``"delay"``): the law and the time events
+        use them, so that the clock can be tuned without rebuilding the graph (an FMU's
+        parameters); the checks and ``max_step`` use the numbers given.
 
     Returns
     -------
@@ -42,19 +50,35 @@ def pwm(period: float, duty: float, edge: float, delay: float = 0.0) -> Modulus:
     if not 0.0 < edge < 0.1 * min(duty, 1 - duty) * period:
         raise ValueError(f"pwm edge {edge} s must be positive and well below the on/off times")
 
+    given = {"period": period, "duty": duty, "edge": edge, "delay": delay}
+    unknown = set(symbols or {}) - set(given)
+    if unknown:
+        raise ValueError(f"pwm symbols: no clock parameter {sorted(unknown)}; they are {sorted(given)}")
+    T, D, E, t0 = ({**given, **(symbols or {})}[k] for k in ("period", "duty", "edge", "delay"))
+
     def s(v):
-        x = (v("t") - delay) / period - duty / 2 + 0.5  # centre of on-interval at phase 0.5
-        u = x - cs.floor(x) - 0.5                         # distance (periods) from the centre
-        half = duty / 2
+        x = (v("t") - t0) / T - D / 2 + 0.5  # centre of on-interval at phase 0.5
+        u = x - cs.floor(x) - 0.5            # distance (periods) from the centre
+        half = D / 2
         dist = cs.sqrt(u**2 + (1e-3 * half) ** 2)
-        return smooth_step((half - dist) * period, edge)
+        return smooth_step((half - dist) * T, E)
 
     # a step longer than the on- or off-time could jump over a whole pulse unnoticed
     s.max_step = min(duty, 1 - duty) * period / 4
     # each edge's tanh ramp begins EDGE_LEAD widths before its switching instant
-    lead = EDGE_LEAD * edge
-    s.time_events = (TimeEvents(period, (delay - lead, delay + duty * period - lead)),)
+    lead = EDGE_LEAD * E
+    s.time_events = (TimeEvents(T, (t0 - lead, t0 + D * T - lead)),)
     return s
+
+
+def clock_parameters(graph, period: float, duty: float, edge: float) -> dict[str, cs.SX]:
+    """Declare a clock's ``period``, ``duty`` and ``edge`` as graph-level parameters of
+    ``graph`` (units s, 1, s) and return their symbols, for :func:`pwm`'s ``symbols``: the
+    clock is then tuned like any parameter (``simulate(params=...)``, an FMU's parameters)."""
+    from pbc_bond.element import POSITIVE, Bounds
+    return {"period": graph.param("period", period, "s", POSITIVE, "PWM period"),
+            "duty": graph.param("duty", duty, "1", Bounds(0.0, 1.0, open=(True, True)), "PWM duty cycle"),
+            "edge": graph.param("edge", edge, "s", POSITIVE, "switch edge time")}
 
 
 #: how many edge widths before a switching instant its time event lies: the tanh ramp is then

@@ -18,6 +18,7 @@ import numpy as np
 from pbc_bond import Result, simulate
 from pbc_bond.components.electrical import (Capacitor, Circuit, Diode, Inductor, Resistor, Switch,
                                             VoltageSource, pwm)
+from pbc_bond.components.signals import clock_parameters
 from pbc_bond.params import ParamEntry, load_parameter_sets
 
 PARAMETER_FILE = Path(__file__).with_name("parameters") / "boost_converter.toml"
@@ -41,7 +42,8 @@ def build(set_name: str = "thesis", **overrides: float) -> Circuit:
     c = Circuit(f"boost_{set_name}")
     c.add(VoltageSource("V_in", v["V_in"]), "in", "0")
     c.add(Inductor("L", v["L"]), "in", "sw")
-    c.add(Switch("SW", pwm(v["period"], v["duty"], v["edge"]), r_on=v["r_on"], r_off=v["r_off"]), "sw", "0")
+    clock = pwm(v["period"], v["duty"], v["edge"], symbols=clock_parameters(c, v["period"], v["duty"], v["edge"]))
+    c.add(Switch("SW", clock, r_on=v["r_on"], r_off=v["r_off"]), "sw", "0")
     c.add(Capacitor("C_sw", v["C_sw"]), "sw", "0")
     c.add(Diode("D", g_on=v["g_on"], g_off=v["g_off"], v_f=v["v_f"], width=v["width"]), "sw", "out")
     c.add(Capacitor("C_load", v["C_load"]), "out", "0")

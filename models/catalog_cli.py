@@ -228,6 +228,7 @@ def draw_main(args) -> int:
 def export_main(args) -> int:
     import fmpy
     from pbc_bond.fmi import export_fmu
+    from pbc_bond.fmi.aliases import registry_aliases
     entry = catalog().get(args.model)
     values = model_values(entry, args)
     graph = entry.build(values)
@@ -235,8 +236,9 @@ def export_main(args) -> int:
     tolerance = args.tolerance or entry.export.tolerance
     interval = args.output_interval or t_end / entry.export.intervals
     note = entry.export.importer_note
+    known = registry_aliases(entry, values, graph)
     path = export_fmu(graph, args.fmu, t_end=t_end, tolerance=tolerance, name=entry.name, output_interval=interval,
-                      fmi_version=args.fmi, note=note)
+                      fmi_version=args.fmi, note=note, aliases=known.aliases)
     md = fmpy.read_model_description(str(path))
     n_par = sum(v.causality == "parameter" for v in md.modelVariables)
     n_out = sum(v.causality == "output" for v in md.modelVariables)
@@ -245,6 +247,9 @@ def export_main(args) -> int:
     print(f"{path}: FMI {md.fmiVersion} Model Exchange, {len(md.derivatives)} states, {n_par} tunable parameters, "
           f"{n_out} outputs (the CSV columns of `pbc-bond run {entry.name} --csv`), {md.numberOfEventIndicators} "
           f"event indicators, default experiment 0..{t_end:g} s at rtol {md.defaultExperiment.tolerance}")
+    print(f"tunable as `pbc-bond params {entry.name}` names them: {', '.join(a.name for a in known.aliases)}")
+    for name, why in known.fixed.items():
+        print(f"fixed at its exported value: {name} ({why})")
     if not note:
         print(f"run it: fmpy.simulate_fmu({str(path)!r})  (the default experiment is what it needs)")
     return 0

@@ -7,6 +7,7 @@ import numpy as np
 from pbc_bond import simulate
 from pbc_bond.components.electrical import (Capacitor, Circuit, Diode, Inductor, Resistor, Switch,
                                             VoltageSource, pwm)
+from pbc_bond.components.signals import clock_parameters
 
 DEFAULTS = {"V_in": 12.0, "L": 100e-6, "C": 100e-6, "C1": 10e-6, "R": 10.0, "period": 20e-6, "duty": 0.5,
             "r_on": 10e-3, "r_off": 1e6, "g_on": 1e3, "g_off": 1e-6, "edge": 20e-9, "C_sw": 10e-9,
@@ -21,8 +22,9 @@ def _circuit(name: str, v: dict) -> Circuit:
     return c
 
 
-def _switch(v: dict) -> Switch:
-    return Switch("SW", pwm(v["period"], v["duty"], v["edge"]), r_on=v["r_on"], r_off=v["r_off"])
+def _switch(c: Circuit, v: dict) -> Switch:
+    clock = pwm(v["period"], v["duty"], v["edge"], symbols=clock_parameters(c, v["period"], v["duty"], v["edge"]))
+    return Switch("SW", clock, r_on=v["r_on"], r_off=v["r_off"])
 
 
 def _diode(v: dict) -> Diode:
@@ -40,7 +42,7 @@ def buck_boost(**overrides) -> Circuit:
     """Switch in -> sw, inductor sw -> 0, diode out -> sw (inverting), C || R at out."""
     v = {**DEFAULTS, **overrides}
     c = _circuit("buck_boost", v)
-    c.add(_switch(v), "in", "sw")
+    c.add(_switch(c, v), "in", "sw")
     c.add(Inductor("L", v["L"]), "sw", "0")
     c.add(Capacitor("C_sw", v["C_sw"]), "sw", "0")
     c.add(_diode(v), "out", "sw")
@@ -52,7 +54,7 @@ def cuk(**overrides) -> Circuit:
     v = {**DEFAULTS, **overrides}
     c = _circuit("cuk", v)
     c.add(Inductor("L1", v["L"]), "in", "a")
-    c.add(_switch(v), "a", "0")
+    c.add(_switch(c, v), "a", "0")
     c.add(Capacitor("C_sw", v["C_sw"]), "a", "0")
     c.add(Capacitor("C1", v["C1"]), "a", "b")
     c.add(_diode(v), "b", "0")

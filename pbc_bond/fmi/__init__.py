@@ -96,7 +96,7 @@ def _identifier(name: str) -> str:
 def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
                outputs: Sequence[str] | None = None, t_end: float = 1.0, tolerance: float = 1e-8,
                name: str | None = None, output_interval: float | None = None, fmi_version: int = 2,
-               note: str = "") -> Path:
+               note: str = "", aliases: Sequence = ()) -> Path:
     """Write an FMI Model-Exchange FMU of a bond graph; returns its path.
 
     Parameters
@@ -121,6 +121,9 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
         2 (FMI 2.0, what every importer takes) or 3 (FMI 3.0).
     note : str
         A sentence for the FMU's description (what an importer needs to run it).
+    aliases : sequence of Alias
+        Model parameters that replace the graph parameters they set
+        (:func:`pbc_bond.fmi.aliases.registry_aliases`: ``V_in`` for ``V_in.e``).
 
     Notes
     -----
@@ -148,7 +151,7 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
     chosen = select_outputs(model, outputs)
     nominals = pilot_run(model, values, t_end, tolerance)
     ident = _identifier(name or model.graph.name)
-    content = build_content(model, values, chosen, nominals, ident)
+    content = build_content(model, values, chosen, nominals, ident, aliases)
     step = float(output_interval) if output_interval is not None else t_end / 1000
     prov = provenance(model.graph.name, {"t_end": t_end, "tolerance": tolerance, "output_interval": step,
                                          "fmi": f"{fmi_version}.0 model exchange"},

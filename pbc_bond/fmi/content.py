@@ -167,9 +167,21 @@ def _clock_function(model, p: cs.SX) -> tuple[cs.SX, list[int]]:
     return expr, phases
 
 
+def _of_fmu_parameters(f: cs.Function, p_of_P: cs.SX, P: cs.SX, fmu_args: list, seed: cs.SX) -> cs.Function:
+    """``f`` with its graph-parameter argument ``p`` replaced by the FMU's parameters ``P``."""
+    names = f.name_in()
+    ins = [P if n == "p" else {"x": fmu_args[0], "t": fmu_args[2], "u": fmu_args[3], "seed": seed}[n] for n in names]
+    call = [p_of_P if n == "p" else a for n, a in zip(names, ins)]
+    return cs.Function(f.name(), ins, f.call(call), names, f.name_out())
+
+
 def build_content(model, values: np.ndarray, outputs: list[SeriesInfo], nominals: dict[str, float],
-                  ident: str) -> FmuContent:
-    """The FMU's variables and equations (see the module docstring)."""
+                  ident: str, aliases: Sequence = ()) -> FmuContent:
+    """The FMU's variables and equations (see the module docstring).
+
+    ``aliases`` (:class:`pbc_bond.fmi.aliases.Alias`): model parameters that replace the graph
+    parameters they set; the FMU's parameters are these, then the graph's others.
+    """
     d = model.dae
     info = parameter_info(model)
     nq = d.quad.numel()
@@ -178,10 +190,23 @@ def build_content(model, values: np.ndarray, outputs: list[SeriesInfo], nominals
     x_full = cs.vertcat(d.x, q)
     ode_full = cs.vertcat(d.ode, d.quad)
 
+    index = {n: k for k, n in enumerate(d.p_names)}
+    aliases = [a for a in aliases if all(t in index for t in a.targets)]
+    driven = {t: k for k, a in enumerate(aliases) for t in a.targets}
     params = []
-    for n, v in zip(d.p_names, values):
+    for a in aliases:
+        lo, hi = a.bounds
+        params.append(Variable(a.name, a.doc or f"parameter {a.name}", fmi_unit(a.unit),
+                               float(values[index[a.targets[0]]]), _finite(lo), _finite(hi)))
+    own = [k for k, n in enumerate(d.p_names) if n not in driven]
+    for k in own:
+        n, v = d.p_names[k], values[k]
         unit, doc, (lo, hi) = info.get(n, ("1", "", (-math.inf, math.inf)))
         params.append(Variable(n, doc or f"parameter {n}", fmi_unit(unit), float(v), _finite(lo), _finite(hi)))
+    P = cs.SX.sym("P", len(params))
+    slot = {k: len(aliases) + j for j, k in enumerate(own)}
+    p_of_P = cs.vertcat(*[P[driven[n]] if n in driven else P[slot[k]] for k, n in enumerate(d.p_names)]) \
+        if d.p_names else cs.SX(0, 1)
 
     cat = series_catalog(model.graph, series_names(d))
     x0f = cs.Function("x0", [d.p], [d.x0, d.x_nominal])
@@ -237,6 +262,7 @@ def build_content(model, values: np.ndarray, outputs: list[SeriesInfo], nominals
 
     args = [x_full, d.p, d.t, u]
     names = ["x", "p", "t", "u"]
+    fmu_args = [x_full, P, d.t, u]
     dense = cs.densify
     seed = cs.SX.sym("seed", x_full.numel() + u.numel())
     rhs_y = cs.vertcat(ode_full, y)
@@ -249,4 +275,7 @@ def build_content(model, values: np.ndarray, outputs: list[SeriesInfo], nominals
                     [*names, "seed"], ["jv"]),
         cs.Function("pbc_clock", [d.p], [dense(clock)], ["p"], ["clock"]),
     ]
-    return FmuContent(ident, params, [], states, outs, indicators, directions, phases, fns)
+    # the same functions of the FMU's parameters (the model's aliases, then the graph's others)
+    fns = [_of_fmu_parameters(f, p_of_P, P, fmu_args, seed) for f in fns]
+    return FmuContent(ident, params, [], states, outs, indicators, directions, phases, fns,
+                      {t: a.name for a in aliases for t in a.targets})

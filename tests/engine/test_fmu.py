@@ -261,3 +261,36 @@ def test_upward_event_fires_once_per_crossing(tmp_path, version):
 def test_two_sided_event_is_refused_naming_the_element(tmp_path):
     with pytest.raises(FMUExportError, match=r"event 'saw.reset' of element 'saw'.*either crossing"):
         export_fmu(_sawtooth_circuit(0), tmp_path / "saw.fmu")
+
+
+def _pwm_rc():
+    """An RC charged through a PWM switch whose clock is graph parameters (tunable)."""
+    from pbc_bond.components.electrical import Switch
+    from pbc_bond.components.signals import clock_parameters, pwm
+    c = Circuit("pwm_rc")
+    clock = pwm(1e-3, 0.3, 1e-6, symbols=clock_parameters(c, 1e-3, 0.3, 1e-6))
+    c.place(VoltageSource("V1", 10.0), "in", "0")
+    c.place(Switch("SW", clock, r_on=1.0, r_off=1e6), "in", "out")
+    c.place(Capacitor("C1", 1e-5), "out", "0")
+    c.place(Resistor("R1", 100.0), "out", "0")
+    return c
+
+
+@VERSIONS
+def test_pwm_edges_are_time_events_and_the_clock_is_tunable(tmp_path, version):
+    """The FMU stops at each edge's start (EDGE_LEAD widths before it) and a tuned duty moves it
+    as simulate moves; FMPy's defaults run it."""
+    from pbc_bond.components.signals import EDGE_LEAD
+    out = export_fmu(_pwm_rc(), tmp_path / "pwm.fmu", t_end=5e-3, tolerance=1e-9, fmi_version=version)
+    assert validate_fmu(str(out)) == []
+    res = fmpy.simulate_fmu(str(out), output=["C1.v"], record_events=True)
+    times = res["time"]
+    lead = EDGE_LEAD * 1e-6
+    for edge in (1e-3 - lead, 1.3e-3 - lead, 2e-3 - lead):  # rising at k*T, falling at k*T + 0.3 T
+        assert np.min(np.abs(times - edge)) < 1e-12, edge
+    m = Model(_pwm_rc())
+    for duty in (0.3, 0.6):
+        tuned = fmpy.simulate_fmu(str(out), output=["C1.v"], start_values={"duty": duty})
+        r = simulate(m, 5e-3, n_out=11, params={"duty": duty}, rtol=1e-9, atol=1e-9)
+        assert tuned["C1.v"][-1] == pytest.approx(r["C1.v"][-1], rel=1e-4), duty
+    assert r["C1.v"][-1] > 1.2 * simulate(m, 5e-3, n_out=11, rtol=1e-9, atol=1e-9)["C1.v"][-1]  # duty mattered

@@ -66,16 +66,22 @@ def test_fmu_runs_with_fmpy_defaults_and_ends_where_run_csv_ends(tmp_path, capsy
     assert shared >= 50 and bad == [], bad[:5]
 
 
-def test_tunable_parameters_carry_the_names_and_units_of_params(tmp_path, capsys):
-    """Every numeric parameter of `pbc-bond params pbc_lossless --json` but the simulated time
-    (the default experiment's stop time) is a tunable FMU parameter with the same unit."""
-    fmu = tmp_path / "lossless.fmu"
-    assert main(["params", "pbc_lossless", "--json"]) == 0
+@pytest.mark.parametrize("model", ["pbc_lossless", "boost", "pbc_prototype"])
+def test_tunable_parameters_carry_the_names_and_units_of_params(tmp_path, capsys, model):
+    """Every numeric parameter of `pbc-bond params MODEL --json` but the simulated time (the
+    default experiment's stop time) and those the structure does not use (the prototype's
+    exhaust piston, of its option exhaust=piston) is a tunable FMU parameter with the same unit."""
+    fmu = tmp_path / f"{model}.fmu"
+    assert main(["params", model, "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)["parameters"]
-    assert main(["export", "pbc_lossless", "--fmu", str(fmu)]) == 0
+    assert main(["export", model, "--fmu", str(fmu)]) == 0
+    printed = capsys.readouterr().out
+    unused = {"m_piston", "b_piston"} if model == "pbc_prototype" else set()
+    for name in unused | {"t_end"}:
+        assert f"fixed at its exported value: {name} (" in printed
     md = fmpy.read_model_description(str(fmu))
     tunable = {v.name: v for v in md.modelVariables if v.causality == "parameter" and v.variability == "tunable"}
-    numeric = [r for r in rows if "unit" in r and r["name"] != "t_end"]
+    numeric = [r for r in rows if "unit" in r and r["name"] != "t_end" and r["name"] not in unused]
     assert len(numeric) >= 6
     for r in numeric:
         assert r["name"] in tunable, r["name"]
