@@ -67,6 +67,7 @@ typedef struct {
     double jv[NX + NY + 1];
     int x_set[NX + 1];     /* a state set by the importer before initialization keeps its value */
     int dirty;
+    int resets;            /* resets applied in this event mode (a bound against Zeno loops) */
     /* casadi work memory, large enough for every function */
     const double **arg;
     double **res;
@@ -187,6 +188,10 @@ static int state_events(Instance *c, int *fired) {
         double g = c->z[i], rate = c->z[NZ + i];
         int hit = EVENT_DIRECTION[i] < 0 ? (g <= 0 && rate < 0) : (g >= 0 && rate > 0);
         if (hit) {
+            if (++c->resets > 1000) {
+                logf_(c, ERROR, "t = %g: event %d fired 1000 times at one instant (Zeno behaviour?)", c->time, i);
+                return 1;
+            }
             if (eval4(c, pbc_reset, NULL, c->after, NULL, NULL)) return 1;
             for (j = 0; j < NX; j++) c->x[j] = c->after[i * NX + j];
             changed(c);
@@ -420,6 +425,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component instance, const fmi2ValueR
 
 fmi2Status fmi2EnterEventMode(fmi2Component instance) {
     INST->mode = EVENT;
+    INST->resets = 0;
     return fmi2OK;
 }
 
@@ -558,6 +564,7 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) { return exit_initi
 
 fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
     INST->mode = EVENT;
+    INST->resets = 0;
     return fmi3OK;
 }
 
