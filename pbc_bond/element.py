@@ -14,8 +14,9 @@ the ones it needs.
   called once for many identical elements);
 * its role in the energy ledger (:class:`Role`) and its structural family (:class:`Family`:
   junction, transformer, gyrator or other), both typed;
-* the simulation's maximum step it imposes (:attr:`Element.max_step_hint`, a clock) and the
-  highest BDF order its stiff modes allow (:attr:`Element.max_order_hint`);
+* the simulation's maximum step it imposes (:attr:`Element.max_step_hint`, a clock), the
+  instants its law changes fast (:attr:`Element.time_events`, a clock's edges: FMU time
+  events) and the highest BDF order its stiff modes allow (:attr:`Element.max_order_hint`);
 * its compound scope (:attr:`Element.scope`), set when a compound is flattened;
 * what a drawing shows for its law (:meth:`Element.drawn_law`, :attr:`Element.label_units`);
 * its SPICE card, the SPICE value of its states and, for junctions, its wiring
