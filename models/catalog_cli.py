@@ -60,6 +60,9 @@ def register_cli(sub) -> None:
     add_model_params(ex)
     output_option(ex, "--fmu", (".fmu",), "the FMU file to write", required=True)
     ex.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version: 2 (2.0) or 3 (3.0)")
+    ex.add_argument("--ports", default=None, metavar="NAME,...",
+                    help="boundary source elements (reservoirs, effort or flow sources) whose imposed values become "
+                         "FMU inputs, their bonds' flows and efforts outputs: the model as a component")
     ex.add_argument("--tolerance", type=positive_float, default=None,
                     help="relative tolerance of the FMU's default experiment (default: the model's export hint)")
     ex.add_argument("--output-interval", type=positive_float, default=None, metavar="S",
@@ -237,8 +240,11 @@ def export_main(args) -> int:
     interval = args.output_interval or t_end / entry.export.intervals
     note = entry.export.importer_note
     known = registry_aliases(entry, values, graph)
+    ports = [p.strip() for p in args.ports.split(",") if p.strip()] if args.ports else []
+    if args.ports is not None and not ports:
+        raise UsageError("--ports needs at least one source element name (e.g. --ports supply)")
     path = export_fmu(graph, args.fmu, t_end=t_end, tolerance=tolerance, name=entry.name, output_interval=interval,
-                      fmi_version=args.fmi, note=note, aliases=known.aliases)
+                      fmi_version=args.fmi, note=note, aliases=known.aliases, ports=ports)
     md = fmpy.read_model_description(str(path))
     n_par = sum(v.causality == "parameter" for v in md.modelVariables)
     n_out = sum(v.causality == "output" for v in md.modelVariables)
@@ -247,7 +253,12 @@ def export_main(args) -> int:
     print(f"{path}: FMI {md.fmiVersion} Model Exchange, {len(md.derivatives)} states, {n_par} tunable parameters, "
           f"{n_out} outputs (the CSV columns of `pbc-bond run {entry.name} --csv`), {md.numberOfEventIndicators} "
           f"event indicators, default experiment 0..{t_end:g} s at rtol {md.defaultExperiment.tolerance}")
-    print(f"tunable as `pbc-bond params {entry.name}` names them: {', '.join(a.name for a in known.aliases)}")
+    inputs = [f"{v.name} [{v.unit}]" for v in md.modelVariables if v.causality == "input"]
+    if inputs:
+        print(f"inputs (the ports' imposed values): {', '.join(inputs)}")
+    tunable = {v.name for v in md.modelVariables if v.causality == "parameter"}
+    print(f"tunable as `pbc-bond params {entry.name}` names them: "
+          f"{', '.join(a.name for a in known.aliases if a.name in tunable)}")
     for name, why in known.fixed.items():
         print(f"fixed at its exported value: {name} ({why})")
     if not note:

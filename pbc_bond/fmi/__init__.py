@@ -43,7 +43,7 @@ import numpy as np
 
 from ..errors import FMUExportError
 from .build import PROVENANCE_FILE, build_fmu
-from .content import build_content, check_exportable, select_outputs, series_names
+from .content import build_content, check_exportable, port_inputs, select_outputs, series_names
 from .description import Experiment, model_description
 from .units import fmi_unit, si_base_exponents
 
@@ -96,7 +96,7 @@ def _identifier(name: str) -> str:
 def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
                outputs: Sequence[str] | None = None, t_end: float = 1.0, tolerance: float = 1e-8,
                name: str | None = None, output_interval: float | None = None, fmi_version: int = 2,
-               note: str = "", aliases: Sequence = ()) -> Path:
+               note: str = "", aliases: Sequence = (), ports: Sequence[str] = ()) -> Path:
     """Write an FMI Model-Exchange FMU of a bond graph; returns its path.
 
     Parameters
@@ -124,6 +124,9 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
     aliases : sequence of Alias
         Model parameters that replace the graph parameters they set
         (:func:`pbc_bond.fmi.aliases.registry_aliases`: ``V_in`` for ``V_in.e``).
+    ports : sequence of str
+        Boundary source elements whose imposed values become FMU inputs (a subsystem as a
+        component: :func:`pbc_bond.fmi.content.port_inputs`); their bonds' series are outputs.
 
     Notes
     -----
@@ -148,13 +151,19 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
     model = _as_model(model_or_graph)
     check_exportable(model)
     values = np.asarray(model.parameters(params), float)
+    inputs, conjugates = port_inputs(model, ports) if ports else ([], [])
+    aliases = [a for a in aliases if not set(a.targets) & set(inputs)]  # an input is no parameter
     chosen = select_outputs(model, outputs)
+    if outputs is not None and conjugates:
+        have = {c.name for c in chosen}
+        chosen += [i for i in select_outputs(model, None)
+                   if i.name not in have and i.name.rsplit(".", 1)[0] in conjugates]
     nominals = pilot_run(model, values, t_end, tolerance)
     ident = _identifier(name or model.graph.name)
-    content = build_content(model, values, chosen, nominals, ident, aliases)
+    content = build_content(model, values, chosen, nominals, ident, aliases, inputs)
     step = float(output_interval) if output_interval is not None else t_end / 1000
     prov = provenance(model.graph.name, {"t_end": t_end, "tolerance": tolerance, "output_interval": step,
-                                         "fmi": f"{fmi_version}.0 model exchange"},
+                                         "fmi": f"{fmi_version}.0 model exchange", "inputs": inputs},
                       dict(zip(model.dae.p_names, values)))
     text = f"pbc-bond model '{prov['model']}'; provenance: {PROVENANCE_FILE}" + (f". {note}" if note else "")
     experiment = Experiment(float(t_end), float(tolerance), step)

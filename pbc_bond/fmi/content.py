@@ -21,6 +21,11 @@ Functions (:mod:`pbc_bond.fmi.build`) runs behind the wrapper ``wrapper.c``.
   relations are evaluated as they are (not frozen between events), so the FMU's equations
   are exactly the engine's.
 * **Time events**: the clock edges the elements declare (:attr:`pbc_bond.element.Element.time_events`).
+* **Inputs** (a subsystem as a component): the values a boundary source imposes (a
+  reservoir's pressure and temperature, an effort or flow source's value) become FMU inputs
+  (:func:`port_inputs`); the conjugate variables at its port (the bond's flows or efforts) are
+  outputs.  The source keeps its causality, so the boundary causality is the one SCAP gave the
+  closed model: no derivative causality or algebraic loop appears inside.
 """
 from __future__ import annotations
 
@@ -152,6 +157,44 @@ def relations(expr: cs.SX, limit: int = 5000) -> list[cs.SX]:
     return [cs.SX(f) for f in found]
 
 
+def port_inputs(model, ports: Sequence[str]) -> tuple[list[str], list[str]]:
+    """The DAE parameters a boundary source of each of ``ports`` imposes (the FMU's inputs) and
+    the series of its bond (the outputs conjugate to them).
+
+    A port is named by its source element (role ``source``, one port of fixed causality: a
+    reservoir, an effort or a flow source).  A value given as a graph-level parameter (the
+    supply's ``p = p_supply``) makes that parameter the input; it must not set an initial state.
+    """
+    from ..element import Role
+    d, g = model.dae, model.graph
+    index = {n: k for k, n in enumerate(d.p_names)}
+    inputs, conjugates = [], []
+    for name in ports:
+        el = g.elements.get(name)
+        if el is None or el.role != Role.SOURCE or len(el.ports) != 1 or not el.fixed_causality():
+            sources = sorted(n for n, e in g.elements.items() if e.role == Role.SOURCE and len(e.ports) == 1)
+            raise FMUExportError(f"port '{name}' of '{g.name}': name a boundary source element (a reservoir, an "
+                                 f"effort or flow source); this graph's: {', '.join(sources) or '(none)'}")
+        for prm in el.PARAMS:
+            value = el.values.get(prm.name, prm.default)
+            key = f"{name}.{prm.name}"
+            if isinstance(value, cs.SX):
+                if not value.is_symbolic():
+                    raise FMUExportError(f"port '{name}': its {prm.name} is an expression ({str(value)[:60]}), "
+                                         "not one parameter: it cannot be an input")
+                key = value.name()
+            if key not in index:
+                continue
+            if cs.jacobian_sparsity(d.x0, d.p[index[key]]).nnz():
+                raise FMUExportError(f"port '{name}': {key} also sets an initial state; it cannot be an input")
+            if key not in inputs:
+                inputs.append(key)
+        (port,) = el.ports
+        bond = g.connections[(name, port)]
+        conjugates.append(bond.name)
+    return inputs, conjugates
+
+
 def _clock_function(model, p: cs.SX) -> tuple[cs.SX, list[int]]:
     """The elements' time events as one vector ``[period, phase, phase, ..., period, ...]``."""
     parts, phases = [], []
@@ -176,37 +219,45 @@ def _of_fmu_parameters(f: cs.Function, p_of_P: cs.SX, P: cs.SX, fmu_args: list, 
 
 
 def build_content(model, values: np.ndarray, outputs: list[SeriesInfo], nominals: dict[str, float],
-                  ident: str, aliases: Sequence = ()) -> FmuContent:
+                  ident: str, aliases: Sequence = (), inputs: Sequence[str] = ()) -> FmuContent:
     """The FMU's variables and equations (see the module docstring).
 
     ``aliases`` (:class:`pbc_bond.fmi.aliases.Alias`): model parameters that replace the graph
-    parameters they set; the FMU's parameters are these, then the graph's others.
+    parameters they set; the FMU's parameters are these, then the graph's others.  ``inputs``:
+    DAE parameters that are FMU inputs instead (:func:`port_inputs`).
     """
     d = model.dae
     info = parameter_info(model)
     nq = d.quad.numel()
     q = cs.SX.sym("q", nq)
-    u = cs.SX.sym("u", 0)
+    u = cs.SX.sym("u", len(inputs))
     x_full = cs.vertcat(d.x, q)
     ode_full = cs.vertcat(d.ode, d.quad)
 
     index = {n: k for k, n in enumerate(d.p_names)}
     aliases = [a for a in aliases if all(t in index for t in a.targets)]
     driven = {t: k for k, a in enumerate(aliases) for t in a.targets}
+    fed = {n: j for j, n in enumerate(inputs)}
+    if set(fed) & set(driven):
+        raise FMUExportError(f"export_fmu: {sorted(set(fed) & set(driven))} cannot be both an input and a parameter")
+    ins = []
+    for n in inputs:
+        unit, doc, _ = info.get(n, ("1", "", None))
+        ins.append(Variable(n, doc or f"input {n}", fmi_unit(unit), float(values[index[n]])))
     params = []
     for a in aliases:
         lo, hi = a.bounds
         params.append(Variable(a.name, a.doc or f"parameter {a.name}", fmi_unit(a.unit),
                                float(values[index[a.targets[0]]]), _finite(lo), _finite(hi)))
-    own = [k for k, n in enumerate(d.p_names) if n not in driven]
+    own = [k for k, n in enumerate(d.p_names) if n not in driven and n not in fed]
     for k in own:
         n, v = d.p_names[k], values[k]
         unit, doc, (lo, hi) = info.get(n, ("1", "", (-math.inf, math.inf)))
         params.append(Variable(n, doc or f"parameter {n}", fmi_unit(unit), float(v), _finite(lo), _finite(hi)))
     P = cs.SX.sym("P", len(params))
     slot = {k: len(aliases) + j for j, k in enumerate(own)}
-    p_of_P = cs.vertcat(*[P[driven[n]] if n in driven else P[slot[k]] for k, n in enumerate(d.p_names)]) \
-        if d.p_names else cs.SX(0, 1)
+    p_of_P = cs.vertcat(*[P[driven[n]] if n in driven else u[fed[n]] if n in fed else P[slot[k]]
+                          for k, n in enumerate(d.p_names)]) if d.p_names else cs.SX(0, 1)
 
     cat = series_catalog(model.graph, series_names(d))
     x0f = cs.Function("x0", [d.p], [d.x0, d.x_nominal])
@@ -277,5 +328,5 @@ def build_content(model, values: np.ndarray, outputs: list[SeriesInfo], nominals
     ]
     # the same functions of the FMU's parameters (the model's aliases, then the graph's others)
     fns = [_of_fmu_parameters(f, p_of_P, P, fmu_args, seed) for f in fns]
-    return FmuContent(ident, params, [], states, outs, indicators, directions, phases, fns,
+    return FmuContent(ident, params, ins, states, outs, indicators, directions, phases, fns,
                       {t: a.name for a in aliases for t in a.targets})

@@ -105,3 +105,42 @@ def test_prototype_export_says_fmpy_defaults_cannot_and_its_hint_runs_it(tmp_pat
     assert main(["run", "pbc_prototype", "--csv", str(table)]) == 0
     shared, bad = _disagreements(res, table)
     assert shared >= 150 and bad == [], bad[:5]
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_lossless_pbc_as_a_component_driven_by_its_supply_pressure(tmp_path, capsys, version):
+    """`export pbc_lossless --ports supply`: the supply reservoir's pressure and temperature are
+    inputs; driven in FMPy by the full model's supply it reclaims the full model's mass (within
+    1e-3), and at 1.1 times that pressure what simulate gives at that parameter."""
+    from pbc_bond import Model, simulate
+    from pbc_bond.registry import catalog
+    fmu, table = tmp_path / "cell.fmu", tmp_path / "full.csv"
+    assert main(["export", "pbc_lossless", "--fmu", str(fmu), "--fmi", str(version), "--ports", "supply"]) == 0
+    printed = capsys.readouterr().out
+    assert "inputs (the ports' imposed values): p_supply [Pa], supply.T [K]" in printed
+    md = fmpy.read_model_description(str(fmu))
+    causality = {v.name: v.causality for v in md.modelVariables}
+    assert causality["p_supply"] == "input" and causality["cv.orifice.b>supply.p.f0"] == "output"
+    entry = catalog().get("pbc_lossless")
+    values = entry.values()
+    t_end, p_supply = float(values["t_end"]), float(values["p_supply"])
+    assert main(["run", "pbc_lossless", "--csv", str(table)]) == 0
+    names, _, data = _csv(table)
+    full = data[-1, names.index("cv.orifice.m_passed")]
+    for factor in (1.0, 1.1):
+        signal = np.array([(0.0, factor * p_supply, 293.0), (t_end, factor * p_supply, 293.0)],
+                          dtype=[("time", float), ("p_supply", float), ("supply.T", float)])
+        res = fmpy.simulate_fmu(str(fmu), input=signal, output=["cv.orifice.m_passed"])
+        if factor == 1.0:
+            assert res["cv.orifice.m_passed"][-1] == pytest.approx(full, rel=1e-3)
+        else:
+            ref = simulate(Model(entry.build(values)), t_end, n_out=11, params={"p_supply": factor * p_supply},
+                           rtol=1e-9, atol=1e-9)["cv.orifice.m_passed"][-1]
+            assert res["cv.orifice.m_passed"][-1] == pytest.approx(ref, rel=1e-3) and abs(ref / full - 1) > 0.01
+
+
+def test_a_port_that_is_no_boundary_source_is_refused_by_name(tmp_path, capsys):
+    assert main(["export", "pbc_lossless", "--fmu", str(tmp_path / "x.fmu"), "--ports", "cell.V1"]) == 2
+    err = capsys.readouterr().err
+    assert "port 'cell.V1'" in err and "supply" in err and "Traceback" not in err
+    assert not (tmp_path / "x.fmu").exists()
