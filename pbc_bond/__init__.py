@@ -10,7 +10,7 @@ Model, simulate         compile once, simulate with cvodes/idas; Result with a L
 domains, smooth, units  energy domains, smooth regularisations, unit helpers at the edges
 io                      the one writer of every output file (atomic), provenance
 optimise                design optimisation with exact sensitivities, multistart (pbc_bond.optimise)
-export_fmu              an FMI 3.0 Model-Exchange FMU of a graph (pbc_bond.fmu)
+export_fmu              an FMI 2.0 or 3.0 Model-Exchange FMU of a graph (pbc_bond.fmi)
 """
 from . import domains, io, smooth, units
 from .causality import Causality, assign_causality
@@ -19,7 +19,7 @@ from .element import EFFORT_OUT, FLOW_OUT, Element, Parameter, Port
 from .equations import DAE, build_dae
 from .errors import (BondConnectionError, BondGraphError, CausalityError, FMUExportError,
                      OutputPathError, ParameterError, SolverError)
-from .fmu import export_fmu
+from .fmi import export_fmu
 from .graph import BondGraph, PortRef, new
 from .result import Ledger, Result
 from .simulate import Model, simulate

@@ -22,6 +22,14 @@ Events
   FMU applies the reset if the indicator has crossed zero in its direction and is still moving
   that way (so a reset that reverses the motion fires once).
 
+A model as a component
+----------------------
+``ports=`` names boundary source elements (a supply reservoir, an effort or flow source): the
+values they impose become FMU inputs and their bonds' flows and efforts are outputs, so that
+an importer's system model drives the bond graph through them.  The sources keep their
+causality, so the inside is the closed model's: no derivative causality or algebraic loop
+appears; a value that also sets an initial state (a volume's initial pressure) is refused.
+
 Defaults an importer reads
 --------------------------
 FMPy's ``simulate_fmu(F)`` reads the default experiment's ``stopTime`` and ``tolerance``
