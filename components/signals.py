@@ -2,18 +2,24 @@
 
 A signal is a modulus ``v -> SX`` (a function of the graph look-up, here of time ``v("t")``)
 and carries ``max_step``, the integrator step it needs so that no pulse is stepped over
-(:func:`pbc_bond.simulate.simulate` honours it).
+(:func:`pbc_bond.simulate.simulate` honours it), and ``time_events``, the instants its edges
+begin (:class:`pbc_bond.element.TimeEvents`; an exported FMU makes them FMI time events).
+The element the signal drives hands both on (:attr:`pbc_bond.element.Element.max_step_hint`,
+:attr:`pbc_bond.element.Element.time_events`).
 """
 from __future__ import annotations
 
+from typing import Mapping
+
 import casadi as cs
 
-from pbc_bond.element import Element, Modulus, Parameter, Role
+from pbc_bond.element import Element, Modulus, Parameter, Role, TimeEvents
 from pbc_bond.errors import ParameterError
 from pbc_bond.smooth import smooth_step
 
 
-def pwm(period: float, duty: float, edge: float, delay: float = 0.0, duty_param: str | None = None) -> Modulus:
+def pwm(period: float, duty: float, edge: float, delay: float = 0.0,
+        symbols: Mapping[str, cs.SX] | None = None) -> Modulus:
     """A clock ``s(t)`` in [0, 1]: on for ``duty * period`` from ``delay`` on, every period.
 
     Parameters
@@ -25,18 +31,20 @@ def pwm(period: float, duty: float, edge: float, delay: float = 0.0, duty_param:
         jump at the period boundary (mid-off, where ``s ~ exp(-off/edge)``) is negligible.
     delay : float
         Start of the first on-interval (s).
-    duty_param : str, optional
-        A graph-level parameter (:meth:`~pbc_bond.graph.BondGraph.param`) the clock reads its duty
-        from, so that the duty is a parameter of the DAE (a small-signal input: linearisation,
-        periodic steady state, averaged models); ``duty`` is then its value, used for the checks
-        and the step bound.  The on-interval starts at ``delay`` and its trailing edge moves
-        with the duty (trailing-edge modulation).
+    symbols : mapping, optional
+        Graph-level parameters (:meth:`pbc_bond.graph.BondGraph.param`) of these values, by
+        name (``"period"``, ``"duty"``, ``"edge"``, ``"delay"``): the law and the time events
+        use them, so that the clock can be tuned without rebuilding the graph (an FMU's
+        parameters); the checks and ``max_step`` use the numbers given.
 
     Returns
     -------
     callable
-        ``v -> SX`` modulus (uses ``v("t")``), for :class:`Switch` ``control=``; it carries
-        ``duty`` (the value, or the name ``duty_param``) and ``period`` for the averaged model
+        ``v -> SX`` modulus (uses ``v("t")``), for :class:`Switch` ``control=``, with
+        ``max_step`` and ``time_events`` (the start of each edge, :data:`EDGE_LEAD` edge
+        widths before the switching instants ``delay + k period`` and
+        ``delay + (k + duty) period``); it carries ``duty`` (the name of the
+        graph parameter in ``symbols``, else the value) and ``period`` for the averaged model
         (:meth:`~pbc_bond.element.Element.averaged_phases`).
 
     Examples
@@ -56,18 +64,44 @@ def pwm(period: float, duty: float, edge: float, delay: float = 0.0, duty_param:
                              f"off-times ({limit:g} s at period {period:g} s, duty {duty:g}): shorten the edge or "
                              "lengthen the period")
 
+    given = {"period": period, "duty": duty, "edge": edge, "delay": delay}
+    unknown = set(symbols or {}) - set(given)
+    if unknown:
+        raise ValueError(f"pwm symbols: no clock parameter {sorted(unknown)}; they are {sorted(given)}")
+    T, D, E, t0 = ({**given, **(symbols or {})}[k] for k in ("period", "duty", "edge", "delay"))
+
     def s(v):
-        d = v(duty_param) if duty_param else duty
-        x = (v("t") - delay) / period - d / 2 + 0.5  # centre of on-interval at phase 0.5
-        u = x - cs.floor(x) - 0.5                     # distance (periods) from the centre
-        half = d / 2
+        x = (v("t") - t0) / T - D / 2 + 0.5  # centre of on-interval at phase 0.5
+        u = x - cs.floor(x) - 0.5            # distance (periods) from the centre
+        half = D / 2
         dist = cs.sqrt(u**2 + (1e-3 * half) ** 2)
-        return smooth_step((half - dist) * period, edge)
+        return smooth_step((half - dist) * T, E)
 
     # a step longer than the on- or off-time could jump over a whole pulse unnoticed
     s.max_step = min(duty, 1 - duty) * period / 4
-    s.duty, s.period = (duty_param or duty), period
+    # each edge's tanh ramp begins EDGE_LEAD widths before its switching instant
+    lead = EDGE_LEAD * E
+    s.time_events = (TimeEvents(T, (t0 - lead, t0 + D * T - lead)),)
+    # the averaged model weights the phases by the duty: its graph parameter's name, else its value
+    d_sym = (symbols or {}).get("duty")
+    s.duty = d_sym.name() if isinstance(d_sym, cs.SX) and d_sym.is_symbolic() else duty
+    s.period = period
     return s
+
+
+def clock_parameters(graph, period: float, duty: float, edge: float) -> dict[str, cs.SX]:
+    """Declare a clock's ``period``, ``duty`` and ``edge`` as graph-level parameters of
+    ``graph`` (units s, 1, s) and return their symbols, for :func:`pwm`'s ``symbols``: the
+    clock is then tuned like any parameter (``simulate(params=...)``, an FMU's parameters)."""
+    from pbc_bond.element import POSITIVE, Bounds
+    return {"period": graph.param("period", period, "s", POSITIVE, "PWM period"),
+            "duty": graph.param("duty", duty, "1", Bounds(0.0, 1.0, open=(True, True)), "PWM duty cycle"),
+            "edge": graph.param("edge", edge, "s", POSITIVE, "switch edge time")}
+
+
+#: how many edge widths before a switching instant its time event lies: the tanh ramp is then
+#: within 1.2e-7 of its plateau, and the integrator restarted there resolves the whole edge
+EDGE_LEAD = 8.0
 
 
 class Relay(Element):

@@ -8,6 +8,7 @@ from pbc_bond import simulate
 from pbc_bond.params import merge_overrides
 from pbc_bond.components.electrical import (Capacitor, Circuit, Diode, Inductor, Resistor, Switch,
                                             VoltageSource, pwm)
+from pbc_bond.components.signals import clock_parameters
 
 DEFAULTS = {"V_in": 12.0, "L": 100e-6, "C": 100e-6, "C1": 10e-6, "R": 10.0, "period": 20e-6, "duty": 0.5,
             "r_on": 10e-3, "r_off": 1e6, "g_on": 1e3, "g_off": 1e-6, "edge": 20e-9, "C_sw": 10e-9,
@@ -23,9 +24,10 @@ def _circuit(name: str, v: dict) -> Circuit:
 
 
 def _switch(c: Circuit, v: dict) -> Switch:
-    """The PWM switch; its duty is the graph parameter ``duty`` (a small-signal input)."""
-    c.param("duty", v["duty"], "1", (0.0, 1.0), "PWM duty cycle")
-    return Switch("SW", pwm(v["period"], v["duty"], v["edge"], duty_param="duty"), r_on=v["r_on"], r_off=v["r_off"])
+    """The PWM switch; its period, duty and edge are graph parameters (the duty a small-signal input,
+    all three an FMU's tunable parameters)."""
+    clock = pwm(v["period"], v["duty"], v["edge"], symbols=clock_parameters(c, v["period"], v["duty"], v["edge"]))
+    return Switch("SW", clock, r_on=v["r_on"], r_off=v["r_off"])
 
 
 def _diode(v: dict) -> Diode:

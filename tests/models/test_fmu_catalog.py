@@ -1,0 +1,146 @@
+"""Catalogued models exported with `pbc-bond export MODEL --fmu F [--fmi 2|3]` run in FMPy with
+its defaults (``fmpy.simulate_fmu(F)``, nothing else) and end where `pbc-bond run MODEL --csv`
+ends: the final value of every output the two share within 1e-3 of that signal's range.
+
+Series that are round-off zeros (below 1e-9 of the largest series of the same unit: a
+junction's power in, 1e-15 W against kilowatts) are left out: neither their final value nor
+their range means anything.  The switching converters take about a minute each (export, FMPy,
+`run`); the default run keeps the lossless PBC in both versions and the prototype, and
+``PBC_BOND_FMU_ALL=1`` runs the whole matrix (timings: docs/benchmarks.md).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import os
+
+import numpy as np
+import pytest
+
+fmpy = pytest.importorskip("fmpy")
+from fmpy.validation import validate_fmu  # noqa: E402
+
+from pbc_bond.cli import main  # noqa: E402
+
+ALL = bool(os.environ.get("PBC_BOND_FMU_ALL"))
+DEFAULT_RUN = {("pbc_lossless", 2), ("pbc_lossless", 3)}
+
+
+def _csv(path):
+    rows = [r for r in csv.reader(open(path)) if r and not r[0].startswith("#")]
+    head = [h.rsplit(" [", 1) for h in rows[0]]
+    return [h[0] for h in head], [h[1].rstrip("]") if len(h) > 1 else "" for h in head], np.array(rows[1:], float)
+
+
+def _disagreements(fmu_result, csv_path) -> tuple[int, list]:
+    names, units, data = _csv(csv_path)
+    peak: dict[str, float] = {}
+    for k, u in enumerate(units[1:], start=1):
+        peak[u] = max(peak.get(u, 0.0), float(np.max(np.abs(data[:, k]))))
+    shared, bad = 0, []
+    for k, n in enumerate(names[1:], start=1):
+        if n not in fmu_result.dtype.names:
+            continue
+        col = data[:, k]
+        if float(np.max(np.abs(col))) <= 1e-9 * peak[units[k]]:
+            continue  # a round-off zero
+        shared += 1
+        dev = abs(fmu_result[n][-1] - col[-1]) / max(np.ptp(col), 1e-300)
+        if dev > 1e-3:
+            bad.append((n, float(fmu_result[n][-1]), float(col[-1]), dev))
+    return shared, bad
+
+
+@pytest.mark.parametrize("model,version", [(m, v) for m in ("pbc_lossless", "buck_boost", "boost") for v in (2, 3)])
+def test_fmu_runs_with_fmpy_defaults_and_ends_where_run_csv_ends(tmp_path, capsys, model, version):
+    if (model, version) not in DEFAULT_RUN and not ALL:
+        pytest.skip("about a minute: PBC_BOND_FMU_ALL=1 runs it")
+    fmu, table = tmp_path / f"{model}.fmu", tmp_path / f"{model}.csv"
+    assert main(["export", model, "--fmu", str(fmu), "--fmi", str(version)]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert f"FMI {version}.0 Model Exchange" in first and "cannot" not in first
+    assert validate_fmu(str(fmu)) == []
+    res = fmpy.simulate_fmu(str(fmu))
+    assert main(["run", model, "--csv", str(table)]) == 0
+    shared, bad = _disagreements(res, table)
+    assert shared >= 50 and bad == [], bad[:5]
+
+
+@pytest.mark.parametrize("model", ["pbc_lossless", "boost", "pbc_prototype"])
+def test_tunable_parameters_carry_the_names_and_units_of_params(tmp_path, capsys, model):
+    """Every numeric parameter of `pbc-bond params MODEL --json` but the simulated time (the
+    default experiment's stop time) and those the structure does not use (the prototype's
+    exhaust piston, of its option exhaust=piston) is a tunable FMU parameter with the same unit."""
+    fmu = tmp_path / f"{model}.fmu"
+    assert main(["params", model, "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)["parameters"]
+    assert main(["export", model, "--fmu", str(fmu)]) == 0
+    printed = capsys.readouterr().out
+    unused = {"m_piston", "b_piston"} if model == "pbc_prototype" else set()
+    for name in unused | {"t_end"}:
+        assert f"fixed at its exported value: {name} (" in printed
+    md = fmpy.read_model_description(str(fmu))
+    tunable = {v.name: v for v in md.modelVariables if v.causality == "parameter" and v.variability == "tunable"}
+    numeric = [r for r in rows if "unit" in r and r["name"] != "t_end" and r["name"] not in unused]
+    assert len(numeric) >= 6
+    for r in numeric:
+        assert r["name"] in tunable, r["name"]
+        assert (tunable[r["name"]].unit or "1") == r["unit"], (r["name"], tunable[r["name"]].unit, r["unit"])
+    assert float(md.defaultExperiment.stopTime) == next(r["value"] for r in rows if r["name"] == "t_end")
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_prototype_export_says_fmpy_defaults_cannot_and_its_hint_runs_it(tmp_path, capsys, version):
+    """The prototype's check-valve seat mode defeats FMPy's BDF5 within 500 steps per 1 ms output
+    interval; `export` says so first, and the interval it names runs and agrees with `run`."""
+    if version == 3 and not ALL:
+        pytest.skip("PBC_BOND_FMU_ALL=1 runs it")
+    fmu, table = tmp_path / "proto.fmu", tmp_path / "proto.csv"
+    assert main(["export", "pbc_prototype", "--fmu", str(fmu), "--fmi", str(version)]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert "cannot run it" in first and "output_interval=5e-4" in first
+    with pytest.raises(Exception, match="mxstep|error test"):
+        fmpy.simulate_fmu(str(fmu))  # the note is still true
+    res = fmpy.simulate_fmu(str(fmu), output_interval=5e-4)
+    assert main(["run", "pbc_prototype", "--csv", str(table)]) == 0
+    shared, bad = _disagreements(res, table)
+    assert shared >= 150 and bad == [], bad[:5]
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_lossless_pbc_as_a_component_driven_by_its_supply_pressure(tmp_path, capsys, version):
+    """`export pbc_lossless --ports supply`: the supply reservoir's pressure and temperature are
+    inputs; driven in FMPy by the full model's supply it reclaims the full model's mass (within
+    1e-3), and at 1.1 times that pressure what simulate gives at that parameter."""
+    from pbc_bond import Model, simulate
+    from pbc_bond.registry import catalog
+    fmu, table = tmp_path / "cell.fmu", tmp_path / "full.csv"
+    assert main(["export", "pbc_lossless", "--fmu", str(fmu), "--fmi", str(version), "--ports", "supply"]) == 0
+    printed = capsys.readouterr().out
+    assert "inputs (the ports' imposed values): p_supply [Pa], supply.T [K]" in printed
+    md = fmpy.read_model_description(str(fmu))
+    causality = {v.name: v.causality for v in md.modelVariables}
+    assert causality["p_supply"] == "input" and causality["cv.orifice.b>supply.p.f0"] == "output"
+    entry = catalog().get("pbc_lossless")
+    values = entry.values()
+    t_end, p_supply = float(values["t_end"]), float(values["p_supply"])
+    assert main(["run", "pbc_lossless", "--csv", str(table)]) == 0
+    names, _, data = _csv(table)
+    full = data[-1, names.index("cv.orifice.m_passed")]
+    for factor in (1.0, 1.1):
+        signal = np.array([(0.0, factor * p_supply, 293.0), (t_end, factor * p_supply, 293.0)],
+                          dtype=[("time", float), ("p_supply", float), ("supply.T", float)])
+        res = fmpy.simulate_fmu(str(fmu), input=signal, output=["cv.orifice.m_passed"])
+        if factor == 1.0:
+            assert res["cv.orifice.m_passed"][-1] == pytest.approx(full, rel=1e-3)
+        else:
+            ref = simulate(Model(entry.build(values)), t_end, n_out=11, params={"p_supply": factor * p_supply},
+                           rtol=1e-9, atol=1e-9)["cv.orifice.m_passed"][-1]
+            assert res["cv.orifice.m_passed"][-1] == pytest.approx(ref, rel=1e-3) and abs(ref / full - 1) > 0.01
+
+
+def test_a_port_that_is_no_boundary_source_is_refused_by_name(tmp_path, capsys):
+    assert main(["export", "pbc_lossless", "--fmu", str(tmp_path / "x.fmu"), "--ports", "cell.V1"]) == 2
+    err = capsys.readouterr().err
+    assert "port 'cell.V1'" in err and "supply" in err and "Traceback" not in err
+    assert not (tmp_path / "x.fmu").exists()
