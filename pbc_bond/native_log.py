@@ -14,6 +14,7 @@ import os
 import re
 import sys
 import tempfile
+import threading
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Iterator
@@ -23,6 +24,9 @@ SUNDIALS_LINE = re.compile(r"CVODE|IDAS?\b|KINSOL|SUNDIALS|mxstep|\btout\b|error
                            re.IGNORECASE)
 
 _SHOW = False
+#: fd 2 is one per process: one block redirects it at a time (a nested or concurrent block captures nothing
+#: itself; its lines land in the outer block's file)
+_REDIRECT = threading.Lock()
 
 
 def show(flag: bool = True) -> None:
@@ -57,10 +61,14 @@ def native_stderr() -> Iterator[NativeLog]:
     'SUNDIALS said (2 lines): At t = 0.1, mxstep steps taken before reaching tout.'
     """
     log = NativeLog()
+    if not _REDIRECT.acquire(blocking=False):  # another thread redirects fd 2 now: its capture sees these lines
+        yield log
+        return
     try:
         sys.stderr.flush()
         saved = os.dup(2)
     except (OSError, ValueError, AttributeError):  # no usable fd 2 (an embedded interpreter): nothing to capture
+        _REDIRECT.release()
         yield log
         return
     with tempfile.TemporaryFile() as tmp:
@@ -74,6 +82,7 @@ def native_stderr() -> Iterator[NativeLog]:
                 pass
             os.dup2(saved, 2)
             os.close(saved)
+            _REDIRECT.release()
             tmp.seek(0)
             text = tmp.read().decode("utf-8", errors="replace")
             other = []

@@ -79,3 +79,19 @@ def test_shortest_accepts_repr(text):
 
 def test_shortest_refuses_padding():
     assert not _shortest("0.040000000000000001") and not _shortest("1.50")
+
+
+def test_concurrent_captures_leave_stderr_usable(capfd):
+    import threading
+    def work():
+        for _ in range(20):
+            with native_stderr():
+                os.write(2, b"[CVODES WARNING] mxstep\n")
+    threads = [threading.Thread(target=work) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    capfd.readouterr()
+    os.write(2, b"still here\n")
+    assert "still here" in capfd.readouterr().err
