@@ -95,3 +95,19 @@ def test_concurrent_captures_leave_stderr_usable(capfd):
     capfd.readouterr()
     os.write(2, b"still here\n")
     assert "still here" in capfd.readouterr().err
+
+
+def test_a_failed_run_quotes_what_sundials_said(monkeypatch):
+    import pbc_bond.simulate as sim
+    from pbc_bond import BondGraph, SolverError, simulate
+    from pbc_bond.components.generic import C, One, R, Se
+
+    def failing(*args):
+        os.write(2, b"[IDAS ERROR]  IDASolve\n  At t = 0.25, mxstep steps taken before reaching tout.\n")
+        raise SolverError("idas failed between t=0.2 s and t=0.3 s")
+    monkeypatch.setattr(sim, "_simulate", failing)
+    g = BondGraph("rc").add(Se("V", e=1.0), R("R", r=1.0), C("C", c=1.0), One("j"))
+    for a, b in (("V", "j"), ("j", "R"), ("j", "C")):
+        g.connect(a, b)
+    with pytest.raises(SolverError, match=r"idas failed .*\[SUNDIALS said \(2 lines\): At t = 0.25, mxstep"):
+        simulate(g, 1.0)
