@@ -98,7 +98,8 @@ def test_concurrent_captures_leave_stderr_usable(capfd):
 
 
 def test_a_failed_run_quotes_what_sundials_said(monkeypatch):
-    import pbc_bond.simulate as sim
+    import importlib
+    sim = importlib.import_module("pbc_bond.simulate")  # (the package attribute is the function)
     from pbc_bond import BondGraph, SolverError, simulate
     from pbc_bond.components.generic import C, One, R, Se
 
