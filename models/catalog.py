@@ -222,9 +222,9 @@ _CIRCUIT_QUANTITIES = (Quantity("C_load.v", "output voltage", "V"), Quantity("L.
 REGISTRY.register(ModelEntry(
     "boost", "Chapter II electrical boost converter (Fig 2-1..2-5), parameter sets thesis|steady",
     _boost_parameters, _boost_build, _boost_run, quantities=_CIRCUIT_QUANTITIES,
-    # tighter than boost_converter.run's 1e-7: the switch node rings (L, C_sw) through each off-phase, and the
-    # final values of its ringing currents agree with `run` to 1e-3 of their range at 1e-9
-    export=ExportHints(tolerance=1e-9),
+    # boost_converter.run's own tolerance: the FMU under FMPy's defaults then ends within 1e-3 of each column's
+    # range of `run --csv` (the switch node's ringing through each off-phase included)
+    export=ExportHints(tolerance=1e-7),
     derived={"v_out_peak_V": "peak output voltage (V)", "i_L_peak_A": "peak inductor current (A)",
              "v_out_mean_last20pct_V": "mean output voltage over the last 20 % (V)",
              "ideal_ratio_V": "ideal V_in/(1-D) (V)", "ledger_relative_closure": "energy ledger closure (1)"}))
