@@ -236,9 +236,9 @@ def _frequency(supply: str, outputs: Mapping[str, str]) -> FrequencySpec:
 REGISTRY.register(ModelEntry(
     "boost", "Chapter II electrical boost converter (Fig 2-1..2-5), parameter sets thesis|steady",
     _boost_parameters, _boost_build, _boost_run, quantities=_CIRCUIT_QUANTITIES,
-    # tighter than boost_converter.run's 1e-7: the switch node rings (L, C_sw) through each off-phase, and the
-    # final values of its ringing currents agree with `run` to 1e-3 of their range at 1e-9
-    export=ExportHints(tolerance=1e-9),
+    # boost_converter.run's own tolerance: the FMU under FMPy's defaults then ends within 1e-3 of each column's
+    # range of `run --csv` (the switch node's ringing through each off-phase included)
+    export=ExportHints(tolerance=1e-7),
     frequency=_frequency("V_in", {"v_out": "C_load.v", "i_L": "L.i"}),
     derived={"v_out_peak_V": "peak output voltage (V)", "i_L_peak_A": "peak inductor current (A)",
              "v_out_mean_last20pct_V": "mean output voltage over the last 20 % (V)",
