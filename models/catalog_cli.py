@@ -287,7 +287,7 @@ def export_main(args) -> int:
         print(f"{path}: {note}")
     print(f"{path}: FMI {md.fmiVersion} Model Exchange, {len(md.derivatives)} states, {n_par} tunable parameters, "
           f"{n_out} outputs (the CSV columns of `pbc-bond run {entry.name} --csv F --all-series`), {md.numberOfEventIndicators} "
-          f"event indicators, default experiment 0..{t_end:g} s at rtol {md.defaultExperiment.tolerance}")
+          f"event indicators, default experiment 0..{t_end:g} s at rtol {float(md.defaultExperiment.tolerance):g}")
     inputs = [f"{v.name} [{v.unit}]" for v in md.modelVariables if v.causality == "input"]
     if inputs:
         print(f"inputs (the ports' imposed values): {', '.join(inputs)}")

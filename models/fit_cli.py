@@ -18,7 +18,7 @@ def register_cli(sub) -> None:
                                                              "without it, the thesis's fit of Table 3-3")
     f.add_argument("--data", metavar="FILE.csv", help="MODEL: measured series, the format of `run --csv`")
     f.add_argument("--estimate", metavar="NAME[=LO:HI],...", help="MODEL: the parameters to estimate, with a box")
-    f.add_argument("--sigma", type=float, default=None, help="MODEL: the noise's SD in SI (default: 1 %% of each value)")
+    f.add_argument("--sigma", type=float, default=None, help="MODEL: the noise's SD in SI (default: 1 %% of each column's largest value, scaled by the residuals)")
     add_model_params(f)
     f.add_argument("--params", default="b", help="comma list from: " + ",".join(sorted(pf.BOUNDS)))
     f.add_argument("--rows", default="all80", choices=pf.ROWS, help="Table 3-3 rows to fit (default all80)")

@@ -92,8 +92,10 @@ def main(args) -> int:
             model.locate(name)
         except ParameterError as exc:
             raise UsageError(f"--data column '{name}': {exc}") from None
-        sigma = args.sigma if args.sigma is not None else 0.01
-        measurements.append(Measurement(name, y[keep], sigma, "series", t[keep], relative=args.sigma is None))
+        # without --sigma: an absolute 1 % of the column's largest value (a relative sigma would give the
+        # samples near zero -- a charge from rest -- almost all the weight; Measurement documents the trap)
+        sigma = args.sigma if args.sigma is not None else 0.01 * float(np.max(np.abs(y[keep])) or 1.0)
+        measurements.append(Measurement(name, y[keep], sigma, "series", t[keep]))
     fixed = {n: float(values[n]) for n in model.p_index if n in values and n not in spec}
     exp = Experiment("data", fixed, float(t[-1]), measurements)
     res = fit(model, spec, [exp], max_wall_s=args.max_wall_s)

@@ -99,7 +99,7 @@ class AveragedModel:
             self.duty = "duty"
             if "duty" in s_on.p_names:
                 raise BondGraphError("averaged: the clocks carry a numeric duty but the graph already has a "
-                                     "parameter 'duty'; give the clock duty_param='duty'")
+                                     "parameter 'duty'; declare the clock's duty as that graph parameter: pwm(..., symbols={'duty': graph.param('duty', ...)})")
         self._duty_value = None if isinstance(duty, str) else float(duty)
         self.quasi_static = list(quasi_static) if quasi_static is not None else self._fast_states(fast)
         for n in self.quasi_static:

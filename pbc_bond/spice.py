@@ -379,8 +379,7 @@ class TranOptions:
     itl4: int = 100
 
     def __post_init__(self) -> None:
-        for name in ("reltol", "abstol", "vntol", "gmin"):
-            v = getattr(self, name)
+        for name, v in (("reltol", self.reltol), ("abstol", self.abstol), ("vntol", self.vntol), ("gmin", self.gmin)):
             if not (isinstance(v, (int, float)) and v > 0 and np.isfinite(v)):
                 raise BondGraphError(f"SPICE option {name} must be a positive number, not {v!r}")
         if self.rshunt is not None and not (self.rshunt > 0 and np.isfinite(self.rshunt)):

@@ -133,9 +133,11 @@ def graph_parameters(graph) -> list[ModelParameter]:
     --------
     >>> from pbc_bond import BondGraph
     >>> from pbc_bond.components.generic import Se, R, C, One
-    >>> g = BondGraph("rc").add(Se("V", e=5.0), R("R", r=1e3), C("C", c=1e-6), One("j"))
+    >>> from pbc_bond.domains import ELECTRICAL
+    >>> g = BondGraph("rc").add(Se("V", ELECTRICAL, e=5.0), R("R", ELECTRICAL, r=1e3), C("C", ELECTRICAL, c=1e-6),
+    ...                         One("j", ELECTRICAL))
     >>> from pbc_bond.user_models import graph_parameters
-    >>> [(p.name, p.default, p.unit) for p in graph_parameters(g)][1]
+    >>> [(p.name, p.default, p.unit) for p in graph_parameters(g)][1]     # units from the ports' domain
     ('R.r', 1000.0, 'ohm')
     """
     out = []
@@ -169,7 +171,7 @@ def graph_entry(name: str, build: Callable[[], object], graph=None) -> ModelEntr
     ...     return g
     >>> from pbc_bond.user_models import graph_entry
     >>> entry = graph_entry("rc", rc)
-    >>> run = entry.run({"R.r": "2kohm"})
+    >>> run = entry.run({"R.r": 2000.0})          # generic elements: R in units of effort/flow ("1")
     >>> round(run.summary["C.q"] / 5e-6, 3)   # q/(C V) = 1 - exp(-5 ms / 2 ms)
     0.918
     """

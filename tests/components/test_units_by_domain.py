@@ -94,9 +94,6 @@ def test_no_parameter_of_any_catalogued_model_has_a_placeholder_unit():
 def test_the_fmu_declares_each_parameter_in_its_domain_unit(tmp_path):
     """A voltage-driven linear actuator (R, L | GY | mass, damper): the FMU's parameters carry
     H for the inductor and N s/m for the damper, read from the one parameter table."""
-    import re
-    import zipfile
-
     from pbc_bond import BondGraph, export_fmu
     from pbc_bond.components.electrical import Resistor, VoltageSource
     from pbc_bond.domains import ELECTRICAL
@@ -109,9 +106,9 @@ def test_the_fmu_declares_each_parameter_in_its_domain_unit(tmp_path):
         graph.connect(a, b)
     path = tmp_path / "actuator.fmu"
     export_fmu(graph, str(path), t_end=0.1)
-    xml = zipfile.ZipFile(path).read("modelDescription.xml").decode()
-    units = {m.group(1): m.group(2) for m in re.finditer(r'<Float64 causality="parameter"[^>]*?name="([^"]+)"'
-                                                          r'[^>]*?unit="([^"]*)"', xml)}
+    fmpy = pytest.importorskip("fmpy")
+    units = {v.name: v.unit for v in fmpy.read_model_description(str(path)).modelVariables
+             if v.causality == "parameter"}
     assert units["L.m"] == "H" and units["damper.r"] == "N s/m" and units["mass.m"] == "kg"
     assert units["V.e"] == "V" and _dim(units["motor.r"]) == _quotient_dim("V", "m/s")
     assert not set(units.values()) & PLACEHOLDERS

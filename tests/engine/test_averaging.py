@@ -14,9 +14,9 @@ VG, L, C, R, T, D = 10.0, 50e-6, 50e-6, 2.0, 10e-6, 0.4
 
 def _buck() -> Circuit:
     c = Circuit("buck")
-    c.param("duty", D, "1", (0.0, 1.0), "PWM duty")
     c.add(VoltageSource("V_in", VG), "in", "0")
-    c.add(Switch("SW", pwm(T, D, 5e-9, duty_param="duty"), r_on=1e-3, r_off=1e6), "in", "sw")
+    duty = c.param("duty", D, "1", (0.0, 1.0), "PWM duty")
+    c.add(Switch("SW", pwm(T, D, 5e-9, symbols={"duty": duty}), r_on=1e-3, r_off=1e6), "in", "sw")
     c.add(Capacitor("C_sw", 1e-9), "sw", "0")
     c.add(Diode("D", g_on=1e4, g_off=1e-6, v_f=0.0, width=1e-3), "0", "sw")
     c.add(Inductor("L", L), "sw", "out")

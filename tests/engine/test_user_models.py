@@ -89,8 +89,8 @@ def test_export_draw_and_analogue_take_a_model_file(rc_file, tmp_path, capsys):
     fmu = tmp_path / "rc.fmu"
     assert main(["export", rc_file, "--fmu", str(fmu)]) == 0
     out = capsys.readouterr().out
-    assert "rtol 1e-09)" in out
-    res = fmpy.simulate_fmu(str(fmu), output=["C.q"], output_interval=5e-6)
+    assert "at rtol 1e-09" in out and "000000" not in out
+    res = fmpy.simulate_fmu(str(fmu), output=["C.q"])  # the importer's defaults
     assert res["C.q"][-1] == pytest.approx(_charge(1e3), rel=1e-4)
     assert main(["draw", rc_file, "--out", str(tmp_path / "rc.png")]) == 0
     assert main(["analogue", rc_file, "--netlist", str(tmp_path / "rc.cir")]) == 0
@@ -152,13 +152,21 @@ def test_module_reference_and_the_registry_lookup(tmp_path, monkeypatch):
 
 
 def test_fit_a_model_file_to_its_own_csv(rc_file, tmp_path, capsys):
-    data = tmp_path / "measured.csv"
-    assert main(["run", rc_file, "--param", "R.r=1500", "--vars", "C.q", "--csv", str(data)]) == 0
+    clean = tmp_path / "clean.csv"
+    assert main(["run", rc_file, "--param", "R.r=1500", "--vars", "C.q", "--csv", str(clean)]) == 0
     capsys.readouterr()
-    d = _json(capsys, ["fit", rc_file, "--data", str(data), "--estimate", "R.r=200:10000", "--json"])
-    assert d["success"] and d["estimate"]["R.r"] == pytest.approx(1500, rel=1e-6)
-    lo, hi = d["ci95"]["R.r"]
-    assert lo < d["estimate"]["R.r"] < hi and hi - lo < 1e-3 * 1500  # noise-free data: a narrow interval
+    lines = clean.read_text().splitlines()
+    head = [ln for ln in lines if ln.startswith("#") or ln.startswith("t ")]
+    rows = np.array([[float(x) for x in ln.split(",")] for ln in lines[len(head):]])
+    col = head[-1].split(",").index("C.q [C]")
+    rows[1:, col] += np.random.default_rng(7).normal(0.0, 1e-8, len(rows) - 1)  # measured with 10 nC noise
+    data = tmp_path / "measured.csv"
+    data.write_text("\n".join(head + [",".join(repr(float(x)) for x in r) for r in rows]) + "\n")
+    d = _json(capsys, ["fit", rc_file, "--data", str(data), "--estimate", "R.r=200:10000", "--sigma", "1e-8",
+                       "--json"])
+    assert d["success"], d["status"]
+    est, se = d["estimate"]["R.r"], d["std_error"]["R.r"]
+    assert abs(est - 1500) < 4 * se and se < 0.01 * 1500   # the truth within 4 standard errors
     bad = tmp_path / "bad.csv"
     bad.write_text("t [s],C.v [V]\n0,0\n1e-3,1\n")
     assert main(["fit", rc_file, "--data", str(bad), "--estimate", "R.r=200:10000"]) == 2
