@@ -199,7 +199,7 @@ class GasVolume(Element):
         the linear capacitance; it stays positive when the ball sweeps most of the volume.
         """
         from pbc_bond.graph import BondGraph
-        p_op, _ = ctx.operating_point(self.name)
+        p_op, T_op = ctx.operating_point(self.name)
         V_op = ctx.operating_volume(self.name, self.value_of("V0"))
         gam = self.value_of("gamma")
         c = V_op / (gam * p_op)
@@ -215,6 +215,13 @@ class GasVolume(Element):
                      energy=lambda q, par: work(q) - work(q0))  # zero at the initial state
         else:
             raise ValueError(f"analogue: capacitance must be 'linear' or 'isentropic', not {ctx.capacitance!r}")
+        if ctx.capacitance == "linear":
+            rule, law = "capacitor V/(gamma p_op)", lambda x: 1 + gam * x  # noqa: E731 (r of charge x = q/V)
+        else:
+            rule, law = "capacitor, isentropic law", lambda x: (1 - x) ** -gam if x < 1 else math.inf  # noqa: E731
+        ctx.linearised(self.name, rule, f"charge = gas volume at the density of p_op (and T = {T_op:.4g} K "
+                       "for gas let in)", (p_op, T_op), "pressure error of mass let in or out",
+                       lambda r: _capacitor_error(r, gam, law))
         part.add(node, cap)
         part.connect("node", "C")
         for port in self.port_list():
@@ -298,7 +305,23 @@ class Orifice(_FluidTwoPort):
             mdot, _ = orifice_mass_flow(pa, T_a, pb, T_a, area, cd, gam, Rg, reg)
             return mdot / rho
 
+        ctx.linearised(self.name, "resistor with the mass-flow law (eq 9-12) over the density at p_op",
+                       f"the upstream temperature at T = {T_a:.4g} K", (p_a, T_a),
+                       "mass-flow error of a gas that expanded (or was compressed) isentropically from p_op",
+                       lambda r: abs(r ** ((gam - 1) / (2 * gam)) - 1))
         return _series_part(self.name, _R("R", VOLUME_FLOW, flow_law=flow))
+
+
+def _capacitor_error(r: float, gam: float, law) -> float:
+    """Relative pressure error of an analogue gas volume at ``r = p/p_op`` of the pneumatic one.
+
+    The pneumatic volume (eq 7) let out to ``r < 1`` has followed its isentrope, gas fraction
+    ``x = 1 - r^(1/gamma)`` gone; let in to ``r > 1`` with gas at its own temperature it has
+    gained ``x = (r - 1)/gamma``.  The analogue's charge is ``q = -x V`` (out) or ``x V`` (in)
+    and ``law(q/V)`` its pressure ratio."""
+    x = -(1 - r ** (1 / gam)) if r < 1 else (r - 1) / gam
+    y = law(x)
+    return abs(y / r - 1) if 0 < y < math.inf else math.inf
 
 
 class GasColumn(_FluidTwoPort):

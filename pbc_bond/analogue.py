@@ -32,7 +32,9 @@ An element with no rule is refused by name.
 """
 from __future__ import annotations
 
-from typing import Mapping
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Mapping
 
 import networkx as nx
 
@@ -41,15 +43,134 @@ from .element import Element, Family
 from .errors import BondGraphError
 from .graph import BondGraph, PortRef
 
+#: the default error bound of an analogue's validity ranges (relative)
+VALIDITY_BOUND = 0.01
+
+
+def ratio_range(error: Callable[[float], float], bound: float, lo: float = 1e-6, hi: float = 1e6) -> tuple[float, float]:
+    """The interval ``[r_lo, r_hi]`` around 1 on which ``error(r) <= bound`` (``error(1) = 0``,
+    growing away from 1), found by bisection in ``log r``; an end that never reaches the
+    bound is ``lo`` or ``hi``."""
+    def edge(far: float) -> float:
+        if error(far) <= bound:
+            return far
+        a, b = 0.0, math.log(far)  # error(exp(a)) <= bound < error(exp(b))
+        for _ in range(80):
+            m = 0.5 * (a + b)
+            a, b = (m, b) if error(math.exp(m)) <= bound else (a, m)
+        return math.exp(a)
+    return edge(lo), edge(hi)
+
+
+@dataclass(frozen=True)
+class Linearisation:
+    """Where one element's analogue rule holds.
+
+    Attributes
+    ----------
+    element : str
+        The element of the original graph.
+    rule : str
+        What it became (``"capacitor, isentropic law"``).
+    held : str
+        What the rule holds at the operating point (a temperature, a reference density).
+    operating_point : dict
+        ``{"p": Pa, "T": K}`` of that point.
+    error : str
+        The error that is bounded, as a function of ``p / p_op``.
+    ratio_range : tuple
+        ``(lo, hi)`` of ``p / p_op`` over which that error is at most ``bound``.
+    bound : float
+        The relative error bound.
+    """
+
+    element: str
+    rule: str
+    held: str
+    operating_point: dict
+    error: str
+    ratio_range: tuple[float, float]
+    bound: float
+
+    @property
+    def pressure_range(self) -> tuple[float, float]:
+        """The range of pressures (Pa) over which the error is at most ``bound``."""
+        p = self.operating_point["p"]
+        return p * self.ratio_range[0], p * self.ratio_range[1]
+
+    def holds_at(self, p: float) -> bool:
+        lo, hi = self.pressure_range
+        return lo <= p <= hi
+
+    def as_dict(self) -> dict:
+        lo, hi = self.pressure_range
+        return {"element": self.element, "rule": self.rule, "held": self.held,
+                "operating_point": dict(self.operating_point), "error": self.error,
+                "bound": self.bound, "p_min_Pa": lo, "p_max_Pa": hi}
+
+
+@dataclass
+class AnalogueValidity:
+    """What an analogue linearised, and where (``graph.validity`` of :func:`analogue`'s result).
+
+    ``exact`` is True when no rule linearised anything (a linear graph mapped between
+    one-dimensional domains responds identically)."""
+
+    linearisations: list[Linearisation] = field(default_factory=list)
+    bound: float = VALIDITY_BOUND
+
+    @property
+    def exact(self) -> bool:
+        return not self.linearisations
+
+    def outside(self, pressures: Mapping[str, object]) -> dict[str, list[float]]:
+        """``{element: [pressures outside its range]}`` for ``pressures = {element: p or array}``
+        (the original graph's element names, e.g. the pneumatic model's ``result[f"{el}.p"]``)."""
+        import numpy as np
+        out: dict[str, list[float]] = {}
+        for rec in self.linearisations:
+            if rec.element in pressures:
+                p = np.atleast_1d(np.asarray(pressures[rec.element], float))
+                lo, hi = rec.pressure_range
+                bad = p[(p < lo) | (p > hi)]
+                if bad.size:
+                    out.setdefault(rec.element, []).extend(float(x) for x in bad)
+        return out
+
+    def table(self) -> str:
+        """One line per linearised element."""
+        if self.exact:
+            return "exact: no element was linearised"
+        lines = []
+        for r in self.linearisations:
+            lo, hi = r.pressure_range
+            lines.append(f"{r.element}: {r.rule}; holds {r.held} (p = {r.operating_point['p'] / 1e3:.4g} kPa, "
+                         f"T = {r.operating_point['T']:.4g} K); {r.error} <= {100 * r.bound:g} % for "
+                         f"p in [{lo / 1e3:.4g}, {hi / 1e3:.4g}] kPa")
+        return "\n".join(lines)
+
+
 class PartContext:
     """What an element's :meth:`~pbc_bond.element.Element.analogue_part` hook may ask:
-    operating points of the graph."""
+    operating points of the graph; and where it tells what its rule linearised
+    (:meth:`linearised`)."""
 
     def __init__(self, graph: BondGraph, points: Mapping[str, tuple], volumes: Mapping[str, object],
-                 capacitance: str = "isentropic") -> None:
+                 capacitance: str = "isentropic", bound: float = VALIDITY_BOUND) -> None:
         self.g, self._points, self._volumes = graph, dict(points), dict(volumes)
         #: "linear" (small-signal V/(gamma p)) or "isentropic" (the same slope, adiabatic law)
         self.capacitance = capacitance
+        #: the relative error bound of the validity ranges
+        self.bound = bound
+        self.validity = AnalogueValidity(bound=bound)
+
+    def linearised(self, element: str, rule: str, held: str, point: tuple, error: str,
+                   error_of_ratio: Callable[[float], float]) -> None:
+        """Record that ``element``'s rule holds ``held`` at ``point = (p, T)``; its relative
+        error as a function of ``p / p_op`` is ``error_of_ratio`` (described by ``error``)."""
+        p, T = (float(x) for x in point)
+        self.validity.linearisations.append(Linearisation(
+            element, rule, held, {"p": p, "T": T}, error, ratio_range(error_of_ratio, self.bound), self.bound))
 
     def operating_point(self, element: str) -> tuple:
         """(p, T) of ``element`` (override, else its own ``operating_point()``)."""
@@ -91,7 +212,8 @@ class PartContext:
 
 def analogue(graph: BondGraph, domain: Domain | str, name: str | None = None, *,
              reflect: bool | None = None, operating_point: Mapping[str, tuple] | None = None,
-             volumes: Mapping[str, object] | None = None, capacitance: str = "isentropic") -> BondGraph:
+             volumes: Mapping[str, object] | None = None, capacitance: str = "isentropic",
+             bound: float = VALIDITY_BOUND) -> BondGraph:
     """The analogue of ``graph`` in the one-dimensional ``domain`` (see the module docstring).
 
     Parameters
@@ -111,6 +233,15 @@ def analogue(graph: BondGraph, domain: Domain | str, name: str | None = None, *,
         (default; its small-signal capacitance is ``V/(gamma p)``) or as the linear
         capacitance ``V/(gamma p)`` itself, which loses validity when the ball sweeps a large
         part of a volume (the pressure of a linear capacitor can go negative).
+    bound : float
+        The relative error bound of the validity ranges (default 1 %).
+
+    Returns
+    -------
+    BondGraph
+        The analogue; its ``validity`` (:class:`AnalogueValidity`) lists every element whose
+        rule linearised something, at what operating point, and the pressure range over
+        which that linearisation's error stays below ``bound`` (empty: the analogue is exact).
 
     Raises
     ------
@@ -124,9 +255,12 @@ def analogue(graph: BondGraph, domain: Domain | str, name: str | None = None, *,
     g = graph
     if reflect or (reflect is None and ruled):
         g = _reflect_mechanics(g)
+    ctx = PartContext(graph, operating_point or {}, volumes or {}, capacitance, bound)
     if ruled:
-        g = _replace_multibond(g, PartContext(graph, operating_point or {}, volumes or {}, capacitance))
-    return _substitute_domain(g, target, name or f"{graph.name}_{target.name}")
+        g = _replace_multibond(g, ctx)
+    out = _substitute_domain(g, target, name or f"{graph.name}_{target.name}")
+    out.validity = ctx.validity
+    return out
 
 
 def _needs_rule(el: Element) -> bool:

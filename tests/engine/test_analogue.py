@@ -130,3 +130,52 @@ def test_mechanics_meeting_other_parts_directly_are_not_reflected():
     g.connect("j", "motor.p1"); g.connect("motor.p2", "coil")
     with pytest.raises(BondGraphError, match="motor"):
         analogue(g, VOLUME_FLOW, reflect=True)
+
+
+# ------------------------------------------------------------------ where an analogue holds
+GAS = {"gamma": 1.4, "R": 287.0, "cp": 1004.5}
+
+
+def _tanks(p2):
+    """A 1 L tank at 600 kPa discharging through a 2 mm^2 orifice into a second 1 L volume at ``p2``."""
+    from pbc_bond.components.pneumatic import Orifice
+    g = BondGraph("tanks")
+    g.add(GasVolume("t1", V0=1e-3, p0=600e3, T0=293.0, **GAS), Orifice("orf", area=2e-6, cd=1.0, **GAS),
+          GasVolume("t2", V0=1e-3, p0=p2, T0=293.0, **GAS))
+    g.connect("t1.fluid", "orf.a")
+    g.connect("orf.b", "t2.fluid")
+    return g
+
+
+def test_a_linear_analogue_says_it_is_exact():
+    v = analogue(_rlc(), VOLUME_FLOW).validity
+    assert v.exact and "exact" in v.table()
+
+
+def test_validity_names_each_linearisation_and_its_range():
+    v = analogue(_tanks(101.325e3), ELECTRICAL).validity
+    rec = {r.element: r for r in v.linearisations}
+    assert set(rec) == {"t1", "orf", "t2"} and v.bound == 0.01
+    assert rec["t1"].operating_point == {"p": 600e3, "T": 293.0}
+    lo, hi = rec["t1"].pressure_range
+    assert 500e3 < lo < 600e3 < hi < 700e3
+    assert "T = 293 K" in rec["orf"].held and "isentropic" in rec["orf"].error
+    assert "t2" in v.table() and "kPa" in v.table()
+
+
+@pytest.mark.parametrize("p2, swing", [(101.325e3, "large"), (580e3, "small")])
+def test_the_analogue_error_is_inside_its_bound_where_it_says_it_holds(p2, swing):
+    g = _tanks(p2)
+    T = 1.0
+    pn = simulate(g, T, n_out=201, rtol=1e-9, atol=1e-9)
+    # the pneumatic model's own check: adiabatic volumes and an isenthalpic orifice keep p1 V1 + p2 V2
+    assert np.allclose(pn["t1.p"] + pn["t2.p"], 600e3 + p2, rtol=1e-7)
+    a = analogue(g, ELECTRICAL)
+    an = simulate(a, T, n_out=201, rtol=1e-9, atol=1e-9)
+    err = {el: np.max(np.abs(an[f"{el}.C.v"] - pn[f"{el}.p"]) / pn[f"{el}.p"]) for el in ("t1", "t2")}
+    outside = a.validity.outside({"t1": pn["t1.p"], "t2": pn["t2.p"], "orf": pn["t1.p"]})
+    if swing == "small":
+        assert outside == {} and max(err.values()) < a.validity.bound
+    else:  # 600 -> 365 kPa and 101 -> 336 kPa in 1 s: far outside, and the error says so
+        assert set(outside) == {"t1", "t2", "orf"}
+        assert err["t1"] > 0.1 and err["t2"] > 0.4
