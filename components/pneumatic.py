@@ -14,6 +14,7 @@ from typing import Sequence
 import casadi as cs
 
 from pbc_bond.domains import THERMOFLUID, VOLUME_FLOW
+from pbc_bond.errors import BondGraphError
 from pbc_bond.element import EFFORT_OUT, FLOW_OUT, POSITIVE, Element, Modulus, Parameter, Port, Role
 from pbc_bond.smooth import reg_root, smooth_step
 
@@ -206,7 +207,13 @@ class GasVolume(Element):
         p0 = self.value_of("p0")
         part = BondGraph(self.name)
         node = _Zero("node", VOLUME_FLOW)
-        if ctx.capacitance == "linear":
+        if ctx.law == "exact":
+            if self.wall:
+                raise BondGraphError(f"analogue law='exact': gas volume '{self.name}' has a moving wall; the exact "
+                                     "analogue covers rigid volumes (use the default law)")
+            V0 = self.value_of("V0")  # charge U = p V/(gamma - 1) (eq 27), U' = sum H_dot: exact
+            cap = _C("C", VOLUME_FLOW, c=V0 / (gam - 1), q0=p0 * V0 / (gam - 1))
+        elif ctx.capacitance == "linear":
             cap = _C("C", VOLUME_FLOW, c=c, q0=c * p0)
         elif ctx.capacitance == "isentropic":
             q0 = V_op * (1 - (p_op / p0) ** (1 / gam))  # charge at which the law gives p0
@@ -215,13 +222,16 @@ class GasVolume(Element):
                      energy=lambda q, par: work(q) - work(q0))  # zero at the initial state
         else:
             raise ValueError(f"analogue: capacitance must be 'linear' or 'isentropic', not {ctx.capacitance!r}")
-        if ctx.capacitance == "linear":
+        if ctx.law == "exact":
+            pass
+        elif ctx.capacitance == "linear":
             rule, law = "capacitor V/(gamma p_op)", lambda x: 1 + gam * x  # noqa: E731 (r of charge x = q/V)
         else:
             rule, law = "capacitor, isentropic law", lambda x: (1 - x) ** -gam if x < 1 else math.inf  # noqa: E731
-        ctx.linearised(self.name, rule, f"charge = gas volume at the density of p_op (and T = {T_op:.4g} K "
-                       "for gas let in)", (p_op, T_op), "pressure error of mass let in or out",
-                       lambda r: _capacitor_error(r, gam, law))
+        if ctx.law != "exact":
+            ctx.linearised(self.name, rule, f"charge = gas volume at the density of p_op (and T = {T_op:.4g} K "
+                           "for gas let in)", (p_op, T_op), "pressure error of mass let in or out",
+                           lambda r: _capacitor_error(r, gam, law))
         part.add(node, cap)
         part.connect("node", "C")
         for port in self.port_list():
@@ -296,6 +306,8 @@ class Orifice(_FluidTwoPort):
         p_a, T_a = ctx.operating_point_at(self.name, "a")
         gam, Rg, cd, reg = (self.value_of(k) for k in ("gamma", "R", "cd", "reg"))
         rho = p_a / (Rg * T_a)
+        if ctx.law == "exact":
+            return self._exact_part(ctx)
 
         def flow(e, v):
             area = self.area_law(v) if self.area_law else self.value_of("area")
@@ -310,6 +322,28 @@ class Orifice(_FluidTwoPort):
                        "mass-flow error of a gas that expanded (or was compressed) isentropically from p_op",
                        lambda r: abs(r ** ((gam - 1) / (2 * gam)) - 1))
         return _series_part(self.name, _R("R", VOLUME_FLOW, flow_law=flow))
+
+    def _exact_part(self, ctx):
+        return _exact_orifice_part(self, ctx)
+
+
+def _exact_orifice_part(orifice: "Orifice", ctx):
+    """The orifice of an exact analogue (``law="exact"``): enthalpy flow ``m_dot c_p T_up`` of
+    eq 9-12 with each side's temperature ``T_0 (p/p_0)^((gamma-1)/gamma)`` on the isentrope
+    through the initial state of the element at that side."""
+    gam, Rg, cd, reg, cp = (orifice.value_of(k) for k in ("gamma", "R", "cd", "reg", "cp"))
+    (pa0, Ta0), (pb0, Tb0) = ctx.operating_point_at(orifice.name, "a"), ctx.operating_point_at(orifice.name, "b")
+    k = (gam - 1) / gam
+    ctx.condition(f"the gas on each side of '{orifice.name}' that flows through it is on the isentrope of that "
+                  "side's initial state (a volume that only lets gas out; a reservoir)")
+
+    def flow(e, v):
+        area = orifice.area_law(v) if orifice.area_law else orifice.value_of("area")
+        pa, pb = cs.fmax(v("a.e"), 1.0), cs.fmax(v("b.e"), 1.0)  # (a circuit solver starts from 0 V)
+        mdot, T_up = orifice_mass_flow(pa, Ta0 * (pa / pa0) ** k, pb, Tb0 * (pb / pb0) ** k, area, cd, gam, Rg, reg)
+        return mdot * cp * T_up
+
+    return _series_part(orifice.name, _R("R", VOLUME_FLOW, flow_law=flow))
 
 
 def _capacitor_error(r: float, gam: float, law) -> float:
@@ -380,6 +414,9 @@ class GasColumn(_FluidTwoPort):
     def analogue_part(self, ctx):
         """Gas column -> an inertance ``rho length / area`` in series (a 1-junction) between
         ``a`` and ``b``, with the friction as a series resistance ``friction / rho``."""
+        if ctx.law == "exact":
+            raise BondGraphError(f"analogue law='exact': gas column '{self.name}' has no exact analogue in enthalpy "
+                                 "flow (use the default law)")
         rho, L, A = self.value_of("rho"), self.value_of("length"), self.value_of("area")
         return _series_part(self.name, _I("L", VOLUME_FLOW, m=rho * L / A, p0=self.value_of("mdot0") * L / A),
                             _R("friction", VOLUME_FLOW, r=self.value_of("friction") / rho))

@@ -72,6 +72,8 @@ def register_cli(sub) -> None:
     output_option(an, "--netlist", NETLIST_SUFFIXES, "write a standalone SPICE deck of the (electrical) analogue here "
                                                      "(circuit, .tran over the model's time span, traces saved with "
                                                      "wrdata to FILE with the suffix .data): `ngspice -b FILE` runs it alone")
+    an.add_argument("--exact", action="store_true", help="the exact analogue (enthalpy flow; rigid gas volumes and "
+                                                         "orifices only): analogue(..., law='exact')")
     an.add_argument("--spice", action="store_true", help="pbc_lossless: run the analogue's netlist in ngspice too")
     output_option(an, "--plot", FIGURE_SUFFIXES, "pbc_lossless: PBC vs analogue (and boost) in natural units")
     an.set_defaults(func=analogue_main)
@@ -182,7 +184,9 @@ def analogue_main(args) -> int:
     if (args.spice or args.plot) and (args.model != "pbc_lossless" or args.to != "electrical"):
         raise UsageError("analogue: --spice/--plot compare pbc_lossless with its electrical analogue")
     t_end, options = float(values["t_end"]), {}
-    if args.model == "pbc_lossless" and args.to == "electrical":
+    if args.exact:
+        g = analogue(entry.build(values), args.to, law="exact")
+    elif args.model == "pbc_lossless" and args.to == "electrical":
         from . import analogue_comparison as ac
         from . import pbc_lossless as pl
         g = pl.electrical_analogue(values["geometry"])  # with the operating points the model documents
@@ -190,6 +194,9 @@ def analogue_main(args) -> int:
     else:
         g = analogue(entry.build(values), args.to)
     print(f"{g.name}: {len(g.elements)} elements, {len(g.bonds)} bonds in domain '{args.to}'")
+    validity = getattr(g, "validity", None)
+    if validity is not None and (validity.linearisations or validity.conditions):
+        print("where it holds:\n  " + validity.table().replace("\n", "\n  "))
     if args.netlist:
         path = write_deck(g, args.netlist, t_end=t_end, t_step=t_end / 2000, **options)
         print(f"deck written to {path} (0..{t_end:g} s; `ngspice -b {path}` writes its traces to "

@@ -118,6 +118,8 @@ class AnalogueValidity:
 
     linearisations: list[Linearisation] = field(default_factory=list)
     bound: float = VALIDITY_BOUND
+    #: conditions an exact rule needs (``law="exact"``), one sentence each
+    conditions: list[str] = field(default_factory=list)
 
     @property
     def exact(self) -> bool:
@@ -140,8 +142,8 @@ class AnalogueValidity:
     def table(self) -> str:
         """One line per linearised element."""
         if self.exact:
-            return "exact: no element was linearised"
-        lines = []
+            return "\n".join(["exact: no element was linearised", *(f"exact while {c}" for c in self.conditions)])
+        lines = [f"exact while {c}" for c in self.conditions]
         for r in self.linearisations:
             lo, hi = r.pressure_range
             lines.append(f"{r.element}: {r.rule}; holds {r.held} (p = {r.operating_point['p'] / 1e3:.4g} kPa, "
@@ -156,19 +158,39 @@ class PartContext:
     (:meth:`linearised`)."""
 
     def __init__(self, graph: BondGraph, points: Mapping[str, tuple], volumes: Mapping[str, object],
-                 capacitance: str = "isentropic", bound: float = VALIDITY_BOUND) -> None:
+                 capacitance: str = "isentropic", bound: float = VALIDITY_BOUND, law: str = "linearised") -> None:
+        if law not in ("linearised", "exact"):
+            raise BondGraphError(f"analogue: law must be 'linearised' or 'exact', not {law!r}")
         self.g, self._points, self._volumes = graph, dict(points), dict(volumes)
+        #: "linearised" (flow = volume flow at a reference density, default) or "exact" (flow =
+        #: enthalpy flow: a rigid gas volume is exactly the capacitor V/(gamma-1))
+        self.law = law
         #: "linear" (small-signal V/(gamma p)) or "isentropic" (the same slope, adiabatic law)
         self.capacitance = capacitance
         #: the relative error bound of the validity ranges
         self.bound = bound
         self.validity = AnalogueValidity(bound=bound)
 
+    def number(self, value) -> float:
+        """A value of the graph as a number (graph parameters at their values)."""
+        import casadi as cs
+        if isinstance(value, (cs.SX, cs.MX, cs.DM)):
+            gp = list(self.g.params.values())
+            if gp:
+                value = cs.substitute(cs.SX(value), cs.vertcat(*[q.symbol for q in gp]),
+                                      cs.vertcat(*[cs.SX(q.value) for q in gp]))
+            return float(cs.evalf(value))
+        return float(value)
+
+    def condition(self, text: str) -> None:
+        """Record a condition an exact rule needs (one sentence, e.g. "'t1' only lets gas out")."""
+        self.validity.conditions.append(text)
+
     def linearised(self, element: str, rule: str, held: str, point: tuple, error: str,
                    error_of_ratio: Callable[[float], float]) -> None:
         """Record that ``element``'s rule holds ``held`` at ``point = (p, T)``; its relative
         error as a function of ``p / p_op`` is ``error_of_ratio`` (described by ``error``)."""
-        p, T = (float(x) for x in point)
+        p, T = (self.number(x) for x in point)
         self.validity.linearisations.append(Linearisation(
             element, rule, held, {"p": p, "T": T}, error, ratio_range(error_of_ratio, self.bound), self.bound))
 
@@ -213,7 +235,7 @@ class PartContext:
 def analogue(graph: BondGraph, domain: Domain | str, name: str | None = None, *,
              reflect: bool | None = None, operating_point: Mapping[str, tuple] | None = None,
              volumes: Mapping[str, object] | None = None, capacitance: str = "isentropic",
-             bound: float = VALIDITY_BOUND) -> BondGraph:
+             bound: float = VALIDITY_BOUND, law: str = "linearised") -> BondGraph:
     """The analogue of ``graph`` in the one-dimensional ``domain`` (see the module docstring).
 
     Parameters
@@ -235,6 +257,16 @@ def analogue(graph: BondGraph, domain: Domain | str, name: str | None = None, *,
         part of a volume (the pressure of a linear capacitor can go negative).
     bound : float
         The relative error bound of the validity ranges (default 1 %).
+    law : {"linearised", "exact"}
+        ``"linearised"`` (default): flows are volume flows at each element's reference density
+        and the rules linearise as ``validity`` says.  ``"exact"``: the flow variable is the
+        enthalpy flow ``H_dot`` (effort still the pressure), so a rigid adiabatic gas volume is
+        exactly the linear capacitor ``V/(gamma - 1)`` (its charge ``U = p V/(gamma-1)``, eq
+        27) and an orifice the nonlinear resistor ``H_dot = m_dot(p_a, T_a, p_b, T_b) c_p
+        T_up`` (eq 9-12) with each side's temperature on the isentrope through its volume's
+        initial state: exact while every volume that lets gas out has only let gas out (the
+        conditions are in ``validity.conditions``).  Its "power" ``p H_dot`` is not a power,
+        so the analogue's energy ledger means nothing; volumes with a moving wall are refused.
 
     Returns
     -------
@@ -255,7 +287,7 @@ def analogue(graph: BondGraph, domain: Domain | str, name: str | None = None, *,
     g = graph
     if reflect or (reflect is None and ruled):
         g = _reflect_mechanics(g)
-    ctx = PartContext(graph, operating_point or {}, volumes or {}, capacitance, bound)
+    ctx = PartContext(graph, operating_point or {}, volumes or {}, capacitance, bound, law)
     if ruled:
         g = _replace_multibond(g, ctx)
     out = _substitute_domain(g, target, name or f"{graph.name}_{target.name}")

@@ -179,3 +179,31 @@ def test_the_analogue_error_is_inside_its_bound_where_it_says_it_holds(p2, swing
     else:  # 600 -> 365 kPa and 101 -> 336 kPa in 1 s: far outside, and the error says so
         assert set(outside) == {"t1", "t2", "orf"}
         assert err["t1"] > 0.1 and err["t2"] > 0.4
+
+
+def test_the_exact_analogue_reproduces_the_large_swing_and_runs_in_ngspice():
+    """law="exact": enthalpy flow through the orifice, rigid volumes as V/(gamma-1)."""
+    from pbc_bond.spice import netlist, ngspice_available, run_ngspice
+    g = _tanks(101.325e3)
+    T = 1.0
+    pn = simulate(g, T, n_out=201, rtol=1e-10, atol=1e-10)
+    a = analogue(g, ELECTRICAL, law="exact")
+    assert a.validity.exact and "isentrope" in a.validity.table()
+    an = simulate(a, T, n_out=201, rtol=1e-10, atol=1e-10)
+    for el in ("t1", "t2"):
+        assert np.max(np.abs(an[f"{el}.C.v"] - pn[f"{el}.p"]) / pn[f"{el}.p"]) < 1e-6
+    if ngspice_available():
+        sr = run_ngspice(netlist(a), T, T / 1000)
+        for el in ("t1", "t2"):
+            theirs = np.interp(pn.t, sr.t, sr.effort(f"{el}.C", "p"))
+            assert np.max(np.abs(theirs - pn[f"{el}.p"]) / pn[f"{el}.p"]) < 0.01
+
+
+def test_the_exact_analogue_refuses_a_moving_wall_by_name():
+    g = BondGraph("piston")
+    g.add(GasVolume("V", wall=True, V0=1e-4, p0=2e5, T0=293.0, **GAS), R("d", VOLUME_FLOW, r=1.0))
+    g.connect("V.wall", "d")
+    with pytest.raises(BondGraphError, match="'V' has a moving wall"):
+        analogue(g, ELECTRICAL, law="exact")
+    with pytest.raises(BondGraphError, match="law must be"):
+        analogue(_rlc(), ELECTRICAL, law="exactly")
