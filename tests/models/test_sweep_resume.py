@@ -59,3 +59,34 @@ def test_a_checkpoint_of_another_sweep_is_refused(tmp_path, capsys):
     (tmp_path / "junk.json").write_text("{")
     assert main(["sweep", "pbc_lossless", "--param", "L2=0.05:0.15:2", "--quiet", "--resume",
                  str(tmp_path / "junk.json")]) == 2
+
+
+def test_a_full_disk_mid_sweep_keeps_the_last_checkpoint_and_the_previous_results(tmp_path, capsys, monkeypatch):
+    """The disk fills after a few checkpoint writes (the fourth fsync): the command stops with one line (exit 2), the
+    checkpoint holds its last whole version, the previous --out file is untouched, no temporary
+    file is left; with space again, --resume finishes with the uninterrupted points."""
+    import os
+    import pbc_bond.io as pio
+    ckpt, out = tmp_path / "sweep.json", tmp_path / "points.csv"
+    out.write_text("previous results\n")
+    assert main(ARGS) == 0
+    whole, _ = _points(capsys.readouterr().out)
+    real, calls = os.fsync, []
+
+    def filling(fd):
+        calls.append(fd)
+        if len(calls) > 3:
+            raise OSError(28, "No space left on device")
+        real(fd)
+
+    monkeypatch.setattr(pio.os, "fsync", filling)
+    assert main([*ARGS, "--resume", str(ckpt), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--resume" in err[0] and "No space left on device" in err[0]
+    kept = len(json.loads(ckpt.read_text())["done"])  # a whole file, as last written
+    assert 1 <= kept < 12 and out.read_text() == "previous results\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["points.csv", "sweep.json"]
+    monkeypatch.setattr(pio.os, "fsync", real)
+    assert main([*ARGS, "--resume", str(ckpt), "--out", str(out)]) == 0
+    resumed, _ = _points(capsys.readouterr().out)
+    assert np.array_equal(np.array(resumed), np.array(whole)) and out.read_text().startswith("# provenance")
