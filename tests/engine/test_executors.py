@@ -79,44 +79,54 @@ def test_progress_bar_goes_to_stderr_and_quiet_silences_it(capsys):
     assert capsys.readouterr().err == ""
 
 
+def _kill_when_checkpointed(ckpt, pid: int, after: int = 2):
+    """A started thread that SIGKILLs ``pid`` once the sweep's checkpoint holds ``after`` points;
+    its ``killed`` list gets the number of points done at that moment."""
+    import json
+    import os
+    import signal
+    import threading
+    import time
+    killed: list[int] = []
+
+    def watch():
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 120:
+            try:
+                done = len(json.loads(ckpt.read_text())["done"])
+                if done >= after:
+                    os.kill(pid, signal.SIGKILL)
+                    killed.append(done)
+                    return
+            except (FileNotFoundError, ValueError):
+                pass
+            time.sleep(0.01)
+
+    thread = threading.Thread(target=watch)
+    thread.killed = killed
+    thread.start()
+    return thread
+
+
 def test_a_dask_worker_killed_mid_sweep_the_sweep_completes_with_the_same_values(tmp_path):
     """SIGKILL of one worker process once the checkpoint shows finished points: dask reschedules
     its tasks and the sweep ends with the serial values (or, had the tasks been given up, would
     list exactly the lost points)."""
     import json
     import os
-    import signal
-    import threading
-    import time
     distributed = pytest.importorskip("dask.distributed")
     m = _rc()
     r = np.linspace(500, 2000, 16)
     kw = dict(rtol=1e-12, atol=1e-14, max_step=2e-8, quiet=True)  # ~0.1 s a point: the kill lands mid-sweep
     serial = sweep(m, {"R.r": r}, 1e-3, ["C.q"], executor=None, **kw)
     ckpt = tmp_path / "ck.json"
-    killed = []
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl, \
             distributed.Client(cl) as client:
         pids = sorted(client.run(os.getpid).values())
-
-        def kill_one():
-            t0 = time.monotonic()
-            while time.monotonic() - t0 < 120:
-                try:
-                    done = len(json.loads(ckpt.read_text())["done"])
-                    if done >= 2:
-                        os.kill(pids[0], signal.SIGKILL)
-                        killed.append(done)
-                        return
-                except (FileNotFoundError, ValueError):
-                    pass
-                time.sleep(0.01)
-
-        watcher = threading.Thread(target=kill_one)
-        watcher.start()
+        watcher = _kill_when_checkpointed(ckpt, pids[0])
         res = sweep(m, {"R.r": r}, 1e-3, ["C.q"], executor=client, chunk_size=1, checkpoint=ckpt, **kw)
         watcher.join()
-    assert killed and killed[0] < 12, f"no worker was killed mid-sweep ({killed})"
+    assert watcher.killed and watcher.killed[0] < 12, f"no worker was killed mid-sweep ({watcher.killed})"
     lost = [i for i, _, e in res.failed if e.startswith("lost:")]
     assert [i for i, _, _ in res.failed] == lost  # nothing else failed
     ok = res.ok
@@ -129,11 +139,8 @@ def test_a_broken_process_pool_reports_exactly_the_points_it_lost(tmp_path):
     """A process pool does not survive a killed worker: the points of the chunks it had not
     returned are listed as lost, every other point keeps its value, and a resume runs only them."""
     import json
-    import os
-    import signal
-    import threading
-    import time
     import multiprocessing as mp
+    import os
     m = _rc()
     r = np.linspace(500, 2000, 16)
     kw = dict(rtol=1e-12, atol=1e-14, max_step=2e-8, quiet=True)
@@ -142,22 +149,10 @@ def test_a_broken_process_pool_reports_exactly_the_points_it_lost(tmp_path):
     with ProcessPoolExecutor(2, mp_context=mp.get_context("fork")) as pool:
         pool.submit(os.getpid).result()
         victim = next(iter(pool._processes))
-
-        def kill_one():
-            t0 = time.monotonic()
-            while time.monotonic() - t0 < 120:
-                try:
-                    if len(json.loads(ckpt.read_text())["done"]) >= 2:
-                        os.kill(victim, signal.SIGKILL)
-                        return
-                except (FileNotFoundError, ValueError):
-                    pass
-                time.sleep(0.01)
-
-        watcher = threading.Thread(target=kill_one)
-        watcher.start()
+        watcher = _kill_when_checkpointed(ckpt, victim)
         res = sweep(m, {"R.r": r}, 1e-3, ["C.q"], executor=pool, chunk_size=1, checkpoint=ckpt, **kw)
         watcher.join()
+    assert watcher.killed and watcher.killed[0] < 12, f"no worker was killed mid-sweep ({watcher.killed})"
     lost = [i for i, _, e in res.failed if e.startswith("lost:")]
     assert lost and [i for i, _, _ in res.failed] == lost
     ok = res.ok
