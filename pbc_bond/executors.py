@@ -186,9 +186,11 @@ def run_chunks(pool: Pool, payload: Payload, P: np.ndarray, size: int,
             sl = futures[fut]
             try:
                 vals, failed = fut.result()
-            except Exception as exc:  # the worker died (dask's KilledWorker, a broken process pool)
+            except Exception as exc:
                 if is_interrupt(exc):
                     raise KeyboardInterrupt from None
+                if not _worker_lost(exc):
+                    raise
                 text = " ".join(str(exc).split())[:200] or type(exc).__name__
                 vals, failed = None, [(j, f"lost: {type(exc).__name__}: {text}") for j in range(sl.stop - sl.start)]
             if on_done:
@@ -198,6 +200,13 @@ def run_chunks(pool: Pool, payload: Payload, P: np.ndarray, size: int,
         for fut in futures:
             fut.cancel()
         raise
+
+
+def _worker_lost(exc: BaseException) -> bool:
+    """True if ``exc`` says the worker process died (a broken process pool, dask's
+    ``KilledWorker`` after its allowed failures), not that the work itself failed."""
+    from concurrent.futures.process import BrokenProcessPool
+    return isinstance(exc, BrokenProcessPool) or type(exc).__name__ == "KilledWorker"
 
 
 class Progress:
