@@ -14,7 +14,8 @@ from pbc_bond.registry import catalog
 
 pytestmark = pytest.mark.skipif(shutil.which("ngspice") is None, reason="ngspice is not installed")
 
-#: models whose full time span takes ngspice minutes: their deck is checked over a shorter span
+#: models whose full time span (6.25 s) takes ngspice more than 10 minutes: checked over 0.1 s only
+#: (pneumatic_cuk's deck aborts at 0.465 s with the defaults: docs/analogues.md)
 SHORT_SPAN = {"pneumatic_buck_boost": "t_end=0.1", "pneumatic_cuk": "t_end=0.1"}
 
 
