@@ -100,8 +100,9 @@ def boost_main(args) -> int:
     if args.spice:
         v = run.graph.meta
         T = float(run.t[-1])
-        sr = run_ngspice(netlist(run.graph), T, T / 4000,
-                         max_step=v["period"] * min(v["duty"], 1 - v["duty"]) / 20)
+        sr = run_ngspice(netlist(run.graph), T, T / 4000,  # the thesis set's single pulse runs at 1e-6
+                         max_step=v["period"] * min(v["duty"], 1 - v["duty"]) / 20,
+                         reltol=1e-6 if args.set == "thesis" else None)
         for key, ours, theirs in (("v_out", run.v_out, sr.effort("C_load", "p")),
                                   ("i_L", run.i_L, sr.flow("L", "p"))):
             dev = np.max(np.abs(np.interp(run.t, sr.t, theirs) - ours)) / np.ptp(ours)
