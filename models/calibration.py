@@ -1,4 +1,4 @@
-"""The prototype calibrated to the measurements: a bounded global fit and its validation.
+"""The prototype calibrated to the measurements: a deterministic global fit and its honest validation.
 
 Data: the per-trial tank pressure rises of the 80 psig sets (``exp_tests_80psig.csv``, six
 consecutive actuations per L2, the two 91.44 mm sets merged) and the 70 psig means of Table
@@ -10,17 +10,34 @@ Model: :class:`~pbc_bond.models.pbc_prototype.PrototypeOptions` ``CALIBRATED`` (
 cylinder's piston, ``exhaust="piston"``), at most five parameters, each bounded by physics
 (``BOUNDS``; the reasons are in docs/reproduction.md, "The calibrated prototype").
 
-Search: the objective is rugged (a row switches between one and several reclaiming strokes as
-a parameter moves), so a space-filling set of starts (a scrambled Halton sequence inside the
-bounds) is evaluated first and the best few are polished by a bounded Nelder-Mead simplex
-(derivative-free: the objective's sensitivities are discontinuous where the number of strokes
-changes, which is where the optimum lies).  :func:`multistart` is the one place that does this;
-the engine's ``fit(..., strategy="multistart")`` can replace it once it exists.
+Search (:func:`search`), one procedure for every problem (the full fit, each CV fold, the
+hold-out), all budgets counted in model evaluations:
 
-Validation: leave-one-row-out cross-validation (each refit starts from the full-data optimum:
-one Levenberg-Marquardt step on the optimum's Jacobian, kept if it improves the fold; the
-left-out row is predicted) and a hold-out (a fresh search, half the starts, on the 80 psig rows
-only, predicting the three 70 psig rows: it never sees them).  Errors are the thesis's ``(Exp - Sim)/Sim``.
+1. ``starts`` points of a seeded, shifted Halton sequence in the unit cube of the bounds (log
+   scale where declared), simulated once and shared by every problem (a simulation is the
+   model's output, not data);
+2. each problem ranks them by its *own* objective (only its own rows) and polishes its best
+   ``polish`` with a bounded Nelder-Mead (:func:`pbc_bond.fit.multistart.simplex_steps`,
+   ``nm_evals`` each); the objective is rugged (a row switches between one and several
+   reclaiming strokes as a parameter moves, so its gradient jumps where the optimum lies),
+   which is why the polish is derivative-free;
+3. the best polish is restarted once with the parameters the simplex pushed onto a bound held
+   there (``restart_evals``).
+
+All problems advance in lockstep (:func:`pbc_bond.fit.lockstep.lockstep`): each round's trial
+points of every search form one batch, evaluated on the executors of :mod:`pbc_bond.executors`
+(worker processes or a dask cluster, each holding the compiled model once).  A search's
+points depend only on its own objective values, so the estimate does not depend on the
+number of workers, the executor or the machine's load.  Every evaluated point is cached; the
+cache is the checkpoint (``checkpoint=``): a run restarted with ``resume=True`` recomputes
+nothing it has and ends with the same result.
+
+Validation: leave-one-condition-out cross-validation (11 folds; each fold runs the full search
+on the other ten rows, never sees the left-out row's data and never starts from the full-data
+optimum) and the 70 psig hold-out (the full search on the 80 psig rows).  Each fold reports
+its objective and the full-data optimum's objective on the same rows: the fold's search is
+good enough only if it reaches that valid candidate (``success`` requires it, to 0.1 %).
+Errors are the thesis's ``(Exp - Sim)/Sim``.
 """
 from __future__ import annotations
 
@@ -32,14 +49,17 @@ from typing import Callable, Sequence
 import numpy as np
 
 from pbc_bond import Model
+from pbc_bond import executors as ex
 from pbc_bond.fit import Experiment, Measurement, residual_function
-from pbc_bond.fit.multistart import simplex_search
+from pbc_bond.fit.lockstep import Search, Stopped, halton, lockstep
+from pbc_bond.fit.multistart import simplex_search, simplex_steps
 from pbc_bond.units import psig_to_pa
 
 from . import pbc_prototype as pp
 from .pbc_fit import MAX_STEP, SEGMENT, T_EVENT
 from .thesis_data import Table33Row, exp_trials_80psig, table_3_3
 
+__all__ = ["Budget", "Calibration", "Simulator", "calibrate", "report", "select", "Stopped", "halton"]
 CALIBRATED = pp.PrototypeOptions(exhaust="piston")
 #: parameter -> (lower, upper, log scale); SI.  Reasons: docs/reproduction.md
 BOUNDS: dict[str, tuple[float, float, bool]] = {
@@ -87,18 +107,58 @@ def measured_rows() -> list[Row]:
 
 
 # ----------------------------------------------------------------------------- simulator
-class Simulator:
-    """Tank pressure rise (kPa) of every measured row for a batch of parameter vectors.
+class CachedBatch:
+    """The rise (kPa) of every row for a batch of parameter vectors, each vector computed once.
 
-    One casadi residual Function (JIT-compiled when gcc is there) over the eleven distinct
-    rows; a failed integration gives NaN for that parameter vector, counted in ``failures``.
+    Subclasses give :meth:`compute`; this class keeps the cache (the calibration's checkpoint),
+    counts the vectors computed (``evaluations``) and those whose integration failed
+    (``failures``: NaN rows, an infinite objective).
+    """
+
+    def __init__(self, names: Sequence[str], rows: Sequence[Row]) -> None:
+        self.names = list(names)
+        self.rows = list(rows)
+        self.cache: dict[tuple[float, ...], np.ndarray] = {}
+        self.evaluations = 0
+        self.failures = 0
+
+    def compute(self, thetas: np.ndarray) -> np.ndarray:  # pragma: no cover - the contract
+        """Rise (kPa) per row for each row of ``thetas`` (n, len(names)) -> (n, len(rows))."""
+        raise NotImplementedError
+
+    def batch(self, thetas: np.ndarray) -> np.ndarray:
+        """Rise (kPa) per row, one row of the result per parameter vector (cached)."""
+        thetas = np.atleast_2d(np.asarray(thetas, float))
+        keys = [tuple(float(v) for v in t) for t in thetas]
+        todo = list(dict.fromkeys(k for k in keys if k not in self.cache))
+        if todo:
+            Y = np.asarray(self.compute(np.array(todo)), float).reshape(len(todo), len(self.rows))
+            for k, y in zip(todo, Y):
+                self.cache[k] = y
+            self.evaluations += len(todo)
+            self.failures += int(np.sum(~np.all(np.isfinite(Y), axis=1)))
+        return np.array([self.cache[k] for k in keys])
+
+    def __call__(self, theta: Sequence[float]) -> np.ndarray:
+        return self.batch(np.atleast_2d(theta))[0]
+
+    def close(self) -> None:
+        """Release the workers (nothing to release here)."""
+
+
+class Simulator(CachedBatch):
+    """The prototype's tank pressure rise (kPa) at the measured rows, on an executor.
+
+    One casadi residual Function over the eleven distinct rows (JIT-compiled when gcc is
+    there), evaluated serially here (``executor=None``), on ``workers`` processes
+    (``"processes"``) or on a dask Client; each worker deserialises the Function once
+    (:mod:`pbc_bond.executors`).  A failed integration gives NaN for that vector.
     """
 
     def __init__(self, names: Sequence[str], options: pp.PrototypeOptions = CALIBRATED, jit: bool = True,
-                 workers: int = 1) -> None:
+                 workers: int = 1, executor=None) -> None:
         import shutil
-        self.names = list(names)
-        self.rows = measured_rows()
+        super().__init__(names, measured_rows())
         self.model = Model(pp.build(options), jit=jit and shutil.which("gcc") is not None)
         exps = [Experiment(f"{r.supply_psig:.0f}psig_{r.L2_mm:.1f}mm",
                            {"p_supply": psig_to_pa(r.supply_psig), "p_tank0": psig_to_pa(r.supply_psig),
@@ -106,37 +166,24 @@ class Simulator:
                 for r in self.rows]
         self._R, _, _ = residual_function(self.model, self.names, exps, max_step=MAX_STEP, segment=SEGMENT,
                                           workers=1)
-        self.workers = workers
-        self.evaluations = 0
-        self.failures = 0
-        self._cache: dict[tuple, np.ndarray] = {}
+        if executor is None and workers > 1:
+            executor = "processes"
+        self._payload = None if executor is None else ex.Payload.of(self._R)
+        self._pool = ex.resolve(executor, self._payload, workers)
+        self.workers = self._pool.workers
 
-    def __call__(self, theta: Sequence[float]) -> np.ndarray:
-        return self.batch(np.atleast_2d(theta))[0]
+    def compute(self, thetas: np.ndarray) -> np.ndarray:
+        P = np.ascontiguousarray(thetas.T)
+        n = P.shape[1]
+        Y = np.full((len(self.rows), n), np.nan)
+        size = n if self._pool.kind == "serial" else max(1, -(-n // (2 * self._pool.workers)))
+        local = lambda Pc: ex.pointwise(self._R, Pc)
+        for sl, vals, _failed in ex.run_chunks(self._pool, self._payload, P, size, None, local):
+            Y[:, sl] = vals
+        return Y.T / 1e3
 
-    def batch(self, thetas: np.ndarray) -> np.ndarray:
-        """Rise (kPa) per row, one row of the result per parameter vector."""
-        thetas = np.atleast_2d(np.asarray(thetas, float))
-        keys = [tuple(np.round(t, 15)) for t in thetas]
-        todo = [i for i, k in enumerate(keys) if k not in self._cache]
-        if todo:
-            X = thetas[todo].T
-            try:
-                f = self._R.map(len(todo), "thread", self.workers) if len(todo) > 1 else self._R
-                Y = np.array(f(X)).reshape(len(self.rows), len(todo)).T / 1e3
-            except RuntimeError:
-                Y = np.array([self._one(thetas[i]) for i in todo])
-            for i, y in zip(todo, Y):
-                self._cache[keys[i]] = y
-            self.evaluations += len(todo)
-        return np.array([self._cache[k] for k in keys])
-
-    def _one(self, theta: np.ndarray) -> np.ndarray:
-        try:
-            return np.array(self._R(theta)).ravel() / 1e3
-        except RuntimeError:
-            self.failures += 1
-            return np.full(len(self.rows), np.nan)
+    def close(self) -> None:
+        self._pool.close()
 
 
 # ----------------------------------------------------------------------------- objective & metrics
@@ -171,14 +218,6 @@ def mean_abs_errors(sim_kPa: np.ndarray, rows: Sequence[Row]) -> dict:
 
 # ----------------------------------------------------------------------------- search
 @dataclass
-class LocalOptimum:
-    theta: np.ndarray
-    objective: float
-    evaluations: int
-    converged: bool
-
-
-@dataclass
 class Space:
     """Bounded parameters mapped to the unit cube (log scale where declared)."""
 
@@ -204,57 +243,147 @@ class Space:
         return (x - self.lo) / (self.hi - self.lo)
 
 
-def halton(n: int, d: int, seed: int = 0) -> np.ndarray:
-    """``n`` points of a randomly shifted Halton sequence in ``[0, 1)^d`` (space-filling starts)."""
-    primes = [2, 3, 5, 7, 11, 13, 17, 19][:d]
-    shift = np.random.default_rng(seed).random(d)
-    out = np.empty((n, d))
-    for j, p in enumerate(primes):
-        for i in range(n):
-            f, r, k = 1.0, 0.0, i + 1
-            while k:
-                f /= p
-                r += f * (k % p)
-                k //= p
-            out[i, j] = r
-    return (out + shift) % 1.0
+@dataclass(frozen=True)
+class Budget:
+    """The search's budgets, all in model evaluations (never wall time).
 
-
-def nelder_mead(f: Callable[[np.ndarray], float], u0: np.ndarray, step: float = 0.1, max_evals: int = 60,
-                xtol: float = 5e-3, deadline: float = math.inf, ftol: float = 1e-3) -> tuple[np.ndarray, float, int, bool]:
-    """Bounded Nelder-Mead on the unit cube (:func:`pbc_bond.fit.multistart.simplex_search`);
-    returns (u, f, evals, converged).
-
-    Converged: the simplex spans less than ``xtol`` in every coordinate, or less than
-    ``10 xtol`` with its objective values within ``ftol`` (relative) of each other: on a rugged
-    objective the simplex can stall at that size without contracting further.
+    ``starts`` space-filling points shared by every problem; per problem ``polish`` simplex
+    polishes of ``nm_evals`` evaluations each from its best starts, then one active-set
+    restart of ``restart_evals``.  ``xtol``: the simplex's convergence size in the unit cube
+    (or ``10 xtol`` with its values within ``ftol``, relative).
     """
+
+    starts: int = 64
+    polish: int = 3
+    nm_evals: int = 150
+    restart_evals: int = 60
+    xtol: float = 5e-3
+    ftol: float = 1e-3
+    seed: int = 0
+    spread: float = 0.15
+
+    def __post_init__(self) -> None:
+        for k in ("starts", "polish", "nm_evals"):
+            if not (isinstance(getattr(self, k), int) and getattr(self, k) >= 1):
+                raise ValueError(f"calibration budget: {k} must be a positive integer, not {getattr(self, k)!r}")
+        if not (isinstance(self.restart_evals, int) and self.restart_evals >= 0):
+            raise ValueError(f"calibration budget: restart_evals must be a non-negative integer, "
+                             f"not {self.restart_evals!r}")
+
+
+@dataclass
+class Optimum:
+    """The best point one problem's search found (SI), with what it took."""
+
+    theta: np.ndarray
+    objective: float
+    evaluations: int  # simplex evaluations of this problem (shared starts not included)
+    converged: bool
+    polishes: list[float]  # the objective each polish ended at, in the order of its starts
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A search problem: a name and the rows whose data it may use."""
+
+    name: str
+    use: tuple[bool, ...]
+
+
+def _converged(xtol: float, ftol: float) -> Callable[[list, list], bool]:
+    """The simplex's stopping test: smaller than ``xtol``, or ``10 xtol`` with values within ``ftol``.
+
+    On a rugged objective the simplex can stall at that size without contracting further."""
     def done(simplex, vals) -> bool:
         span = float(np.max(np.ptp(np.array(simplex), axis=0)))
         spread = (max(vals) - min(vals)) / max(abs(min(vals)), 1e-300)
         return span < xtol or (span < 10 * xtol and spread < ftol)
+    return done
 
-    u, fu, n, reason = simplex_search(f, u0, step, max_evals, done, lambda: time.perf_counter() >= deadline)
+
+def nelder_mead(f: Callable[[np.ndarray], float], u0: np.ndarray, step: float = 0.1, max_evals: int = 60,
+                xtol: float = 5e-3, ftol: float = 1e-3) -> tuple[np.ndarray, float, int, bool]:
+    """One bounded simplex search on the unit cube (the calibration's stopping test); ``(u, f, evals, converged)``."""
+    u, fu, n, reason = simplex_search(f, u0, step, max_evals, _converged(xtol, ftol))
     return u, fu, n, reason == "converged"
 
 
-def multistart(sim: Simulator, space: Space, use: Sequence[bool] | None, starts: int, polish: int,
-               deadline: float, max_evals: int = 60, seed: int = 0) -> list[LocalOptimum]:
-    """Space-filling starts, then a bounded Nelder-Mead from the ``polish`` best; best first."""
-    U = halton(starts, len(space.names), seed)
-    Y = sim.batch(np.array([space.to_theta(u) for u in U]))
-    f0 = np.array([objective(y, sim.rows, use) for y in Y])
-    fun = lambda u: objective(sim(space.to_theta(u)), sim.rows, use)
-    out = []
-    for i in np.argsort(f0)[:polish]:
-        if time.perf_counter() >= deadline:
+def _embedded(steps, embed: Callable[[np.ndarray], np.ndarray]):
+    """A search over a face of the cube presented as a search over the cube (points mapped by ``embed``)."""
+    try:
+        pts = next(steps)
+        while True:
+            vals = yield [embed(p) for p in pts]
+            pts = steps.send(vals)
+    except StopIteration as stop:
+        w, fw, n, reason = stop.value
+        return embed(w), fw, n, reason
+
+
+def spread_best(U: np.ndarray, f: np.ndarray, k: int, spread: float) -> list[int]:
+    """The ``k`` best points of ``U`` by ``f``, each at least ``spread`` (max-norm, unit cube) from
+    those already taken, filled with the next best if too few are that far apart."""
+    order = [int(i) for i in np.argsort(f, kind="stable") if np.isfinite(f[i])]
+    taken: list[int] = []
+    for i in order:
+        if len(taken) == k:
             break
-        u, fv, n, ok = nelder_mead(fun, U[i], step=0.08, max_evals=max_evals, deadline=deadline)
-        out.append(LocalOptimum(space.to_theta(u), fv, n, ok))
-    if not out:  # the budget ended before any polish: the best start, not converged
-        i = int(np.argmin(f0))
-        out.append(LocalOptimum(space.to_theta(U[i]), float(f0[i]), 0, False))
-    return sorted(out, key=lambda o: o.objective)
+        if all(np.max(np.abs(U[i] - U[j])) >= spread for j in taken):
+            taken.append(i)
+    for i in order:
+        if len(taken) == k:
+            break
+        if i not in taken:
+            taken.append(i)
+    return taken
+
+
+def search(sim: CachedBatch, space: Space, problems: Sequence[Problem], budget: Budget,
+           on_round: Callable[[int, int], None] | None = None,
+           stop: Callable[[], bool] | None = None, at_bound: float = 1e-3) -> dict[str, Optimum]:
+    """The global search (module docstring) for every problem at once; ``{name: Optimum}``."""
+    rows = sim.rows
+    evaluate = lambda U: sim.batch(np.array([space.to_theta(u) for u in U]))
+    U0 = halton(budget.starts, len(space.names), budget.seed)
+    Y0 = evaluate(U0)
+    done = _converged(budget.xtol, budget.ftol)
+    searches, owners = [], []
+    for p in problems:
+        f0 = np.array([objective(y, rows, p.use) for y in Y0])
+        for i in spread_best(U0, f0, budget.polish, budget.spread):
+            searches.append(Search(simplex_steps(U0[i], 0.08, budget.nm_evals, done),
+                                   lambda y, use=p.use: objective(y, rows, use)))
+            owners.append(p.name)
+    polished = lockstep(searches, evaluate, on_round, stop)
+    best: dict[str, tuple] = {}
+    for name, res in zip(owners, polished):
+        u, fu, n, reason = res
+        b = best.get(name)
+        entry = (u, fu, n + (b[2] if b else 0), reason == "converged", (b[4] if b else []) + [fu])
+        if b is None or fu < b[1]:
+            best[name] = entry
+        else:
+            best[name] = (b[0], b[1], entry[2], b[3], entry[4])
+    restarts, names = [], []
+    for p in problems:
+        u0 = best[p.name][0]
+        free = (u0 > at_bound) & (u0 < 1 - at_bound)
+        if budget.restart_evals <= 0 or not free.any():
+            continue
+
+        def embed(w, u0=u0, free=free):
+            u = u0.copy()
+            u[free] = w
+            return u
+        restarts.append(Search(_embedded(simplex_steps(u0[free], 0.02, budget.restart_evals, done), embed),
+                               lambda y, use=p.use: objective(y, rows, use)))
+        names.append(p.name)
+    for name, (u, fu, n, reason) in zip(names, lockstep(restarts, evaluate, on_round, stop)):
+        b = best[name]
+        better = fu < b[1]
+        best[name] = (u, fu, b[2] + n, reason == "converged", b[4]) if better else (b[0], b[1], b[2] + n, b[3], b[4])
+    return {name: Optimum(space.to_theta(u), float(fu), int(n), bool(ok), [float(v) for v in pol])
+            for name, (u, fu, n, ok, pol) in best.items()}
 
 
 def residuals(y: np.ndarray, rows: Sequence[Row], use: Sequence[bool] | None = None) -> np.ndarray:
@@ -263,7 +392,7 @@ def residuals(y: np.ndarray, rows: Sequence[Row], use: Sequence[bool] | None = N
                            if use is None or use[i]])
 
 
-def jacobian(sim: Simulator, space: Space, theta: np.ndarray, step: float = 0.02) -> np.ndarray | None:
+def jacobian(sim: CachedBatch, space: Space, theta: np.ndarray, step: float = 0.02) -> np.ndarray | None:
     """d(rise per row)/d(unit-cube coordinate) at ``theta`` by forward differences (None if a run fails)."""
     u0 = space.to_unit(theta)
     h = np.where(u0 + step <= 1, step, -step)
@@ -272,59 +401,6 @@ def jacobian(sim: Simulator, space: Space, theta: np.ndarray, step: float = 0.02
     if not np.all(np.isfinite(Y)):
         return None
     return np.column_stack([(Y[j + 1] - Y[0]) / h[j] for j in range(len(u0))])
-
-
-def restart(sim: Simulator, space: Space, opt: LocalOptimum, max_evals: int, deadline: float,
-            at_bound: float = 1e-3) -> LocalOptimum:
-    """Restart the simplex at a local optimum, with the coordinates on a bound held there.
-
-    A simplex clipped onto a face of the cube degenerates and stalls; holding the parameters the
-    search pushed onto their bounds (the active set) lets it contract in the others.
-    """
-    u0 = space.to_unit(opt.theta)
-    free = (u0 > at_bound) & (u0 < 1 - at_bound)
-    if not free.any():
-        return LocalOptimum(opt.theta, opt.objective, opt.evaluations, True)
-
-    def embed(w: np.ndarray) -> np.ndarray:
-        u = u0.copy()
-        u[free] = w
-        return u
-    fun = lambda w: objective(sim(space.to_theta(embed(w))), sim.rows, None)
-    w, fv, n, ok = nelder_mead(fun, u0[free], step=0.02, max_evals=max_evals, deadline=deadline)
-    if fv > opt.objective:
-        return LocalOptimum(opt.theta, opt.objective, opt.evaluations + n, ok)
-    return LocalOptimum(space.to_theta(embed(w)), fv, opt.evaluations + n, ok)
-
-
-def refit(sim: Simulator, space: Space, theta0: np.ndarray, dY: np.ndarray | None, use: Sequence[bool],
-          max_evals: int, deadline: float, trust: float = 0.15) -> np.ndarray:
-    """Refit on the rows in ``use`` from the full-data optimum ``theta0`` (CV folds, hold-out).
-
-    One Levenberg-Marquardt step on the Jacobian ``dY`` (rows x unit coordinates) at
-    ``theta0``, limited to ``trust`` in the unit cube and kept only if it lowers the fold's
-    objective, then a short simplex polish (``max_evals``) from the better point.
-    """
-    rows = sim.rows
-    u0 = space.to_unit(theta0)
-    f = lambda u: objective(sim(space.to_theta(u)), rows, use)
-    best_u, best_f = u0, f(u0)
-    if dY is not None:
-        J = np.vstack([np.repeat(dY[i:i + 1] / r.mean_kPa, len(r.trials_kPa), axis=0)
-                       for i, r in enumerate(rows) if use[i]])
-        r0 = residuals(sim(theta0), rows, use)
-        lam = 1e-3 * np.trace(J.T @ J) / J.shape[1]
-        du = -np.linalg.solve(J.T @ J + lam * np.eye(J.shape[1]), J.T @ r0)
-        du *= min(1.0, trust / max(np.max(np.abs(du)), 1e-12))
-        u1 = np.clip(u0 + du, 0, 1)
-        f1 = f(u1)
-        if f1 < best_f:
-            best_u, best_f = u1, f1
-    if max_evals > 0 and time.perf_counter() < deadline:
-        u, fv, _, _ = nelder_mead(f, best_u, step=0.03, max_evals=max_evals, deadline=deadline)
-        if fv < best_f:
-            best_u = u
-    return space.to_theta(best_u)
 
 
 # ----------------------------------------------------------------------------- statistics
@@ -336,134 +412,327 @@ def t_quantile_975(dof: int) -> float:
         (3 * z**7 + 19 * z**5 + 17 * z**3 - 15 * z) / (384 * v**3)
 
 
-def confidence_intervals(sim: Simulator, space: Space, theta: np.ndarray, dY: np.ndarray,
-                         at_bound: float = 1e-3) -> np.ndarray | None:
-    """95 % intervals from the Gauss-Newton covariance ``s^2 (J^T J)^-1`` of the per-trial residuals.
+@dataclass
+class Statistics:
+    """Gauss-Newton statistics at the full-data optimum (SI).
 
-    ``dY`` from :func:`jacobian`.  A parameter at one of its bounds (within ``at_bound`` of
-    the unit cube's edge) gets no interval (NaN) and is held fixed for the others'; None if
-    ``J^T J`` of the free ones is singular (a direction the data do not determine).
+    ``ci95`` (n, 2) with NaN rows for parameters on a bound (held fixed); ``correlation`` of the
+    free ones (NaN elsewhere); ``band_kPa`` the 95 % half-width of each row's predicted rise
+    (linearised: ``t sqrt(diag(J C J^T))``).  None members: ``J^T J`` singular.
     """
+
+    ci95: np.ndarray | None
+    correlation: np.ndarray | None
+    band_kPa: np.ndarray | None
+
+
+def statistics(sim: CachedBatch, space: Space, theta: np.ndarray, dY: np.ndarray | None,
+               at_bound: float = 1e-3) -> Statistics:
+    """95 % intervals, correlations and the prediction band from ``s^2 (J^T J)^-1`` of the
+    per-trial residuals; ``dY`` from :func:`jacobian`.  A parameter within ``at_bound`` of its
+    unit-cube edge gets no interval and is held fixed for the others'."""
+    if dY is None:
+        return Statistics(None, None, None)
     rows = sim.rows
     J_u = np.vstack([np.repeat(dY[i:i + 1] / r.mean_kPa, len(r.trials_kPa), axis=0) for i, r in enumerate(rows)])
     u = space.to_unit(theta)
     free = (u > at_bound) & (u < 1 - at_bound)
     span = space.hi - space.lo
-    J = (J_u / np.where(space.log, theta * span, span))[:, free]  # chain rule to SI
+    dtheta_du = np.where(space.log, theta * span, span)
+    J = (J_u / dtheta_du)[:, free]  # chain rule to SI
     r0 = residuals(sim(theta), rows)
     dof = len(r0) - int(free.sum())
     try:
         cov = float(r0 @ r0) / dof * np.linalg.inv(J.T @ J)
     except np.linalg.LinAlgError:
-        return None
+        return Statistics(None, None, None)
     if not np.all(np.isfinite(cov)) or np.any(np.diag(cov) <= 0):
-        return None
+        return Statistics(None, None, None)
+    t = t_quantile_975(dof)
     half = np.full(len(theta), np.nan)
-    half[free] = t_quantile_975(dof) * np.sqrt(np.diag(cov))
-    return np.column_stack([theta - half, theta + half])
+    half[free] = t * np.sqrt(np.diag(cov))
+    sd = np.sqrt(np.diag(cov))
+    corr = np.full((len(theta), len(theta)), np.nan)
+    corr[np.ix_(free, free)] = cov / np.outer(sd, sd)
+    dY_si = (dY / dtheta_du)[:, free]
+    band = t * np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", dY_si, cov, dY_si), 0.0))
+    return Statistics(np.column_stack([theta - half, theta + half]), corr, band)
 
 
 # ----------------------------------------------------------------------------- the calibration
 @dataclass
+class Fold:
+    """One leave-one-condition-out fold: the left-out row, its prediction and the search's check."""
+
+    supply_psig: float
+    L2_mm: float
+    measured_kPa: float
+    predicted_kPa: float
+    fold_objective: float
+    full_optimum_fold_objective: float
+    estimate: np.ndarray
+    converged: bool
+
+    @property
+    def reached(self) -> bool:
+        """The fold's search reached the full-data optimum's objective on the fold (to 0.1 %)."""
+        return self.fold_objective <= self.full_optimum_fold_objective * 1.001
+
+    def as_dict(self, names: Sequence[str]) -> dict:
+        return {"supply_psig": self.supply_psig, "L2_mm": self.L2_mm, "measured_kPa": self.measured_kPa,
+                "predicted_kPa": self.predicted_kPa, "fold_objective": self.fold_objective,
+                "full_optimum_fold_objective": self.full_optimum_fold_objective,
+                "reached_full_optimum": self.reached, "converged": self.converged,
+                "estimate": dict(zip(names, self.estimate.tolist()))}
+
+
+@dataclass
 class Calibration:
     names: list[str]
     estimate: np.ndarray
-    ci95: np.ndarray | None
+    stats: Statistics
     sim_kPa: np.ndarray
     rows: list[Row]
-    local_optima: list[LocalOptimum]
-    cv_sim_kPa: np.ndarray  # each row predicted by the refit without it
-    holdout_sim_kPa: np.ndarray  # the 70 psig rows predicted by the 80 psig fit
+    optimum: Optimum
+    folds: list[Fold]
+    holdout: Optimum
+    holdout_sim_kPa: np.ndarray  # every row predicted by the 80 psig fit (its 70 psig rows are the hold-out)
     status: str
     success: bool
     wall_s: float
-    evaluations: int
+    evaluations: int  # distinct parameter vectors simulated (a resumed run counts the checkpoint's too)
+    evaluations_this_run: int
     failures: int
     options: pp.PrototypeOptions
-    cv_refits_moved: int  # folds whose refit left the full-data optimum (the others kept it: no better point found)
-    holdout_estimate: np.ndarray
-    stage_s: dict  # wall time of the stages: build, search, cv, holdout, intervals
+    budget: Budget
+    workers: int
+
+    @property
+    def ci95(self) -> np.ndarray | None:
+        return self.stats.ci95
+
+    @property
+    def cv_sim_kPa(self) -> np.ndarray:
+        return np.array([f.predicted_kPa for f in self.folds])
 
 
-def calibrate(names: Sequence[str] = PARAMS, starts: int = 16, polish: int = 2, max_evals: int = 100,
-              cv_evals: int | None = None, holdout_evals: int | None = None, max_wall_s: float = 540.0, workers: int = 1, jit: bool = True,
-              progress: Callable[[str], None] | None = None) -> Calibration:
-    """Fit ``names`` to the measurements, then cross-validate and hold out the 70 psig rows.
+def problems(rows: Sequence[Row]) -> list[Problem]:
+    """The full fit, one leave-one-condition-out fold per row, and the 80 psig fit (the hold-out)."""
+    n = len(rows)
+    out = [Problem("full", (True,) * n)]
+    out += [Problem(f"fold{i}", tuple(j != i for j in range(n))) for i in range(n)]
+    out.append(Problem("holdout", tuple(r.supply_psig == 80 for r in rows)))
+    return out
 
-    The wall budget is split: 55 % for the search, the rest for the validation; a stage cut
-    short by the budget makes ``success`` False and says so in ``status``.  ``cv_evals``
-    (default ``min(10, max_evals // 10)``) and ``holdout_evals`` (default ``max_evals // 2``)
-    are the simplex evaluations of each CV refit and of the hold-out's polish.
+
+class Checkpoint:
+    """The calibration's evaluated points, written atomically (:func:`pbc_bond.io.write_json`).
+
+    The file holds the configuration it belongs to; resuming with another configuration is
+    refused by name.  ``every_s`` spaces the writes (wall time decides only *when* the file is
+    written, never what is computed).
+    """
+
+    FORMAT = "pbc-bond calibrate checkpoint 1"
+
+    def __init__(self, path, config: dict, every_s: float = 5.0) -> None:
+        self.path, self.config, self.every_s = path, config, every_s
+        self._last = -math.inf
+
+    def load(self, sim: CachedBatch) -> int:
+        """Fill ``sim``'s cache from the file; the number of points read."""
+        import json
+        from pbc_bond.errors import ParameterError
+        try:
+            with open(self.path) as fh:
+                data = json.load(fh)
+        except FileNotFoundError:
+            raise ParameterError(f"calibrate --resume: checkpoint {self.path} does not exist; run without "
+                                 "--resume first") from None
+        except (OSError, ValueError) as exc:
+            raise ParameterError(f"calibrate --resume: checkpoint {self.path} is unreadable ({exc}); delete it "
+                                 "and run without --resume") from None
+        if data.get("format") != self.FORMAT or data.get("config") != self.config:
+            raise ParameterError(f"calibrate --resume: checkpoint {self.path} belongs to another configuration "
+                                 f"({data.get('config')}); rerun with the same flags or without --resume")
+        d = len(sim.names)
+        for p in data["points"]:
+            sim.cache[tuple(float(v) for v in p[:d])] = np.array([float(v) for v in p[d:]])
+        return len(data["points"])
+
+    def save(self, sim: CachedBatch, force: bool = False) -> None:
+        now = time.perf_counter()
+        if not force and now - self._last < self.every_s:
+            return
+        from pbc_bond.io import write_json
+        pts = [list(k) + [float(v) for v in y] for k, y in sim.cache.items()]
+        write_json(self.path, {"format": self.FORMAT, "config": self.config, "points": pts}, indent=None,
+                   what="--checkpoint")
+        self._last = now
+
+
+def calibrate(names: Sequence[str] = PARAMS, budget: Budget = Budget(), options: pp.PrototypeOptions = CALIBRATED,
+              workers: int = 1, executor=None, jit: bool = True, max_wall_s: float | None = None,
+              checkpoint=None, resume: bool = False, progress: Callable[[str], None] | None = None,
+              simulator: CachedBatch | None = None) -> Calibration:
+    """Fit ``names`` to the measurements and validate honestly (module docstring).
+
+    Parameters
+    ----------
+    budget : Budget
+        The search's budgets (model evaluations); the same budget and seed give the same result.
+    workers, executor
+        Where the batches run: ``executor=None`` with ``workers > 1`` means ``"processes"``; a dask
+        Client is accepted (:func:`pbc_bond.executors.resolve`).
+    max_wall_s : float, optional
+        A cap: past it the run raises :class:`Stopped` (no result; the checkpoint keeps the work).
+    checkpoint, resume
+        The checkpoint file's path; ``resume`` reads it first (same configuration required).
+    simulator : CachedBatch, optional
+        The model to fit (default: :class:`Simulator` of ``names`` and ``options``); tests pass a
+        cheap synthetic one.
     """
     t0 = time.perf_counter()
     say = progress or (lambda s: None)
     space = Space(list(names))
-    sim = Simulator(space.names, CALIBRATED, jit=jit, workers=workers)
+    own = simulator is None
+    sim = Simulator(space.names, options, jit=jit, workers=workers, executor=executor) if own else simulator
+    try:
+        return _calibrate(sim, space, budget, options, t0, say, max_wall_s, checkpoint, resume)
+    finally:
+        if own:
+            sim.close()
+
+
+def _calibrate(sim, space, budget, options, t0, say, max_wall_s, checkpoint, resume) -> Calibration:
     rows = sim.rows
-    stage = {"build": time.perf_counter() - t0}
-    mark = time.perf_counter()
-    search_deadline = t0 + 0.55 * max_wall_s
-    say(f"search: {starts} space-filling starts, simplex polish of the best {polish}")
-    optima = multistart(sim, space, None, starts, polish, search_deadline, max_evals)
-    if not optima[0].converged and time.perf_counter() < search_deadline:
-        optima[0] = restart(sim, space, optima[0], max_evals, search_deadline)
-    best = optima[0]
-    stage["search"], mark = time.perf_counter() - mark, time.perf_counter()
-    say(f"  best objective {best.objective:.4g} at {dict(zip(space.names, best.theta.round(8).tolist()))}")
-    deadline = t0 + max_wall_s
+    config = {"params": space.names, "options": asdict(options), "budget": asdict(budget)}
+    ck = None if checkpoint is None else Checkpoint(checkpoint, config)
+    if ck is not None and resume:
+        say(f"resume: {ck.load(sim)} evaluated points read from {checkpoint}")
+    before = sim.evaluations
+    stop = None if max_wall_s is None else (lambda: time.perf_counter() - t0 > max_wall_s)
+
+    def on_round(k, live):
+        if ck is not None:
+            ck.save(sim)
+        if k % 10 == 0:
+            say(f"  round {k}: {live} searches running, {len(sim.cache)} points evaluated, "
+                f"{time.perf_counter() - t0:.0f} s")
+    probs = problems(rows)
+    say(f"search: {budget.starts} shared starts; per problem ({len(probs)}: full, {len(rows)} folds, hold-out) "
+        f"{budget.polish} simplex polishes of <= {budget.nm_evals} evaluations and a restart of <= "
+        f"{budget.restart_evals}")
+    opt = search(sim, space, probs, budget, on_round, stop)
+    best = opt["full"]
     dY = jacobian(sim, space, best.theta)
-    cv_evals = min(10, max_evals // 10) if cv_evals is None else cv_evals
-    cv = np.full(len(rows), np.nan)
-    moved = 0
-    for i in range(len(rows)):
-        use = [j != i for j in range(len(rows))]
-        th = refit(sim, space, best.theta, dY, use, cv_evals, deadline)
-        moved += int(not np.array_equal(th, best.theta))
-        cv[i] = sim(th)[i]
-        say(f"  CV: row {i + 1}/{len(rows)} ({rows[i].supply_psig:.0f} psig, {rows[i].L2_mm} mm) predicted "
-            f"{cv[i]:.3f} kPa, measured {rows[i].mean_kPa:.3f}")
-    stage["cv"], mark = time.perf_counter() - mark, time.perf_counter()
-    use80 = [r.supply_psig == 80 for r in rows]
-    say(f"hold-out: a fresh search on the 80 psig rows ({max(starts // 2, 1)} starts), predicting 70 psig")
-    th80 = multistart(sim, space, use80, max(starts // 2, 1), 1, deadline,
-                      max_evals // 2 if holdout_evals is None else holdout_evals, seed=1)[0].theta
-    hold = sim(th80)
-    stage["holdout"], mark = time.perf_counter() - mark, time.perf_counter()
-    ci = confidence_intervals(sim, space, best.theta, dY) if (best.converged and dY is not None) else None
-    stage["intervals"] = time.perf_counter() - mark
-    timed_out = time.perf_counter() >= deadline
-    ok = best.converged and not timed_out and bool(np.all(np.isfinite(cv)))
-    status = ("converged" if best.converged else f"simplex not converged within {best.evaluations} evaluations") + \
-        ("; wall-time budget reached, validation incomplete" if timed_out else "")
-    return Calibration(space.names, best.theta, ci, sim(best.theta), rows, optima, cv, hold, status, bool(ok),
-                       time.perf_counter() - t0, sim.evaluations, sim.failures, CALIBRATED, moved, th80, stage)
+    if ck is not None:
+        ck.save(sim, force=True)
+    stats = statistics(sim, space, best.theta, dY)
+    y_best = sim(best.theta)
+    folds = []
+    for i, r in enumerate(rows):
+        o = opt[f"fold{i}"]
+        use = probs[1 + i].use
+        folds.append(Fold(r.supply_psig, r.L2_mm, r.mean_kPa, float(sim(o.theta)[i]), o.objective,
+                          objective(y_best, rows, use), o.theta, o.converged))
+    hold = opt["holdout"]
+    short = [f"{f.L2_mm} mm at {f.supply_psig:.0f} psig ({f.fold_objective:.4g} > {f.full_optimum_fold_objective:.4g})"
+             for f in folds if not f.reached]
+    problems_left = []
+    if not best.converged:
+        problems_left.append(f"full-data simplex not converged within {best.evaluations} evaluations")
+    if short:
+        problems_left.append("fold search short of the full-data optimum on the fold: " + ", ".join(short))
+    if not np.all(np.isfinite(y_best)):
+        problems_left.append("the model failed at the optimum")
+    ok = not problems_left
+    status = "converged; every fold reached the full-data optimum's objective" if ok else "; ".join(problems_left)
+    return Calibration(space.names, best.theta, stats, y_best, rows, best, folds, hold, sim(hold.theta), status, ok,
+                       time.perf_counter() - t0, len(sim.cache), sim.evaluations - before, sim.failures, options,
+                       budget, getattr(sim, "workers", 1))
+
+
+def _pct(x) -> float | None:
+    return None if x is None else float(x)
+
+
+def holdout_error(c: Calibration) -> float | None:
+    """Mean |(Exp - Sim)/Sim| (%) of the 70 psig rows predicted by the fit to the 80 psig rows."""
+    hold = [(r, h) for r, h in zip(c.rows, c.holdout_sim_kPa) if r.supply_psig == 70]
+    errs = [abs(100 * (r.mean_kPa - h) / h) if abs(h) > 0.0689 else None for r, h in hold]
+    return None if (not errs or None in errs) else float(np.mean(errs))
 
 
 def report(c: Calibration) -> dict:
     """The JSON object of ``pbc-bond calibrate --json``."""
     from .bound import provenance
-    hold70 = [(r, h) for r, h in zip(c.rows, c.holdout_sim_kPa) if r.supply_psig == 70]
-    hold_err = [abs(100 * (r.mean_kPa - h) / h) if abs(h) > 0.0689 else None for r, h in hold70]
+    ci = c.stats.ci95
+    corr = c.stats.correlation
     return {
         "params": c.names,
         "estimate": dict(zip(c.names, c.estimate.tolist())),
-        "ci95": {n: (c.ci95[i].tolist() if c.ci95 is not None and np.all(np.isfinite(c.ci95[i])) else None)
+        "ci95": {n: (ci[i].tolist() if ci is not None and np.all(np.isfinite(ci[i])) else None)
                  for i, n in enumerate(c.names)},
-        "at_bound": [n for i, n in enumerate(c.names) if c.ci95 is not None and not np.all(np.isfinite(c.ci95[i]))],
+        "at_bound": [n for i, n in enumerate(c.names) if ci is not None and not np.all(np.isfinite(ci[i]))],
+        "correlation": None if corr is None else
+        {a: {b: (None if not np.isfinite(corr[i, j]) else float(corr[i, j])) for j, b in enumerate(c.names)}
+         for i, a in enumerate(c.names)},
         "status": c.status, "success": c.success, "wall_s": c.wall_s,
         "mean_abs_err_vs_exp_pct": mean_abs_errors(c.sim_kPa, c.rows),
         "cv_mean_abs_err_pct": mean_abs_errors(c.cv_sim_kPa, c.rows),
-        "holdout_70psig_mean_abs_err_pct": None if None in hold_err else float(np.mean(hold_err)),
-        "local_optima": [{"estimate": dict(zip(c.names, o.theta.tolist())), "objective": o.objective}
-                         for o in c.local_optima],
+        "holdout_70psig_mean_abs_err_pct": holdout_error(c),
+        "objective": c.optimum.objective,
+        "local_optima": [{"estimate": dict(zip(c.names, c.estimate.tolist())), "objective": c.optimum.objective}],
+        "polish_objectives": c.optimum.polishes,
+        "cv_folds": [f.as_dict(c.names) for f in c.folds],
         "rows": [{"supply_psig": r.supply_psig, "L2_mm": r.L2_mm, "exp_kPa": r.mean_kPa, "sim_kPa": float(s),
-                  "cv_kPa": float(v), "holdout_kPa": float(h)}
-                 for r, s, v, h in zip(c.rows, c.sim_kPa, c.cv_sim_kPa, c.holdout_sim_kPa)],
-        "evaluations": c.evaluations, "failed_evaluations": c.failures,
-        "cv_refits_moved": c.cv_refits_moved, "stage_s": c.stage_s, "holdout_estimate": dict(zip(c.names, c.holdout_estimate.tolist())),
+                  "cv_kPa": float(f.predicted_kPa), "holdout_kPa": float(h),
+                  "band95_kPa": None if c.stats.band_kPa is None else float(c.stats.band_kPa[i])}
+                 for i, (r, s, f, h) in enumerate(zip(c.rows, c.sim_kPa, c.folds, c.holdout_sim_kPa))],
+        "evaluations": c.evaluations, "evaluations_this_run": c.evaluations_this_run,
+        "failed_evaluations": c.failures,
+        "budget": asdict(c.budget), "workers": c.workers,
+        "search": "shared Halton starts, per-problem bounded Nelder-Mead polishes and an active-set restart, "
+                  "all problems in lockstep on the executors (derivative-free: the objective's gradient jumps "
+                  "where a row changes its number of reclaiming strokes)",
+        "holdout_estimate": dict(zip(c.names, c.holdout.theta.tolist())),
         "options": asdict(c.options),
         "provenance": provenance(c.options, dict(zip(c.names, c.estimate.tolist()))),
     }
+
+
+#: the candidate models of ``calibrate --select``: (parameters, options)
+CANDIDATES: tuple[tuple[tuple[str, ...], pp.PrototypeOptions], ...] = (
+    (("b",), CALIBRATED),
+    (("b", "A_leak"), CALIBRATED),
+    (("A_leak", "A_cv_max"), CALIBRATED),
+    (("b", "A_leak", "A_cv_max"), CALIBRATED),
+    (("b_piston", "A_leak", "A_cv_max", "e_ceiling"), CALIBRATED),
+    (PARAMS, CALIBRATED),
+    (("b", "A_leak", "A_cv_max", "e_ceiling"), pp.PrototypeOptions()),
+)
+
+
+def select(candidates=CANDIDATES, budget: Budget = Budget(), workers: int = 1, executor=None, jit: bool = True,
+           progress: Callable[[str], None] | None = None, max_wall_s: float | None = None) -> list[dict]:
+    """Each candidate model calibrated and cross-validated with the same search; ``model_selection`` rows,
+    best honest CV (recommended rows) first."""
+    say = progress or (lambda s: None)
+    out = []
+    t0 = time.perf_counter()
+    for names, options in candidates:
+        say(f"candidate {list(names)} ({options.exhaust} exhaust)")
+        left = None if max_wall_s is None else max_wall_s - (time.perf_counter() - t0)
+        c = calibrate(names, budget, options, workers, executor, jit, left, progress=None)
+        out.append({"params": list(names), "options": asdict(options),
+                    "in_sample_pct": mean_abs_errors(c.sim_kPa, c.rows), "cv_pct": mean_abs_errors(c.cv_sim_kPa, c.rows),
+                    "holdout_70psig_pct": holdout_error(c), "objective": c.optimum.objective,
+                    "estimate": dict(zip(c.names, c.estimate.tolist())), "success": c.success, "status": c.status,
+                    "evaluations": c.evaluations, "wall_s": c.wall_s})
+        say(f"  in-sample {out[-1]['in_sample_pct']}, CV {out[-1]['cv_pct']}")
+    key = lambda r: math.inf if r["cv_pct"]["recommended"] is None else r["cv_pct"]["recommended"]
+    return sorted(out, key=key)
 
 
 def b_only_rises(jit: bool = True) -> tuple[float, np.ndarray]:

@@ -24,14 +24,28 @@ def register_cli(sub) -> None:
     f.set_defaults(func=main)
 
     c = sub.add_parser("calibrate", help="calibrate the prototype (actuator piston) to the measurements: "
-                       "multistart search, leave-one-row-out CV, 70 psig hold-out")
-    c.add_argument("--starts", type=int, default=16, help="space-filling starts (default 16)")
-    c.add_argument("--polish", type=int, default=2, help="starts polished by the simplex (default 2)")
-    c.add_argument("--max-evals", type=int, default=100, help="simplex evaluations per polish (default 100)")
-    c.add_argument("--workers", type=int, default=1, help="threads evaluating the starts (default 1)")
-    c.add_argument("--max-wall-s", type=float, default=540.0,
-                   help="wall-time budget in s (default 540); a stage cut short is reported as not converged")
+                       "deterministic global search, leave-one-condition-out CV, 70 psig hold-out")
+    d = cal_defaults()
+    c.add_argument("--starts", type=int, default=d.starts, help=f"space-filling starts shared by every fit (default {d.starts})")
+    c.add_argument("--polish", type=int, default=d.polish, help=f"simplex polishes per fit (default {d.polish})")
+    c.add_argument("--max-evals", type=int, default=d.nm_evals, help=f"model evaluations per polish (default {d.nm_evals})")
+    c.add_argument("--restart-evals", type=int, default=d.restart_evals,
+                   help=f"model evaluations of the active-set restart per fit (default {d.restart_evals})")
+    c.add_argument("--seed", type=int, default=d.seed, help=f"seed of the starts (default {d.seed})")
+    c.add_argument("--workers", type=int, default=1, help="worker processes evaluating each batch (default 1)")
+    c.add_argument("--dask", default=None, metavar="ADDRESS",
+                   help="evaluate on a dask.distributed scheduler, e.g. tcp://127.0.0.1:8786 (overrides --workers)")
+    c.add_argument("--max-wall-s", type=float, default=None,
+                   help="optional wall-time cap in s: past it the run stops, says so, exits 1 and writes no result "
+                        "(the checkpoint keeps the work; continue with --resume)")
+    c.add_argument("--checkpoint", default="pbc-bond-calibrate.checkpoint.json",
+                   help="checkpoint file written atomically during the run (default pbc-bond-calibrate.checkpoint.json)")
+    c.add_argument("--resume", action="store_true", help="continue from --checkpoint (same flags required)")
+    c.add_argument("--select", action="store_true",
+                   help="compare the candidate models (parameter subsets, options) by honest CV: model_selection")
     c.add_argument("--no-jit", action="store_true", help="do not compile the model with gcc")
+    output_option(c, "--out", (".toml",), "the calibrated parameter file (provenance and validation table)",
+                  default=str(default_parameter_file()))
     output_option(c, "--plot", FIGURE_SUFFIXES, "measured vs calibrated vs thesis Sim vs b-only fit, to this file")
     c.add_argument("--json", action="store_true")
     c.add_argument("--quiet", action="store_true")
@@ -80,24 +94,65 @@ def main(args) -> int:
     return 0 if out["success"] else 1
 
 
+def cal_defaults():
+    from .calibration import Budget
+    return Budget()
+
+
+def default_parameter_file():
+    from .calibrated import DEFAULT_FILE
+    return DEFAULT_FILE
+
+
+def _dask_client(address: str):
+    try:
+        from dask.distributed import Client
+    except ImportError:
+        raise UsageError("--dask needs dask.distributed: pip install 'pbc-bond[distributed]'") from None
+    try:
+        return Client(address, timeout="10s")
+    except (OSError, TimeoutError) as exc:
+        raise UsageError(f"--dask {address!r}: cannot reach the scheduler ({exc})") from None
+
+
 def calibrate_main(args) -> int:
-    from . import calibration as cal
+    from . import calibrated, calibration as cal
     for flag, v in (("--starts", args.starts), ("--polish", args.polish), ("--max-evals", args.max_evals),
                     ("--workers", args.workers)):
         if v < 1:
             raise UsageError(f"{flag} must be at least 1, not {v}")
-    if not args.max_wall_s > 0:
+    if args.restart_evals < 0:
+        raise UsageError(f"--restart-evals must be at least 0, not {args.restart_evals}")
+    if args.max_wall_s is not None and not args.max_wall_s > 0:
         raise UsageError(f"--max-wall-s {args.max_wall_s}: give a positive number of seconds")
+    if args.resume and args.select:
+        raise UsageError("--resume continues one calibration; it does not combine with --select")
+    from pbc_bond.io import check_output_path
+    check_output_path(args.checkpoint, (".json",), "--checkpoint")
+    budget = cal.Budget(args.starts, min(args.polish, args.starts), args.max_evals, args.restart_evals, seed=args.seed)
     say = None if (args.quiet or args.json) else (lambda s: print(s, file=sys.stderr, flush=True))
-    c = cal.calibrate(starts=args.starts, polish=min(args.polish, args.starts), max_evals=args.max_evals,
-                      max_wall_s=args.max_wall_s, workers=args.workers, jit=not args.no_jit, progress=say)
+    executor = _dask_client(args.dask) if args.dask else None
+    try:
+        if args.select:
+            return _select(args, budget, executor, say)
+        c = cal.calibrate(budget=budget, workers=args.workers, executor=executor, jit=not args.no_jit,
+                          max_wall_s=args.max_wall_s, checkpoint=args.checkpoint, resume=args.resume, progress=say)
+    except cal.Stopped as stop:
+        print(f"calibrate: stopped by --max-wall-s {args.max_wall_s:g} before the search finished ({stop}); "
+              f"no result written; the checkpoint {args.checkpoint} keeps the evaluations: rerun with --resume")
+        return 1
+    finally:
+        if executor is not None:
+            executor.close()
     out = cal.report(c)
+    calibrated.write(out, args.out)
     if args.plot:
         cal.figure(c, cal.b_only_rises(jit=not args.no_jit), path=args.plot)
     if args.json:
         print(json.dumps(out, indent=2))
         return 0 if out["success"] else 1
-    print(f"status: {out['status']}, {out['wall_s']:.0f} s, {out['evaluations']} model evaluations")
+    print(f"status: {'success' if out['success'] else 'NOT successful'}: {out['status']}; {out['wall_s']:.0f} s, "
+          f"{out['evaluations']} model evaluations")
     for n in out["params"]:
         ci = out["ci95"][n]
         print(f"  {n} = {out['estimate'][n]:.5g}" + (f"  (95 % CI {ci[0]:.4g} .. {ci[1]:.4g})" if ci else ""))
@@ -106,6 +161,32 @@ def calibrate_main(args) -> int:
     print(f"mean |(Exp-Sim)/Sim|: fitted {fmt(e['recommended'])} recommended, {fmt(e['all'])} all "
           f"(thesis 4.04 %, 12.05 %); cross-validated {fmt(v['recommended'])}, {fmt(v['all'])}; "
           f"70 psig hold-out {fmt(out['holdout_70psig_mean_abs_err_pct'])}")
+    print(f"{'psig':>5} {'L2 mm':>6} {'measured':>9} {'CV pred':>8} {'fold obj':>9} {'full-opt obj':>12}")
+    for f in out["cv_folds"]:
+        print(f"{f['supply_psig']:5.0f} {f['L2_mm']:6.1f} {f['measured_kPa']:9.3f} {f['predicted_kPa']:8.3f} "
+              f"{f['fold_objective']:9.4g} {f['full_optimum_fold_objective']:12.4g}"
+              + ("" if f["reached_full_optimum"] else "  (short)"))
+    print(f"parameter file written to {args.out}")
     if args.plot:
         print(f"plot written to {args.plot}")
     return 0 if out["success"] else 1
+
+
+def _select(args, budget, executor, say) -> int:
+    from . import calibration as cal
+    rows = cal.select(budget=budget, workers=args.workers, executor=executor, jit=not args.no_jit, progress=say,
+                      max_wall_s=args.max_wall_s)
+    ok = all(r["success"] for r in rows)
+    if args.json:
+        from pbc_bond.io import provenance
+        print(json.dumps({"model_selection": rows, "success": ok, "budget": budget.__dict__,
+                          "provenance": provenance("pbc_prototype", {"select": True}, {})}, indent=2))
+        return 0 if ok else 1
+    fmt = lambda x: "  n/m" if x is None else f"{x:5.2f}"
+    print(("" if ok else "NOT successful: a candidate's search did not reach its checks\n") +
+          f"{'params':<42} {'exhaust':>7} | {'in-sample rec/all %':>19} | {'CV rec/all %':>13}")
+    for r in rows:
+        i, v = r["in_sample_pct"], r["cv_pct"]
+        print(f"{','.join(r['params']):<42} {r['options']['exhaust']:>7} | {fmt(i['recommended'])} / {fmt(i['all'])}"
+              f"       | {fmt(v['recommended'])} / {fmt(v['all'])}" + ("" if r["success"] else "  (not successful)"))
+    return 0 if ok else 1

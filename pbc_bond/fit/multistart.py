@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Callable, Mapping, Sequence
+from typing import Callable, Generator, Mapping, Sequence
 
 import casadi as cs
 import numpy as np
@@ -65,16 +65,22 @@ def latin_hypercube(n: int, lo: np.ndarray, hi: np.ndarray, seed: int = 0) -> np
     return lo + u * (hi - lo)
 
 
-def simplex_search(f: Callable[[np.ndarray], float], u0: np.ndarray, step: float = 0.1, max_evals: int = 200,
-                   converged: Callable[[list, list], bool] | None = None,
-                   expired: Callable[[], bool] | None = None) -> tuple[np.ndarray, float, int, str]:
-    """Bounded Nelder-Mead on the unit cube (trial points clipped into it).
+def simplex_steps(u0: np.ndarray, step: float = 0.1, max_evals: int = 200,
+                  converged: Callable[[list, list], bool] | None = None,
+                  expired: Callable[[], bool] | None = None) -> Generator[list, list, tuple]:
+    """Bounded Nelder-Mead on the unit cube as a generator of trial points (clipped into the cube).
+
+    It yields a list of points to evaluate and is sent back their objective values (a list of
+    floats, same order); it returns ``(u, f(u), evaluations, reason)``.  Driving it is the
+    caller's business: :func:`simplex_search` evaluates one point at a time,
+    :func:`pbc_bond.fit.lockstep.lockstep` advances many searches together and evaluates
+    their points as one parallel batch.  Each search's sequence of points depends only on its
+    own values, so the result does not depend on how (or where) the points were evaluated.
 
     The initial simplex steps ``step`` along each axis from ``u0`` (backwards where that would
     leave the cube); reflection 1, expansion 2, contraction 1/2, shrink 1/2.  ``converged(simplex,
     vals)`` (sorted, best first) ends the search, as do ``max_evals`` evaluations and
-    ``expired()``.  Returns ``(u, f(u), evaluations, reason)``, ``reason`` one of ``"converged"``,
-    ``"max_evals"``, ``"wall time"``.
+    ``expired()``.  ``reason`` is one of ``"converged"``, ``"max_evals"``, ``"wall time"``.
     """
     d = len(u0)
     u0 = np.clip(np.asarray(u0, float), 0.0, 1.0)
@@ -83,42 +89,58 @@ def simplex_search(f: Callable[[np.ndarray], float], u0: np.ndarray, step: float
         e = np.zeros(d)
         e[k] = step if u0[k] + step <= 1 else -step
         simplex.append(np.clip(u0 + e, 0.0, 1.0))
-    vals = [f(u) for u in simplex]
+    vals = list((yield list(simplex)))
     n, reason = d + 1, "max_evals"
     while n < max_evals:
         if expired is not None and expired():
             reason = "wall time"
             break
-        order = np.argsort(vals)
+        order = np.argsort(vals, kind="stable")
         simplex, vals = [simplex[i] for i in order], [vals[i] for i in order]
         if converged is not None and converged(simplex, vals):
             reason = "converged"
             break
         c = np.mean(simplex[:-1], axis=0)
         xr = np.clip(c + (c - simplex[-1]), 0, 1)
-        fr = f(xr)
+        fr = (yield [xr])[0]
         n += 1
         if fr < vals[0]:
             xe = np.clip(c + 2.0 * (c - simplex[-1]), 0, 1)
-            fe = f(xe)
+            fe = (yield [xe])[0]
             n += 1
             simplex[-1], vals[-1] = (xe, fe) if fe < fr else (xr, fr)
         elif fr < vals[-2]:
             simplex[-1], vals[-1] = xr, fr
         else:
             xc = np.clip(c + 0.5 * (simplex[-1] - c), 0, 1)
-            fc = f(xc)
+            fc = (yield [xc])[0]
             n += 1
             if fc < vals[-1]:
                 simplex[-1], vals[-1] = xc, fc
             else:  # shrink towards the best
                 simplex = [simplex[0]] + [simplex[0] + 0.5 * (s - simplex[0]) for s in simplex[1:]]
-                vals = [vals[0]] + [f(s) for s in simplex[1:]]
+                vals = [vals[0]] + list((yield simplex[1:]))
                 n += d
-    if reason != "converged" and converged is not None and converged(simplex, vals):
-        reason = "converged"
+    if reason != "converged" and converged is not None:
+        order = np.argsort(vals, kind="stable")
+        if converged([simplex[i] for i in order], [vals[i] for i in order]):
+            reason = "converged"
     i = int(np.argmin(vals))
     return simplex[i], float(vals[i]), n, reason
+
+
+def simplex_search(f: Callable[[np.ndarray], float], u0: np.ndarray, step: float = 0.1, max_evals: int = 200,
+                   converged: Callable[[list, list], bool] | None = None,
+                   expired: Callable[[], bool] | None = None) -> tuple[np.ndarray, float, int, str]:
+    """:func:`simplex_steps` with ``f`` evaluated one point at a time; returns
+    ``(u, f(u), evaluations, reason)``."""
+    gen = simplex_steps(u0, step, max_evals, converged, expired)
+    try:
+        pts = next(gen)
+        while True:
+            pts = gen.send([f(u) for u in pts])
+    except StopIteration as stop:
+        return stop.value
 
 
 def nelder_mead(f: Callable[[np.ndarray], float], x0: np.ndarray, lo: np.ndarray, hi: np.ndarray,
