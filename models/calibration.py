@@ -250,13 +250,14 @@ class Budget:
     ``starts`` space-filling points shared by every problem; per problem ``polish`` simplex
     polishes of ``nm_evals`` evaluations each from its best starts, then one active-set
     restart of ``restart_evals``.  ``xtol``: the simplex's convergence size in the unit cube
-    (or ``10 xtol`` with its values within ``ftol``, relative).
+    (or ``10 xtol`` with its values within ``ftol``, relative).  The polished starts are the
+    problem's best that lie at least ``spread`` apart (max-norm in the unit cube): distinct basins.
     """
 
-    starts: int = 64
-    polish: int = 3
-    nm_evals: int = 150
-    restart_evals: int = 60
+    starts: int = 48
+    polish: int = 2
+    nm_evals: int = 100
+    restart_evals: int = 40
     xtol: float = 5e-3
     ftol: float = 1e-3
     seed: int = 0
@@ -574,7 +575,7 @@ class Checkpoint:
 def calibrate(names: Sequence[str] = PARAMS, budget: Budget = Budget(), options: pp.PrototypeOptions = CALIBRATED,
               workers: int = 1, executor=None, jit: bool = True, max_wall_s: float | None = None,
               checkpoint=None, resume: bool = False, progress: Callable[[str], None] | None = None,
-              simulator: CachedBatch | None = None) -> Calibration:
+              simulator: CachedBatch | None = None, checkpoint_every_s: float = 5.0) -> Calibration:
     """Fit ``names`` to the measurements and validate honestly (module docstring).
 
     Parameters
@@ -588,6 +589,8 @@ def calibrate(names: Sequence[str] = PARAMS, budget: Budget = Budget(), options:
         A cap: past it the run raises :class:`Stopped` (no result; the checkpoint keeps the work).
     checkpoint, resume
         The checkpoint file's path; ``resume`` reads it first (same configuration required).
+        ``checkpoint_every_s`` spaces its writes (it decides when the file is written, never
+        what is computed).
     simulator : CachedBatch, optional
         The model to fit (default: :class:`Simulator` of ``names`` and ``options``); tests pass a
         cheap synthetic one.
@@ -598,16 +601,16 @@ def calibrate(names: Sequence[str] = PARAMS, budget: Budget = Budget(), options:
     own = simulator is None
     sim = Simulator(space.names, options, jit=jit, workers=workers, executor=executor) if own else simulator
     try:
-        return _calibrate(sim, space, budget, options, t0, say, max_wall_s, checkpoint, resume)
+        return _calibrate(sim, space, budget, options, t0, say, max_wall_s, checkpoint, resume, checkpoint_every_s)
     finally:
         if own:
             sim.close()
 
 
-def _calibrate(sim, space, budget, options, t0, say, max_wall_s, checkpoint, resume) -> Calibration:
+def _calibrate(sim, space, budget, options, t0, say, max_wall_s, checkpoint, resume, every_s) -> Calibration:
     rows = sim.rows
     config = {"params": space.names, "options": asdict(options), "budget": asdict(budget)}
-    ck = None if checkpoint is None else Checkpoint(checkpoint, config)
+    ck = None if checkpoint is None else Checkpoint(checkpoint, config, every_s)
     if ck is not None and resume:
         say(f"resume: {ck.load(sim)} evaluated points read from {checkpoint}")
     before = sim.evaluations

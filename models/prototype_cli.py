@@ -20,6 +20,9 @@ def register_cli(sub) -> None:
     t.add_argument("--supply", choices=table33.SUPPLY, default="nominal",
                    help="nominal 80/70 psig (default), or per-row: the pressure each thesis Sim row used, "
                         "implied by its E and eta columns (eq 32, 34)")
+    t.add_argument("--calibrated", default=None, metavar="FILE",
+                   help="the calibrated parameter file shown beside the printed model (default "
+                        "models/parameters/pbc_prototype_calibrated.toml, written by `pbc-bond calibrate`)")
     t.add_argument("--json", action="store_true", help="print one JSON object")
     t.add_argument("--quiet", action="store_true", help="no progress on stderr")
     t.set_defaults(func=table33.main)

@@ -154,8 +154,57 @@ def format_table(results: list[RowResult], s: dict) -> str:
     return "\n".join(lines)
 
 
-def plot(results: list[RowResult], path: str | None = None):
-    """Fig 3-13: experimental means with min-max bars, the thesis's Sim, ours (80 psig).
+def calibrated_summary(data: dict, path) -> dict:
+    """The ``calibrated`` object of ``table33 --json``: the calibrated model's rise per Table 3-3
+    row as ``pbc-bond calibrate`` stored it (:mod:`pbc_bond.models.calibrated`; no refit), its
+    thesis error, its leave-one-condition-out prediction and 95 % band, and the mean |err|."""
+    from .calibrated import estimate
+    by_key = {(r["supply_psig"], r["L2_mm"]): r for r in data["validation"]["rows"]}
+    rows = []
+    for t in table_3_3():
+        r = by_key.get((t.supply_psig, t.L2_mm))
+        if r is None:
+            raise ValueError(f"calibrated parameter file {path}: no row for {t.supply_psig:.0f} psig, "
+                             f"L2 = {t.L2_mm} mm; rerun `pbc-bond calibrate`")
+        rows.append({"supply_psig": t.supply_psig, "L2_mm": t.L2_mm, "recommended": t.recommended,
+                     "exp_kPa": t.dP_exp_kPa, "dP_kPa": r["calibrated_kPa"],
+                     "err_pct": thesis_error(t.dP_exp_kPa, r["calibrated_kPa"]), "band95_kPa": r["band95_kPa"],
+                     "cv_kPa": r["cv_kPa"], "cv_err_pct": thesis_error(t.dP_exp_kPa, r["cv_kPa"])})
+
+    def mean(key, sel):
+        e = [x[key] for x in rows if sel(x)]
+        return None if any(v is None for v in e) else _mean_abs(e)
+    prov = data["provenance"]
+    return {"file": str(path), "status": prov["status"], "success": prov["success"],
+            "parameters": estimate(data), "options": data["options"], "rows": rows,
+            "mean_abs_err_vs_exp_pct": {"recommended": mean("err_pct", lambda x: x["recommended"]),
+                                        "all": mean("err_pct", lambda x: True)},
+            "cv_mean_abs_err_pct": {"recommended": mean("cv_err_pct", lambda x: x["recommended"]),
+                                    "all": mean("cv_err_pct", lambda x: True)},
+            "holdout_70psig_mean_abs_err_pct": data["validation"]["holdout_70psig_pct"]}
+
+
+def format_calibrated(c: dict) -> str:
+    """The calibrated model's block of the text table."""
+    fmt = lambda x: "n/m" if x is None else f"{x:.2f}"
+    pars = ", ".join(f"{n} = {v:.4g}" for n, v in c["parameters"].items())
+    lines = [f"Calibrated model ({c['file']}; {'' if c['success'] else 'NOT successful: '}{c['status']}):", f"  {pars}",
+             f"{'supply':>7} {'L2':>6} | {'dP cal':>7} {'band95':>7} {'exp':>6} {'err':>7} | {'CV pred':>7} {'CV err':>7}"]
+    for r in c["rows"]:
+        band = "" if r["band95_kPa"] is None else f"{r['band95_kPa']:.3f}"
+        lines.append(f"{r['supply_psig']:7.0f} {r['L2_mm']:6.1f} | {r['dP_kPa']:7.3f} {band:>7} {r['exp_kPa']:6.3f} "
+                     f"{fmt(r['err_pct']):>7} | {r['cv_kPa']:7.3f} {fmt(r['cv_err_pct']):>7}")
+    e, v = c["mean_abs_err_vs_exp_pct"], c["cv_mean_abs_err_pct"]
+    lines.append(f"calibrated mean |err| vs Exp: recommended {fmt(e['recommended'])} %, all {fmt(e['all'])} %; "
+                 f"leave-one-condition-out CV: recommended {fmt(v['recommended'])} %, all {fmt(v['all'])} %; "
+                 f"70 psig hold-out {fmt(c['holdout_70psig_mean_abs_err_pct'])} %")
+    return "\n".join(lines)
+
+
+def plot(results: list[RowResult], path: str | None = None, calibrated: dict | None = None):
+    """Fig 3-13: experimental means with min-max bars, the thesis's Sim, ours (80 psig); with
+    ``calibrated`` (:func:`calibrated_summary`) also the calibrated model, its 95 % band and
+    each row's leave-one-condition-out prediction.
 
     Returns the figure if ``path`` is None, else saves it and returns the path.
     """
@@ -175,7 +224,18 @@ def plot(results: list[RowResult], path: str | None = None):
             label="thesis simulation")
     order = np.argsort([r.row.L2_mm for r in r80])
     ax.plot(np.array([r.row.L2_mm for r in r80])[order], np.array([r.dP_kPa for r in r80])[order], "s-",
-            color="tab:blue", label="pbc-bond")
+            color="tab:blue", label="pbc-bond, printed parameters")
+    if calibrated is not None:
+        c80 = sorted({r["L2_mm"]: r for r in calibrated["rows"] if r["supply_psig"] == 80}.values(),
+                     key=lambda r: r["L2_mm"])
+        L = np.array([r["L2_mm"] for r in c80])
+        y = np.array([r["dP_kPa"] for r in c80])
+        ax.plot(L, y, "o-", color="tab:red", label="calibrated model")
+        if all(r["band95_kPa"] is not None for r in c80):
+            band = np.array([r["band95_kPa"] for r in c80])
+            ax.fill_between(L, y - band, y + band, color="tab:red", alpha=0.2, label="calibrated, 95 % band")
+        ax.plot(L, [r["cv_kPa"] for r in c80], "x", color="tab:red", ms=9, mew=2,
+                label="calibrated, predicted without the row (CV)")
     ax.set_xlabel("L2 (mm)")
     ax.set_ylabel("tank pressure rise per event (kPa)")
     ax.set_title("Fig 3-13: pressure change during a PBC reclamation event, 653 kPa (80 psig) supply")
@@ -193,16 +253,28 @@ def plot(results: list[RowResult], path: str | None = None):
 
 def main(args) -> int:
     from pbc_bond.io import provenance
+    from . import calibrated as cal_file
     supply = args.supply
+    path = cal_file.DEFAULT_FILE if args.calibrated is None else args.calibrated
+    cal = None
+    if args.calibrated is not None or cal_file.DEFAULT_FILE.exists():
+        try:
+            cal = calibrated_summary(cal_file.load(path), path)
+        except ValueError as exc:
+            from pbc_bond.cli import UsageError
+            raise UsageError(str(exc)) from None
     results = run_table(args.b, quiet=args.quiet or args.json, supply=supply)
     s = summary(results, args.b, supply)
+    s["calibrated"] = cal
     if args.plot:
-        plot(results, args.plot)
+        plot(results, args.plot, cal)
     if args.json:
         s["provenance"] = provenance("pbc_prototype", {"table": "3-3", "supply": supply}, {"b": args.b})
         print(json.dumps(s, indent=2))
     else:
         print(format_table(results, s))
+        print(format_calibrated(cal) if cal is not None else
+              f"(no calibrated model: {path} does not exist; `pbc-bond calibrate` writes it)")
         if args.plot:
             print(f"plot written to {args.plot}")
     return 0

@@ -1,11 +1,19 @@
 """The calibration's pieces (search, statistics, data) and the ``pbc-bond calibrate --json`` contract."""
 import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from pbc_bond.cli import main
-from pbc_bond.models import calibration as cal
+from pbc_bond.errors import ParameterError
+from pbc_bond.models import calibrated, calibration as cal
+
+from .calibration_synthetic import TINY, Synthetic, run
 
 
 def test_halton_starts_fill_the_cube():
@@ -58,23 +66,121 @@ def test_measured_rows_and_objective():
     assert cal.mean_abs_errors(zero, rows)["all"] is None  # (Exp - Sim)/Sim not meaningful
 
 
-def test_calibrate_json_has_the_named_keys(tmp_path, monkeypatch, capsys):
+def test_calibrate_json_keys_and_the_same_estimate_on_1_and_2_workers(tmp_path, monkeypatch, capsys):
+    """The real model with a tiny budget: the named keys, and workers 1 and 2 agree to 1e-9."""
     monkeypatch.chdir(tmp_path)  # casadi's JIT writes its sources into the working directory
-    rc = main(["calibrate", "--json", "--starts", "2", "--polish", "1", "--max-evals", "7"])
+    flags = ["--starts", "3", "--polish", "1", "--max-evals", "7", "--restart-evals", "0"]
+    rc = main(["calibrate", "--json", "--workers", "2", "--out", str(tmp_path / "cal.toml"),
+               "--checkpoint", str(tmp_path / "ck.json")] + flags)
     out = json.loads(capsys.readouterr().out)
     assert rc == (0 if out["success"] else 1)
     assert {"params", "estimate", "ci95", "status", "success", "wall_s", "mean_abs_err_vs_exp_pct",
             "cv_mean_abs_err_pct", "holdout_70psig_mean_abs_err_pct", "local_optima", "options",
-            "provenance"} <= set(out)
+            "provenance", "cv_folds", "evaluations"} <= set(out)
     assert out["params"] == list(cal.PARAMS)
     for n in out["params"]:
         lo, hi = cal.BOUNDS[n][:2]
         assert lo <= out["estimate"][n] <= hi
         assert out["ci95"][n] is None or len(out["ci95"][n]) == 2
     assert set(out["mean_abs_err_vs_exp_pct"]) == set(out["cv_mean_abs_err_pct"]) == {"recommended", "all"}
-    assert out["local_optima"] and {"estimate", "objective"} == set(out["local_optima"][0])
+    assert len(out["cv_folds"]) == 11
+    assert {"supply_psig", "L2_mm", "measured_kPa", "predicted_kPa", "fold_objective",
+            "full_optimum_fold_objective"} <= set(out["cv_folds"][0])
     assert out["options"]["exhaust"] == "piston"
     assert not out["success"] and "not converged" in out["status"]  # 7 simplex evaluations cannot converge
+    assert calibrated.load(tmp_path / "cal.toml")["provenance"]["success"] is False
+    c1 = cal.calibrate(budget=cal.Budget(3, 1, 7, 0), workers=1)
+    assert c1.estimate == pytest.approx(np.array([out["estimate"][n] for n in cal.PARAMS]), rel=1e-9)
+
+
+def test_a_fold_never_sees_its_left_out_row():
+    """Altering the left-out row's data leaves its fold's fit bit-identical (and does move the others')."""
+    base = cal.calibrate(budget=TINY, simulator=Synthetic())
+    k = 3
+    rows = cal.measured_rows()
+    r = rows[k]
+    rows[k] = cal.Row(r.supply_psig, r.L2_mm, 3 * r.mean_kPa, tuple(3 * v for v in r.trials_kPa))
+    moved = cal.calibrate(budget=TINY, simulator=Synthetic(rows=rows))
+    assert np.array_equal(moved.folds[k].estimate, base.folds[k].estimate)
+    assert moved.folds[k].predicted_kPa == base.folds[k].predicted_kPa
+    assert not np.array_equal(moved.estimate, base.estimate)  # the full fit does use that row
+    assert any(not np.array_equal(moved.folds[j].estimate, base.folds[j].estimate) for j in range(11) if j != k)
+
+
+def test_folds_report_the_full_optimum_on_the_fold_and_success_requires_reaching_it():
+    c = cal.calibrate(budget=TINY, simulator=Synthetic())
+    y = c.sim_kPa
+    for i, f in enumerate(c.folds):
+        use = [j != i for j in range(11)]
+        assert f.full_optimum_fold_objective == pytest.approx(cal.objective(y, c.rows, use), rel=1e-12)
+        assert f.reached == (f.fold_objective <= f.full_optimum_fold_objective * 1.001)
+    assert c.success == (c.optimum.converged and all(f.reached for f in c.folds))
+    rep = cal.report(c)
+    assert rep["success"] is c.success and len(rep["cv_folds"]) == 11
+
+
+def test_the_search_is_deterministic_and_independent_of_how_batches_are_split():
+    a = cal.calibrate(budget=TINY, simulator=Synthetic())
+
+    class Split(Synthetic):  # evaluates every batch one point at a time, in reverse order
+        def compute(self, thetas):
+            return np.array([Synthetic.compute(self, t[None])[0] for t in thetas[::-1]])[::-1]
+    b = cal.calibrate(budget=TINY, simulator=Split())
+    assert np.array_equal(a.estimate, b.estimate) and a.evaluations == b.evaluations
+    assert [f.predicted_kPa for f in a.folds] == [f.predicted_kPa for f in b.folds]
+
+
+def test_a_wall_time_cap_stops_without_a_result():
+    with pytest.raises(cal.Stopped, match="stopped after"):
+        cal.calibrate(budget=TINY, simulator=Synthetic(delay_s=0.02), max_wall_s=0.1)
+
+
+def test_calibrate_killed_mid_way_resumes_to_the_same_result(tmp_path):
+    """SIGKILL a calibration once its checkpoint holds points; --resume ends where an uninterrupted run does."""
+    ck = tmp_path / "ck.json"
+    root = Path(__file__).resolve().parents[2]
+    proc = subprocess.Popen([sys.executable, "-m", "tests.models.calibration_synthetic", str(ck), "0.05"], cwd=root)
+    try:
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 60:
+            if ck.exists() and len(json.loads(ck.read_text())["points"]) > 40:
+                break
+            assert proc.poll() is None, "the run ended before it could be interrupted"
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    kept = len(json.loads(ck.read_text())["points"])
+    full = run()
+    assert kept < full.evaluations  # it was stopped mid-way
+    resumed = run(checkpoint=ck, resume=True)
+    assert np.array_equal(resumed.estimate, full.estimate)
+    assert [f.predicted_kPa for f in resumed.folds] == [f.predicted_kPa for f in full.folds]
+    assert resumed.evaluations == full.evaluations and resumed.evaluations_this_run == full.evaluations - kept
+
+
+def test_resume_refuses_another_configuration(tmp_path):
+    ck = tmp_path / "ck.json"
+    run(checkpoint=ck)
+    with pytest.raises(ParameterError, match="another configuration"):
+        cal.calibrate(budget=cal.Budget(starts=13, polish=2, nm_evals=40, restart_evals=10),
+                      simulator=Synthetic(), checkpoint=ck, resume=True)
+    with pytest.raises(ParameterError, match="does not exist"):
+        cal.calibrate(budget=TINY, simulator=Synthetic(), checkpoint=tmp_path / "none.json", resume=True)
+
+
+def test_parameter_file_round_trip(tmp_path):
+    rep = cal.report(run())
+    p = calibrated.write(rep, tmp_path / "c.toml")
+    data = calibrated.load(p)
+    assert calibrated.estimate(data) == rep["estimate"]
+    assert calibrated.options(data) == cal.CALIBRATED
+    assert data["validation"]["cv_pct"] == rep["cv_mean_abs_err_pct"]
+    assert [r["cv_kPa"] for r in data["validation"]["rows"]] == [f["predicted_kPa"] for f in rep["cv_folds"]]
+    with pytest.raises(ParameterError, match="does not exist"):
+        calibrated.load(tmp_path / "missing.toml")
 
 
 def test_calibrate_rejects_bad_flags(capsys):
