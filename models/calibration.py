@@ -718,16 +718,19 @@ CANDIDATES: tuple[tuple[tuple[str, ...], pp.PrototypeOptions], ...] = (
 
 
 def select(candidates=CANDIDATES, budget: Budget = Budget(), workers: int = 1, executor=None, jit: bool = True,
-           progress: Callable[[str], None] | None = None, max_wall_s: float | None = None) -> list[dict]:
+           progress: Callable[[str], None] | None = None, max_wall_s: float | None = None,
+           make_simulator: Callable[[Sequence[str], pp.PrototypeOptions], CachedBatch] | None = None) -> list[dict]:
     """Each candidate model calibrated and cross-validated with the same search; ``model_selection`` rows,
-    best honest CV (recommended rows) first."""
+    best honest CV (recommended rows) first.  ``make_simulator(names, options)`` replaces the
+    prototype (tests)."""
     say = progress or (lambda s: None)
     out = []
     t0 = time.perf_counter()
     for names, options in candidates:
         say(f"candidate {list(names)} ({options.exhaust} exhaust)")
         left = None if max_wall_s is None else max_wall_s - (time.perf_counter() - t0)
-        c = calibrate(names, budget, options, workers, executor, jit, left, progress=None)
+        sim = None if make_simulator is None else make_simulator(names, options)
+        c = calibrate(names, budget, options, workers, executor, jit, left, progress=None, simulator=sim)
         out.append({"params": list(names), "options": asdict(options),
                     "in_sample_pct": mean_abs_errors(c.sim_kPa, c.rows), "cv_pct": mean_abs_errors(c.cv_sim_kPa, c.rows),
                     "holdout_70psig_pct": holdout_error(c), "objective": c.optimum.objective,

@@ -183,6 +183,16 @@ def test_parameter_file_round_trip(tmp_path):
         calibrated.load(tmp_path / "missing.toml")
 
 
+def test_select_ranks_candidates_by_honest_cv():
+    cands = ((("b",), cal.CALIBRATED), (("b", "A_leak", "A_cv_max"), cal.CALIBRATED))
+    rows = cal.select(cands, TINY, make_simulator=lambda n, o: Synthetic(n))
+    assert [set(r) >= {"params", "options", "in_sample_pct", "cv_pct"} for r in rows] == [True, True]
+    assert sorted(tuple(r["params"]) for r in rows) == sorted(n for n, _ in cands)
+    assert rows[0]["cv_pct"]["recommended"] <= rows[1]["cv_pct"]["recommended"]
+    for r in rows:
+        assert set(r["cv_pct"]) == set(r["in_sample_pct"]) == {"recommended", "all"}
+
+
 def test_calibrate_rejects_bad_flags(capsys):
     assert main(["calibrate", "--starts", "0"]) == 2
     assert "--starts must be at least 1" in capsys.readouterr().err
