@@ -119,6 +119,7 @@ class CachedBatch:
         self.names = list(names)
         self.rows = list(rows)
         self.cache: dict[tuple[float, ...], np.ndarray] = {}
+        self.used: set[tuple[float, ...]] = set()  # the distinct vectors asked for (cached or not)
         self.evaluations = 0
         self.failures = 0
 
@@ -130,6 +131,7 @@ class CachedBatch:
         """Rise (kPa) per row, one row of the result per parameter vector (cached)."""
         thetas = np.atleast_2d(np.asarray(thetas, float))
         keys = [tuple(float(v) for v in t) for t in thetas]
+        self.used.update(keys)
         todo = list(dict.fromkeys(k for k in keys if k not in self.cache))
         if todo:
             Y = np.asarray(self.compute(np.array(todo)), float).reshape(len(todo), len(self.rows))
@@ -501,7 +503,7 @@ class Calibration:
     status: str
     success: bool
     wall_s: float
-    evaluations: int  # distinct parameter vectors simulated (a resumed run counts the checkpoint's too)
+    evaluations: int  # distinct parameter vectors the result needed (from the checkpoint or computed now)
     evaluations_this_run: int
     failures: int
     options: pp.PrototypeOptions
@@ -529,9 +531,12 @@ def problems(rows: Sequence[Row]) -> list[Problem]:
 class Checkpoint:
     """The calibration's evaluated points, written atomically (:func:`pbc_bond.io.write_json`).
 
-    The file holds the configuration it belongs to; resuming with another configuration is
-    refused by name.  ``every_s`` spaces the writes (wall time decides only *when* the file is
-    written, never what is computed).
+    The points are model outputs (the rise at each row for a parameter vector), valid for any
+    budget and seed of the same model: a run resumed with other budgets reuses them and computes
+    only what it lacks (the Halton starts and each simplex's first steps are prefixes of a
+    larger budget's).  The file records its parameters, options and budget; resuming with other
+    parameters or options is refused by name.  ``every_s`` spaces the writes (wall time decides
+    only *when* the file is written, never what is computed).
     """
 
     FORMAT = "pbc-bond calibrate checkpoint 1"
@@ -553,9 +558,11 @@ class Checkpoint:
         except (OSError, ValueError) as exc:
             raise ParameterError(f"calibrate --resume: checkpoint {self.path} is unreadable ({exc}); delete it "
                                  "and run without --resume") from None
-        if data.get("format") != self.FORMAT or data.get("config") != self.config:
-            raise ParameterError(f"calibrate --resume: checkpoint {self.path} belongs to another configuration "
-                                 f"({data.get('config')}); rerun with the same flags or without --resume")
+        same = lambda k: (data.get("config") or {}).get(k) == self.config[k]
+        if data.get("format") != self.FORMAT or not (same("params") and same("options")):
+            raise ParameterError(f"calibrate --resume: checkpoint {self.path} belongs to another model "
+                                 f"({data.get('config')}); resume with its parameters and options, or run "
+                                 "without --resume")
         d = len(sim.names)
         for p in data["points"]:
             sim.cache[tuple(float(v) for v in p[:d])] = np.array([float(v) for v in p[d:]])
@@ -614,6 +621,7 @@ def _calibrate(sim, space, budget, options, t0, say, max_wall_s, checkpoint, res
     if ck is not None and resume:
         say(f"resume: {ck.load(sim)} evaluated points read from {checkpoint}")
     before = sim.evaluations
+    sim.used = set()
     stop = None if max_wall_s is None else (lambda: time.perf_counter() - t0 > max_wall_s)
 
     def on_round(k, live):
@@ -652,7 +660,7 @@ def _calibrate(sim, space, budget, options, t0, say, max_wall_s, checkpoint, res
     ok = not problems_left
     status = "converged; every fold reached the full-data optimum's objective" if ok else "; ".join(problems_left)
     return Calibration(space.names, best.theta, stats, y_best, rows, best, folds, hold, sim(hold.theta), status, ok,
-                       time.perf_counter() - t0, len(sim.cache), sim.evaluations - before, sim.failures, options,
+                       time.perf_counter() - t0, len(sim.used), sim.evaluations - before, sim.failures, options,
                        budget, getattr(sim, "workers", 1))
 
 

@@ -161,12 +161,16 @@ def test_calibrate_killed_mid_way_resumes_to_the_same_result(tmp_path):
     assert resumed.evaluations == full.evaluations and resumed.evaluations_this_run == full.evaluations - kept
 
 
-def test_resume_refuses_another_configuration(tmp_path):
+def test_resume_reuses_points_across_budgets_and_refuses_another_model(tmp_path):
     ck = tmp_path / "ck.json"
     run(checkpoint=ck)
-    with pytest.raises(ParameterError, match="another configuration"):
-        cal.calibrate(budget=cal.Budget(starts=13, polish=2, nm_evals=40, restart_evals=10),
-                      simulator=Synthetic(), checkpoint=ck, resume=True)
+    larger = cal.Budget(starts=16, polish=2, nm_evals=50, restart_evals=10)
+    fresh = cal.calibrate(budget=larger, simulator=Synthetic())
+    resumed = cal.calibrate(budget=larger, simulator=Synthetic(), checkpoint=ck, resume=True)
+    assert np.array_equal(resumed.estimate, fresh.estimate) and resumed.evaluations == fresh.evaluations
+    assert resumed.evaluations_this_run < fresh.evaluations  # the smaller run's points were reused
+    with pytest.raises(ParameterError, match="another model"):
+        cal.calibrate(("b", "A_leak"), TINY, simulator=Synthetic(("b", "A_leak")), checkpoint=ck, resume=True)
     with pytest.raises(ParameterError, match="does not exist"):
         cal.calibrate(budget=TINY, simulator=Synthetic(), checkpoint=tmp_path / "none.json", resume=True)
 
