@@ -4,7 +4,9 @@
 3-13 and notebook 04 read it (:func:`load`) and never refit.  The file is TOML:
 
 ``[provenance]``
-    versions, the search's budget, evaluations, wall time, status and success;
+    versions, the search's budget, evaluations (all the result needed, and those computed by the
+    run that wrote the file: fewer when it resumed from a checkpoint), that run's wall time,
+    status and success;
 ``[options]``
     the :class:`~pbc_bond.models.pbc_prototype.PrototypeOptions` of the calibrated model;
 ``[parameters]``
@@ -57,7 +59,8 @@ def render(rep: dict) -> str:
     meta = {"written_utc": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
             "pbc_bond": prov["pbc_bond"], "casadi": prov["casadi"], "python": prov["python"],
             "model": prov["model"], "status": rep["status"], "success": rep["success"],
-            "evaluations": rep["evaluations"], "wall_s": round(float(rep["wall_s"]), 1),
+            "evaluations": rep["evaluations"], "evaluations_this_run": rep["evaluations_this_run"],
+            "wall_s": round(float(rep["wall_s"]), 1),
             "workers": rep["workers"], "budget": rep["budget"], "objective": rep["objective"]}
     lines += [f"{k} = {_value(v)}" for k, v in meta.items()]
     lines += ["", "[options]"] + [f"{k} = {_value(v)}" for k, v in rep["options"].items()]
