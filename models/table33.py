@@ -158,7 +158,7 @@ def format_table(results: list[RowResult], s: dict) -> str:
 def calibrated_summary(data: dict, path) -> dict:
     """The ``calibrated`` object of ``table33 --json``: the calibrated model's rise per Table 3-3
     row as ``pbc-bond calibrate`` stored it (:mod:`pbc_bond.models.calibrated`; no refit), its
-    thesis error, its leave-one-condition-out prediction and 95 % band, and the mean |err|."""
+    thesis error, its leave-one-condition-out prediction and 95 % band, and the mean ``|err|``."""
     from .calibrated import estimate
     by_key = {(r["supply_psig"], r["L2_mm"]): r for r in data["validation"]["rows"]}
     rows = []
