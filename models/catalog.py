@@ -123,14 +123,9 @@ REGISTRY.register(ModelEntry(
                     objective="E_reclaimed_J", derive_uses=("p_tank0", "p_supply"),
                     design_bounds={"L2": (0.0533, 0.1422),  # Table 3-3's range
                                    "A_cv_max": (0.5e-6, 11.82e-6)}),  # up to the seat's cross-section
-    # the check-valve disk resting on its seat or limiter has a stiff, lightly damped mode outside BDF5's
-    # stability wedge (the model caps the engine's BDF order at 4); FMPy's CVode (order 5, finite-difference
-    # Jacobian) then needs more than 500 steps in some of its 1 ms default output intervals near 35-45 ms
-    export=ExportHints(tolerance=1e-8, intervals=800, importer_note=(
-        "FMPy's simulate_fmu defaults cannot run it: its CVode (BDF order 5; at most 500 steps per output "
-        "interval, 1 ms for 0.4 s) is stability-limited by the check-valve disk resting on its seat or limiter "
-        "(a stiff, lightly damped mode outside BDF5's stability wedge; pbc-bond caps its BDF order at 4). "
-        "Run it with output_interval=5e-4 (the default experiment's stepSize)"))))
+    # FMPy's defaults (BDF5, 1 ms output intervals) run it once the disk momentum's nominal is the engine's
+    # (pbc_bond.fmi.content.state_nominal), not its round-off-level sampled peak
+    export=ExportHints(tolerance=1e-8)))
 
 
 # ---------------------------------------------------------------------------------- lossless

@@ -10,8 +10,9 @@ Functions (:mod:`pbc_bond.fmi.build`) runs behind the wrapper ``wrapper.c``.
   (``<source>.supplied``, ``<R>.dissipated``, integrals) starting at 0.  A state whose
   initial value depends on parameters is ``initial="calculated"``: the FMU computes it from
   the parameters as :func:`pbc_bond.simulate` does; the others start at their value and may
-  be set.  Each state's nominal is its peak magnitude over a pilot run: an importer's
-  absolute tolerance is ``rtol * nominal``.
+  be set.  An importer's absolute tolerance of a state is ``rtol * nominal``; each state's
+  nominal is its peak magnitude over a pilot run, but never below the engine's nominal
+  (:func:`state_nominal`), and each quadrature's is its peak.
 * **Outputs**: the columns of :meth:`pbc_bond.result.Result.to_csv` (or a selection).
 * **State events** (``ctx.event``): an event indicator each, with its reset.
 * **Relations** of the right-hand side (the ``x <= 0`` and ``x < width`` of a piecewise law:
@@ -218,6 +219,23 @@ def _of_fmu_parameters(f: cs.Function, p_of_P: cs.SX, P: cs.SX, fmu_args: list, 
     return cs.Function(f.name(), ins, f.call(call), names, f.name_out())
 
 
+def state_nominal(peak: float | None, engine: float) -> float:
+    """The FMU nominal of a state: its pilot-run ``peak`` magnitude, but not below the engine's
+    nominal ``engine`` (the scale :func:`pbc_bond.simulate` integrates it at).
+
+    A state that stays near zero for most of the run and moves only in brief excursions (a
+    check-valve disk's momentum: 5e-10 kg m/s sampled, against ``m * 1 m/s`` = 3e-8 while it
+    opens) would otherwise get an absolute tolerance at round-off level (``rtol * peak``,
+    5e-18), where the importer's integrator chases the noise of the disk's stiff seat mode
+    into mxstep or error-test failures; the engine's own absolute tolerance there is
+    ``atol * engine``, so the FMU is never asked for more.
+    """
+    scale = abs(engine) if math.isfinite(engine) else 0.0
+    if peak is not None and math.isfinite(peak):
+        scale = max(scale, abs(peak))
+    return scale or 1.0
+
+
 def build_content(model, values: np.ndarray, outputs: list[SeriesInfo], nominals: dict[str, float],
                   ident: str, aliases: Sequence = (), inputs: Sequence[str] = ()) -> FmuContent:
     """The FMU's variables and equations (see the module docstring).
@@ -266,7 +284,7 @@ def build_content(model, values: np.ndarray, outputs: list[SeriesInfo], nominals
     states = []
     for i, n in enumerate(d.x_names):
         unit = fmi_unit(cat[n].unit) if n in cat else None
-        scale = nominals.get(n, float(abs(nom[i])) or 1.0)
+        scale = state_nominal(nominals.get(n), float(nom[i]))
         states.append(Variable(f"state({n})", f"state {n}", unit, float(x0_num[i]), nominal=scale,
                                calculated=i in dep_rows))
     for n in d.q_names:

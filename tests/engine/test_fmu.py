@@ -164,6 +164,22 @@ def test_event_reset_fires_once_per_impact(tmp_path, version):
     assert len(r.event_log) >= 4 and np.min(res["ball.z"]) > -1e-6
 
 
+def test_a_state_nominal_is_its_pilot_peak_but_not_below_the_engines(tmp_path):
+    """A ball drifting slowly (g = 1e-6 m/s^2): its momentum peaks at 2.5e-8 kg m/s, far below the
+    engine's nominal ``m * 1 m/s`` = 0.1, which the FMU keeps (an absolute tolerance at that
+    peak would be round-off); its height peaks at 1 m, above the engine's 0.1 m, which it takes."""
+    from pbc_bond.fmi.content import state_nominal
+    g = BondGraph("drift")
+    g.add(Mass("ball", m=0.1, g=1e-6, z0=1.0), One("j"), R("air", r=0.0))
+    g.connect("j", "ball"); g.connect("j", "air")
+    out = export_fmu(Model(g), tmp_path / "drift.fmu", t_end=0.25)
+    nominal = {v.name: float(v.nominal) for v in fmpy.read_model_description(str(out)).modelVariables
+               if v.name.startswith("state(")}
+    assert nominal["state(ball.p)"] == pytest.approx(0.1)
+    assert nominal["state(ball.z)"] == pytest.approx(1.0, rel=1e-6)
+    assert state_nominal(None, 0.0) == 1.0 and state_nominal(2e-9, 3e-8) == 3e-8 and state_nominal(5.0, 3e-8) == 5.0
+
+
 def test_algebraic_unknowns_are_refused_naming_the_elements(tmp_path):
     g = BondGraph("cc")
     g.add(Se("V", ELECTRICAL, e=1.0), One("j", ELECTRICAL), R("R", ELECTRICAL, r=1.0), Zero("n", ELECTRICAL),

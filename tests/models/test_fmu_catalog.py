@@ -5,7 +5,7 @@ ends: the final value of every output the two share within 1e-3 of that signal's
 Series that are round-off zeros (below 1e-9 of the largest series of the same unit: a
 junction's power in, 1e-15 W against kilowatts) are left out: neither their final value nor
 their range means anything.  The switching converters take about a minute each (export, FMPy,
-`run`); the default run keeps the lossless PBC in both versions and the prototype, and
+`run`); the default run keeps the lossless PBC and the prototype in both versions, and
 ``PBC_BOND_FMU_ALL=1`` runs the whole matrix (timings: docs/benchmarks.md).
 """
 from __future__ import annotations
@@ -23,7 +23,7 @@ from fmpy.validation import validate_fmu  # noqa: E402
 from pbc_bond.cli import main  # noqa: E402
 
 ALL = bool(os.environ.get("PBC_BOND_FMU_ALL"))
-DEFAULT_RUN = {("pbc_lossless", 2), ("pbc_lossless", 3)}
+DEFAULT_RUN = {("pbc_lossless", 2), ("pbc_lossless", 3), ("pbc_prototype", 2), ("pbc_prototype", 3)}
 
 
 def _csv(path):
@@ -51,7 +51,8 @@ def _disagreements(fmu_result, csv_path) -> tuple[int, list]:
     return shared, bad
 
 
-@pytest.mark.parametrize("model,version", [(m, v) for m in ("pbc_lossless", "buck_boost", "boost") for v in (2, 3)])
+@pytest.mark.parametrize("model,version", [(m, v) for m in ("pbc_lossless", "pbc_prototype", "buck_boost", "boost")
+                                           for v in (2, 3)])
 def test_fmu_runs_with_fmpy_defaults_and_ends_where_run_csv_ends(tmp_path, capsys, model, version):
     if (model, version) not in DEFAULT_RUN and not ALL:
         pytest.skip("about a minute: PBC_BOND_FMU_ALL=1 runs it")
@@ -90,21 +91,20 @@ def test_tunable_parameters_carry_the_names_and_units_of_params(tmp_path, capsys
 
 
 @pytest.mark.parametrize("version", [2, 3])
-def test_prototype_export_says_fmpy_defaults_cannot_and_its_hint_runs_it(tmp_path, capsys, version):
-    """The prototype's check-valve seat mode defeats FMPy's BDF5 within 500 steps per 1 ms output
-    interval; `export` says so first, and the interval it names runs and agrees with `run`."""
-    if version == 3 and not ALL:
-        pytest.skip("PBC_BOND_FMU_ALL=1 runs it")
+def test_prototype_runs_in_fmpy_at_every_output_interval(tmp_path, capsys, version):
+    """The prototype's check-valve disk rests on its stiff seat most of the run and opens for about
+    1 ms; FMPy's CVode (BDF5, 500 steps per output interval) runs it whatever the output interval
+    (its default 1 ms and the 2 ms to 0.1 ms around it, which an absolute tolerance at the disk
+    momentum's round-off level made fail or pass by chance), and ends where `run` ends."""
     fmu, table = tmp_path / "proto.fmu", tmp_path / "proto.csv"
     assert main(["export", "pbc_prototype", "--fmu", str(fmu), "--fmi", str(version)]) == 0
-    first = capsys.readouterr().out.splitlines()[0]
-    assert "cannot run it" in first and "output_interval=5e-4" in first
-    with pytest.raises(Exception, match="mxstep|error test"):
-        fmpy.simulate_fmu(str(fmu))  # the note is still true
-    res = fmpy.simulate_fmu(str(fmu), output_interval=5e-4)
+    assert "cannot" not in capsys.readouterr().out
     assert main(["run", "pbc_prototype", "--csv", str(table)]) == 0
-    shared, bad = _disagreements(res, table)
-    assert shared >= 150 and bad == [], bad[:5]
+    for interval in (2e-3, 5e-4, 2.5e-4, 1e-4):
+        res = fmpy.simulate_fmu(str(fmu), output_interval=interval)
+        assert res["time"][-1] == pytest.approx(0.4)
+        shared, bad = _disagreements(res, table)
+        assert shared >= 100 and bad == [], (interval, bad[:5])
 
 
 @pytest.mark.parametrize("version", [2, 3])
