@@ -38,7 +38,9 @@ and, for Model Exchange, ignores ``stepSize``: its output interval is ``10**(rou
 - 3)``, doubled until at most 1000 intervals, with at most 500 CVode steps per interval and a
 largest step of ``T / 50``.  The FMU's ``tolerance`` is therefore the one the model needs in
 such an integrator (BDF up to order 5, finite-difference Jacobian), and the states' nominals
-are their magnitudes over a pilot run.
+are their peak magnitudes over a densely sampled pilot run, not below the engine's nominals: an
+absolute tolerance far below a state's real scale (a brief excursion missed by the sampling)
+makes the importer's integrator chase round-off in a stiff mode until it fails.
 """
 from __future__ import annotations
 
@@ -72,19 +74,27 @@ def _as_model(model_or_graph):
     raise TypeError(f"export_fmu: expected a Model or a BondGraph, not {type(model_or_graph).__name__}")
 
 
+#: samples of the pilot run (:func:`pilot_run`): dense enough to catch a peak that lasts
+#: 1/10000 of the run (the prototype's check-valve disk opens for about 1 ms of 0.4 s; at 201
+#: samples its momentum's sampled peak was 3000 times below the true one)
+PILOT_SAMPLES = 20001
+
+
 def pilot_run(model, values: np.ndarray, t_end: float, tolerance: float) -> dict[str, float]:
     """Nominal magnitudes of the states and quadratures: their largest ``|value|`` over a pilot
-    ``simulate`` to ``t_end`` (empty if it failed; the engine's nominals are used then).
+    ``simulate`` to ``t_end`` at :data:`PILOT_SAMPLES` instants (empty if it failed; the
+    engine's nominals are used then).
 
     An importer's absolute tolerance of a state is ``rtol * nominal`` (FMPy's is); the
     engine's nominals come from initial values (a capacitor starting empty gets its
-    capacitance) and a ledger quadrature has none.
+    capacitance) and a ledger quadrature has none.  A state's FMU nominal is not below the
+    engine's (:func:`pbc_bond.fmi.content.state_nominal`).
     """
     from ..errors import SolverError
     from ..simulate import simulate
     d = model.dae
     try:
-        r = simulate(model, t_end, n_out=201, params=dict(zip(d.p_names, values)), rtol=tolerance, atol=tolerance)
+        r = simulate(model, t_end, n_out=PILOT_SAMPLES, params=dict(zip(d.p_names, values)), rtol=tolerance, atol=tolerance)
     except SolverError:
         return {}
     out = {}

@@ -1,6 +1,7 @@
 """Catalogued models exported with `pbc-bond export MODEL --fmu F [--fmi 2|3]` run in FMPy with
-its defaults (``fmpy.simulate_fmu(F)``, nothing else) and end where `pbc-bond run MODEL --csv`
-ends: the final value of every output the two share within 1e-3 of that signal's range.
+its defaults (``fmpy.simulate_fmu(F)``, nothing else) and end where `pbc-bond run MODEL --csv
+--all-series` ends (the columns the FMU's outputs are named after): the final value of every
+output the two share within 1e-3 of that signal's range.
 
 Series that are round-off zeros (below 1e-9 of the largest series of the same unit: a
 junction's power in, 1e-15 W against kilowatts) are left out: neither their final value nor
@@ -62,7 +63,7 @@ def test_fmu_runs_with_fmpy_defaults_and_ends_where_run_csv_ends(tmp_path, capsy
     assert f"FMI {version}.0 Model Exchange" in first and "cannot" not in first
     assert validate_fmu(str(fmu)) == []
     res = fmpy.simulate_fmu(str(fmu))
-    assert main(["run", model, "--csv", str(table)]) == 0
+    assert main(["run", model, "--csv", str(table), "--all-series"]) == 0
     shared, bad = _disagreements(res, table)
     assert shared >= 50 and bad == [], bad[:5]
 
@@ -99,12 +100,12 @@ def test_prototype_runs_in_fmpy_at_every_output_interval(tmp_path, capsys, versi
     fmu, table = tmp_path / "proto.fmu", tmp_path / "proto.csv"
     assert main(["export", "pbc_prototype", "--fmu", str(fmu), "--fmi", str(version)]) == 0
     assert "cannot" not in capsys.readouterr().out
-    assert main(["run", "pbc_prototype", "--csv", str(table)]) == 0
+    assert main(["run", "pbc_prototype", "--csv", str(table), "--all-series"]) == 0
     for interval in (2e-3, 5e-4, 2.5e-4, 1e-4):
         res = fmpy.simulate_fmu(str(fmu), output_interval=interval)
         assert res["time"][-1] == pytest.approx(0.4)
         shared, bad = _disagreements(res, table)
-        assert shared >= 100 and bad == [], (interval, bad[:5])
+        assert shared >= 150 and bad == [], (interval, bad[:5])
 
 
 @pytest.mark.parametrize("version", [2, 3])
