@@ -123,8 +123,8 @@ REGISTRY.register(ModelEntry(
                     objective="E_reclaimed_J", derive_uses=("p_tank0", "p_supply"),
                     design_bounds={"L2": (0.0533, 0.1422),  # Table 3-3's range
                                    "A_cv_max": (0.5e-6, 11.82e-6)}),  # up to the seat's cross-section
-    # FMPy's defaults (BDF5, 1 ms output intervals) run it once the disk momentum's nominal is the engine's
-    # (pbc_bond.fmi.content.state_nominal), not its round-off-level sampled peak
+    # FMPy's defaults (BDF5, 1 ms output intervals) run it when the check-valve disk's momentum has a nominal
+    # of its scale (pbc_bond.fmi.pilot_run, content.state_nominal), not a round-off-level absolute tolerance
     export=ExportHints(tolerance=1e-8)))
 
 

@@ -224,12 +224,12 @@ def state_nominal(peak: float | None, engine: float) -> float:
     nominal ``engine`` (the scale :func:`pbc_bond.simulate` integrates it at).
 
     A state that stays near zero for most of the run and moves only in brief excursions that
-    the pilot's sampling may miss (a check-valve disk's momentum: 5e-10 sampled at 201
-    instants, against ``m * 1 m/s`` = 3e-8 and a true peak of 1.7e-6) would otherwise get an
-    absolute tolerance at round-off level (``rtol * peak``), where the importer's integrator
-    chases the noise of the disk's stiff seat mode into mxstep or error-test failures; the
-    engine's own absolute tolerance there is ``atol * engine``, so the FMU is never asked for
-    more.
+    the pilot's sampling may miss (a check-valve disk's momentum: 5e-10 sampled at 201 instants,
+    against ``m * 1 m/s`` = 3e-8 and peaks of 8e-7 and 1.7e-6 sampled at 20001 and 40001) would
+    otherwise get an absolute tolerance at round-off level (``rtol * peak``), where the
+    importer's integrator chases the noise of the disk's stiff seat mode into mxstep or
+    error-test failures; the engine's own absolute tolerance there is ``atol * engine``, so the
+    FMU is never asked for more.
     """
     scale = abs(engine) if math.isfinite(engine) else 0.0
     if peak is not None and math.isfinite(peak):
