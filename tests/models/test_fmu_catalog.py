@@ -108,6 +108,20 @@ def test_prototype_runs_in_fmpy_at_every_output_interval(tmp_path, capsys, versi
         assert shared >= 150 and bad == [], (interval, bad[:5])
 
 
+def test_prototype_tuned_in_fmpy_runs_with_its_defaults_and_agrees_with_run(tmp_path, capsys):
+    """Tuned to the ends of its design bounds (L2 over Table 3-3's range, the check valve's
+    largest opening), the prototype FMU still runs under FMPy's defaults and ends where `run
+    --param` ends: its nominals are scales of the states, not the exported run's sampled peaks."""
+    fmu = tmp_path / "proto.fmu"
+    assert main(["export", "pbc_prototype", "--fmu", str(fmu)]) == 0
+    for name, value in (("L2", 0.0533), ("L2", 0.1422), ("A_cv_max", 2e-6)):
+        table = tmp_path / f"{name}_{value}.csv"
+        res = fmpy.simulate_fmu(str(fmu), start_values={name: value})
+        assert main(["run", "pbc_prototype", "--param", f"{name}={value}", "--csv", str(table), "--all-series"]) == 0
+        shared, bad = _disagreements(res, table)
+        assert shared >= 150 and bad == [], (name, value, bad[:5])
+
+
 @pytest.mark.parametrize("version", [2, 3])
 def test_lossless_pbc_as_a_component_driven_by_its_supply_pressure(tmp_path, capsys, version):
     """`export pbc_lossless --ports supply`: the supply reservoir's pressure and temperature are
