@@ -53,9 +53,10 @@ def _case(name):
         f = np.logspace(np.log10(50), np.log10(0.1 / v["period"]), 13)
         return (bc.build("steady", **NEAR_IDEAL), v["period"], "C_load.v", f,
                 erickson("boost", v["V_in"], v["duty"], v["L"], v["C_load"], v["R_load"], f))
-    v = {**cv.DEFAULTS, **NEAR_IDEAL}
+    near = {k: x for k, x in NEAR_IDEAL.items() if k in cv.DEFAULTS}  # the converters' diode has no 'width'
+    v = {**cv.DEFAULTS, **near}
     f = np.logspace(np.log10(50), np.log10(0.1 / v["period"]), 13)
-    g = cv.BUILDERS[name](**NEAR_IDEAL)
+    g = cv.BUILDERS[name](**near)
     lit = (erickson("bb", v["V_in"], v["duty"], v["L"], v["C"], v["R"], f) if name == "buck_boost" else
            cuk_textbook(v["V_in"], v["duty"], v["L"], v["C1"], v["L"], v["C"], v["R"], f))
     return g, v["period"], "C_out.v", f, lit
