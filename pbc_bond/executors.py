@@ -9,6 +9,10 @@ process pool gives each worker its own copy, and a thread pool passed in by a us
 
 A chunk whose evaluation fails is re-evaluated point by point, so that one failed point is
 recorded with its error and does not stop the sweep.
+
+Ctrl-C: a point evaluated in this process runs through :func:`pbc_bond.interrupt.interruptible`
+(stopped at once); the workers of a process pool ignore SIGINT, and :func:`run_chunks` kills
+those of a pool we own after one.
 """
 from __future__ import annotations
 
@@ -24,7 +28,7 @@ from typing import Callable, Iterator, Sequence
 import numpy as np
 
 from .errors import ParameterError
-from .interrupt import is_interrupt
+from .interrupt import detach_worker, interrupted, interruptible, is_interrupt
 
 #: worker-process cache: digest -> deserialised casadi Function
 _FUNCTIONS: dict[str, object] = {}
@@ -54,7 +58,9 @@ def _function(payload: Payload | None, key: str):
 
 
 def _install(payload: Payload) -> None:
-    """Process-pool initializer: deserialise the Function once per worker."""
+    """Process-pool initializer: no Ctrl-C handling of its own (the parent stops the worker),
+    and deserialise the Function once per worker."""
+    detach_worker()
     _function(payload, payload.key)
 
 
@@ -82,7 +88,7 @@ def pointwise(fn, P: np.ndarray) -> tuple[np.ndarray, list[tuple[int, str]]]:
     n_rows = fn.sparsity_out(0).numel()
     for j in range(n):
         try:
-            cols.append(np.asarray(fn(P[:, j])).reshape(-1))
+            cols.append(interruptible(_column, fn, P[:, j]))
         except RuntimeError as exc:
             if is_interrupt(exc):
                 raise KeyboardInterrupt from None
@@ -90,6 +96,10 @@ def pointwise(fn, P: np.ndarray) -> tuple[np.ndarray, list[tuple[int, str]]]:
             failed.append((j, text.splitlines()[-1][:300] if text else "RuntimeError"))
             cols.append(np.full(n_rows, np.nan))
     return np.column_stack(cols), failed
+
+
+def _column(fn, p: np.ndarray) -> np.ndarray:
+    return np.asarray(fn(p)).reshape(-1)
 
 
 @dataclass
@@ -109,6 +119,13 @@ class Pool:
     def close(self) -> None:
         if self.owned and self.executor is not None:
             self.executor.shutdown(wait=True, cancel_futures=True)
+
+    def kill(self) -> None:
+        """Kill the worker processes of an owned process pool (after a Ctrl-C: a chunk running in
+        a worker would otherwise be waited for by :meth:`close`)."""
+        if self.owned and self.executor is not None:
+            for proc in list((getattr(self.executor, "_processes", None) or {}).values()):
+                proc.kill()
 
 
 def _is_dask_client(obj) -> bool:
@@ -196,9 +213,11 @@ def run_chunks(pool: Pool, payload: Payload, P: np.ndarray, size: int,
             if on_done:
                 on_done(sl.stop - sl.start)
             yield sl, vals, failed
-    except BaseException:
+    except BaseException as exc:
         for fut in futures:
             fut.cancel()
+        if isinstance(exc, KeyboardInterrupt) or interrupted():
+            pool.kill()
         raise
 
 

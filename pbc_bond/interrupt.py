@@ -22,13 +22,18 @@ the RuntimeError then carries "KeyboardInterrupt", whatever the handler raised).
 """
 from __future__ import annotations
 
+import io
 import math
 import os
+import pickle
 import signal
+import sys
 import threading
 import time
 from contextlib import contextmanager
-from typing import Iterator
+from typing import Callable, Iterator, TypeVar
+
+T = TypeVar("T")
 
 _MARKERS = ("KeyboardInterrupt", "Interrupted by user", "InterruptException")
 
@@ -195,3 +200,101 @@ def deadline(seconds: float | None) -> Iterator[Deadline]:
     finally:
         d._restore()
         _ACTIVE.remove(d)
+
+
+def detach_worker() -> None:
+    """In a worker process forked from a guarded one: no guard, SIGINT ignored (the parent
+    decides, and kills the worker; see :meth:`pbc_bond.executors.Pool.close`)."""
+    _GUARDED.clear()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _fork_available() -> bool:
+    return hasattr(os, "fork") and threading.current_thread() is threading.main_thread()
+
+
+def interruptible(fn: Callable[..., T], *args) -> T:
+    """``fn(*args)``, stoppable by Ctrl-C (and a :func:`deadline`) within milliseconds.
+
+    One casadi call (an integration with sensitivities, a JIT-compiled right-hand side, a
+    mapped batch) runs no Python signal handler while it lasts.  Inside an active
+    :func:`sigint_guard` in the main thread the call therefore runs in a forked child process
+    (a copy of this one: the same Function on the same input gives the same numbers) while
+    this process waits on a pipe, where signals are handled at once; on ``KeyboardInterrupt``
+    or :class:`WallTimeExceeded` the child is killed.  Elsewhere (no guard, another thread, no
+    ``fork``) it is a plain call.
+
+    ``fn``'s result must pickle (convert casadi DMs to numpy inside ``fn``); what it prints to
+    ``sys.stdout`` is printed here; an exception it raises is raised here again (a
+    RuntimeError keeps its message, so callers' ``except RuntimeError`` still apply).
+    """
+    if not _GUARDED or not _fork_available():
+        return fn(*args)
+    if interrupted():
+        raise KeyboardInterrupt
+    read_fd, write_fd = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: compute, send, and leave without running any exit handler
+        code = 0
+        try:
+            os.close(read_fd)
+            signal.signal(signal.SIGINT, signal.SIG_DFL)  # a Ctrl-C at the terminal ends it at once
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            out = io.StringIO()
+            sys.stdout = out
+            try:
+                reply = ("ok", fn(*args), out.getvalue())
+            except BaseException as exc:  # noqa: BLE001 - sent to the parent, raised there
+                reply = ("raise", _portable(exc), out.getvalue())
+            data = pickle.dumps(reply, protocol=pickle.HIGHEST_PROTOCOL)
+            with os.fdopen(write_fd, "wb") as pipe:
+                pipe.write(data)
+        except BaseException:  # noqa: BLE001 - nothing may escape a forked child
+            code = 1
+        finally:
+            os._exit(code)
+    os.close(write_fd)
+    chunks, done = [], False
+    try:
+        with os.fdopen(read_fd, "rb") as pipe:
+            while True:
+                block = pipe.read1(1 << 20) if hasattr(pipe, "read1") else pipe.read(1 << 20)
+                if not block:
+                    break
+                chunks.append(block)
+        done = True
+    finally:
+        if not done:
+            os.kill(pid, signal.SIGKILL)
+        _reap(pid)
+    if interrupted():  # a Ctrl-C that came while the child was being reaped
+        raise KeyboardInterrupt
+    if not chunks:
+        raise RuntimeError("interruptible: the child process evaluating the call died without a result")
+    kind, value, printed = pickle.loads(b"".join(chunks))
+    if printed:
+        sys.stdout.write(printed)
+    if kind == "raise":
+        raise value
+    return value
+
+
+def _portable(exc: BaseException) -> BaseException:
+    """``exc`` if it pickles, else a RuntimeError with its text (casadi's errors are RuntimeErrors)."""
+    try:
+        pickle.loads(pickle.dumps(exc))
+        return exc
+    except Exception:  # noqa: BLE001
+        return RuntimeError(f"{type(exc).__name__}: {exc}")
+
+
+def _reap(pid: int) -> None:
+    """Wait for the child ``pid`` (retrying if a signal interrupts the wait)."""
+    while True:
+        try:
+            os.waitpid(pid, 0)
+            return
+        except ChildProcessError:
+            return
+        except BaseException:  # noqa: BLE001 - a repeated SIGINT: the child is dying, keep reaping
+            continue

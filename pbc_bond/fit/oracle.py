@@ -2,7 +2,8 @@
 
 :class:`LeastSquaresOracle` caches ``(r, J)`` at the last point and serves ``f = r.r/2``,
 ``grad = J^T r`` and the Gauss-Newton Hessian ``J^T J`` to IPOPT as casadi Callbacks; a failed
-integration is repeated once in other segments.  :class:`StopWhenStatisticallyConverged` is
+integration is repeated once in other segments; each evaluation runs through
+:func:`~pbc_bond.interrupt.interruptible` (a Ctrl-C stops it at once).  :class:`StopWhenStatisticallyConverged` is
 IPOPT's iteration callback: progress reports and the statistical stopping rule.
 """
 from __future__ import annotations
@@ -14,7 +15,7 @@ from typing import Callable, Sequence
 import casadi as cs
 import numpy as np
 
-from ..interrupt import check_deadlines, raise_if_interrupted
+from ..interrupt import check_deadlines, interruptible, raise_if_interrupted
 from .iteration import IterationCallback
 from .statistics import gauss_newton_step_over_se
 
@@ -49,7 +50,7 @@ class LeastSquaresOracle:
         check_deadlines(self.durations[which])
         t0 = time.perf_counter()
         try:
-            out = (self.r_fun, self.rj_fun)[which](th)
+            out = interruptible(_numeric, (self.r_fun, self.rj_fun)[which], th)
             self.durations[which] = max(self.durations[which], time.perf_counter() - t0)
             return out
         except RuntimeError as exc:
@@ -58,7 +59,7 @@ class LeastSquaresOracle:
                 raise
             if self._alt is None:
                 self._alt = self._fallback()
-            out = self._alt[which](th)  # raises if this fails too
+            out = interruptible(_numeric, self._alt[which], th)  # raises if this fails too
             self.repeated.append(f"{('residuals', 'sensitivities')[which]} at theta/scale="
                                  f"{np.round(th, 6).tolist()}: {str(exc).splitlines()[-1][:120]}")
             return out
@@ -93,6 +94,12 @@ class LeastSquaresOracle:
         hess = _Callback("ls_hess", n, (n, n), lambda th: (lambda rJ: rJ[1].T @ rJ[1])(oracle.rj(th)))
         f = _Callback("ls_f", n, (1, 1), lambda th: 0.5 * float(np.sum(oracle.r(th) ** 2)), jac=grad)
         return {"f": f, "grad": grad, "H": hess}
+
+
+def _numeric(fn, th: np.ndarray):
+    """``fn(th)`` with its outputs as numpy arrays (one array, or a tuple of them)."""
+    out = fn(th)
+    return tuple(np.array(o) for o in out) if isinstance(out, (list, tuple)) else np.array(out)
 
 
 class _Callback(cs.Callback):

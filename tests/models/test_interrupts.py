@@ -1,10 +1,14 @@
 """Ctrl-C in the middle of a command: exit 130 with ``pbc-bond: interrupted`` within a couple of
 seconds (the target is one; the test machine is shared), nothing written.
 
-The signal is sent once the command has used some CPU time (so it lands in the computation,
-past the imports), not after a fixed delay."""
+The signal is sent once the command has used some CPU time, its child processes' included (so
+it lands in the computation, past the imports), not after a fixed delay.  ``fit`` and
+``calibrate`` spend it in single long casadi calls (an integration with forward sensitivities, a
+batch of model evaluations), where no Python signal handler runs: the test makes sure these
+stop too, their worker processes with them."""
 from __future__ import annotations
 
+import json
 import signal
 import subprocess
 import sys
@@ -13,13 +17,20 @@ import time
 import psutil
 import pytest
 
+CALIBRATE = ["calibrate", "--starts", "4", "--polish", "1", "--max-evals", "6", "--restart-evals", "4",
+             "--checkpoint", "ck.json", "--out", "out.toml", "--json"]
 COMMANDS = {
     "simulate": (["simulate", "--actuations", "40", "--plot", "out.png", "--json"], 4.0),
     "table33": (["table33", "--plot", "out.png", "--quiet"], 4.0),
     "run": (["run", "pbc_prototype", "--param", "t_end=2", "--csv", "out.csv", "--json"], 1.8),
     "sweep": (["sweep", "pbc_prototype", "--param", "L2=0.06:0.14:40", "--out", "out.csv"], 3.0),
     "optimise": (["optimise", "pbc_lossless", "--design", "L2", "--json"], 4.0),
+    "fit": (["fit", "--json"], 5.0),
+    "calibrate": (CALIBRATE, 8.0),
+    "calibrate --workers 2": ([*CALIBRATE, "--workers", "2"], 8.0),
 }
+#: the checkpoint is written during the run by design (atomically): it may be there, whole
+MAY_EXIST = {"ck.json"}
 
 
 @pytest.mark.parametrize("name", sorted(COMMANDS))
@@ -28,9 +39,16 @@ def test_ctrl_c_stops_the_command_within_seconds_and_writes_nothing(name, tmp_pa
     proc = subprocess.Popen([sys.executable, "-m", "pbc_bond.cli", *argv], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, cwd=tmp_path)
     ps = psutil.Process(proc.pid)
+    workers: list[psutil.Process] = []
     while proc.poll() is None:
-        t = ps.cpu_times()
-        if t.user + t.system >= cpu_s:
+        try:
+            workers = ps.children(recursive=True)
+            t = ps.cpu_times()
+            used = t.user + t.system + t.children_user + t.children_system
+            used += sum(sum(w.cpu_times()[:2]) for w in workers)
+        except psutil.Error:  # a child ended while it was being read
+            continue
+        if used >= cpu_s:
             break
         time.sleep(0.05)
     assert proc.poll() is None, "the command ended before it could be interrupted"
@@ -41,4 +59,10 @@ def test_ctrl_c_stops_the_command_within_seconds_and_writes_nothing(name, tmp_pa
     assert proc.returncode == 130, err[-2000:]
     assert err.strip().splitlines()[-1] == "pbc-bond: interrupted" and "Traceback" not in err
     assert waited < 2.5, f"{name} took {waited:.2f} s to stop"
-    assert list(tmp_path.iterdir()) == []  # no output, no temporary file
+    left = {p.name for p in tmp_path.iterdir()}
+    assert left <= MAY_EXIST, left  # no output, no temporary file
+    for name_ in left:
+        json.loads((tmp_path / name_).read_text())
+    time.sleep(0.2)
+    assert not [w for w in workers if w.is_running() and w.status() != psutil.STATUS_ZOMBIE], \
+        "worker processes outlived the command"
