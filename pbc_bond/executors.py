@@ -19,7 +19,9 @@ from __future__ import annotations
 import hashlib
 import os
 import pickle
+import shutil
 import sys
+import tempfile
 import time
 from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -57,10 +59,14 @@ def _function(payload: Payload | None, key: str):
     return fn
 
 
-def _install(payload: Payload) -> None:
+def _install(payload: Payload, scratch: str | None = None) -> None:
     """Process-pool initializer: no Ctrl-C handling of its own (the parent stops the worker),
-    and deserialise the Function once per worker."""
+    work in ``scratch`` (casadi's JIT writes its sources and objects to the current directory:
+    a killed worker's are removed with it, :meth:`Pool.close`), and deserialise the Function
+    once per worker."""
     detach_worker()
+    if scratch is not None:
+        os.chdir(scratch)
     _function(payload, payload.key)
 
 
@@ -115,10 +121,13 @@ class Pool:
     startup_s: float
     preinstalled: bool = False  # the workers already hold the Function (process-pool initializer)
     client: object = None
+    scratch: str | None = None  # the workers' working directory (removed on close)
 
     def close(self) -> None:
         if self.owned and self.executor is not None:
             self.executor.shutdown(wait=True, cancel_futures=True)
+        if self.scratch is not None:
+            shutil.rmtree(self.scratch, ignore_errors=True)
 
     def kill(self) -> None:
         """Kill the worker processes of an owned process pool (after a Ctrl-C: a chunk running in
@@ -149,10 +158,11 @@ def resolve(executor, payload: Payload | None, workers: int | None = None) -> Po
         if not (isinstance(n, int) and n >= 1):
             raise ParameterError(f"sweep: workers must be a positive integer, not {workers!r}")
         import multiprocessing as mp
+        scratch = tempfile.mkdtemp(prefix="pbc-bond-workers-")
         ex = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("fork" if sys.platform == "linux" else "spawn"),
-                                 initializer=_install, initargs=(payload,))
+                                 initializer=_install, initargs=(payload, scratch))
         list(ex.map(_noop, range(n)))  # start the workers (and their initializers) now: start-up cost
-        return Pool("processes", ex, n, True, time.perf_counter() - t0, preinstalled=True)
+        return Pool("processes", ex, n, True, time.perf_counter() - t0, preinstalled=True, scratch=scratch)
     if _is_dask_client(executor):
         n = len(executor.scheduler_info().get("workers", {})) or 1
         return Pool("dask", executor.get_executor(pure=False), n, False, time.perf_counter() - t0, client=executor)

@@ -2,7 +2,10 @@
 seconds (the target is one; the test machine is shared), nothing written.
 
 The signal is sent once the command has used some CPU time, its child processes' included (so
-it lands in the computation, past the imports), not after a fixed delay.  ``fit`` and
+it lands in the computation, past the imports), not after a fixed delay; where a command reports
+its progress on stderr, only after a given line (``fit`` and ``calibrate`` compile their model
+first: casadi runs the compiler through ``system()``, which ignores SIGINT in the caller while it
+waits, so a signal sent to the process alone would be lost there).  ``fit`` and
 ``calibrate`` spend it in single long casadi calls (an integration with forward sensitivities, a
 batch of model evaluations), where no Python signal handler runs: the test makes sure these
 stop too, their worker processes with them."""
@@ -12,23 +15,26 @@ import json
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import psutil
 import pytest
 
 CALIBRATE = ["calibrate", "--starts", "4", "--polish", "1", "--max-evals", "6", "--restart-evals", "4",
-             "--checkpoint", "ck.json", "--out", "out.toml", "--json"]
+             "--checkpoint", "ck.json", "--out", "out.toml"]
 COMMANDS = {
     "simulate": (["simulate", "--actuations", "40", "--plot", "out.png", "--json"], 4.0),
     "table33": (["table33", "--plot", "out.png", "--quiet"], 4.0),
     "run": (["run", "pbc_prototype", "--param", "t_end=2", "--csv", "out.csv", "--json"], 1.8),
     "sweep": (["sweep", "pbc_prototype", "--param", "L2=0.06:0.14:40", "--out", "out.csv"], 3.0),
     "optimise": (["optimise", "pbc_lossless", "--design", "L2", "--json"], 4.0),
-    "fit": (["fit", "--json"], 5.0),
-    "calibrate": (CALIBRATE, 8.0),
-    "calibrate --workers 2": ([*CALIBRATE, "--workers", "2"], 8.0),
+    "fit": (["fit", "--plot", "out.png"], 1.0),
+    "calibrate": (CALIBRATE, 2.0),
+    "calibrate --workers 2": ([*CALIBRATE, "--workers", "2"], 2.0),
 }
+#: the stderr line after which the CPU time is counted
+READY = {"fit": "iteration  0:", "calibrate": "search:", "calibrate --workers 2": "search:"}
 #: the checkpoint is written during the run by design (atomically): it may be there, whole
 MAY_EXIST = {"ck.json"}
 
@@ -40,6 +46,14 @@ def test_ctrl_c_stops_the_command_within_seconds_and_writes_nothing(name, tmp_pa
                             stderr=subprocess.PIPE, text=True, cwd=tmp_path)
     ps = psutil.Process(proc.pid)
     workers: list[psutil.Process] = []
+    lines: list[str] = []
+    if name in READY:  # wait for the line, then count the CPU time from there
+        reader = threading.Thread(target=lambda: lines.extend(iter(proc.stderr.readline, "")), daemon=True)
+        reader.start()
+        while proc.poll() is None and not any(READY[name] in line for line in lines):
+            time.sleep(0.05)
+        t = ps.cpu_times()
+        cpu_s += t.user + t.system + t.children_user + t.children_system
     while proc.poll() is None:
         try:
             workers = ps.children(recursive=True)
@@ -54,8 +68,16 @@ def test_ctrl_c_stops_the_command_within_seconds_and_writes_nothing(name, tmp_pa
     assert proc.poll() is None, "the command ended before it could be interrupted"
     t0 = time.perf_counter()
     proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=120)
-    waited = time.perf_counter() - t0
+    if name in READY:  # the reader thread has stderr
+        proc.wait(timeout=120)
+        waited = time.perf_counter() - t0
+        proc.stdout.read()
+        reader.join(5)
+        err = "".join(lines)
+    else:
+        out, err = proc.communicate(timeout=120)
+        waited = time.perf_counter() - t0
+    print(f"{name}: exit {proc.returncode} {waited:.2f} s after SIGINT")
     assert proc.returncode == 130, err[-2000:]
     assert err.strip().splitlines()[-1] == "pbc-bond: interrupted" and "Traceback" not in err
     assert waited < 2.5, f"{name} took {waited:.2f} s to stop"
