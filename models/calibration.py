@@ -179,7 +179,7 @@ class Simulator(CachedBatch):
         n = P.shape[1]
         Y = np.full((len(self.rows), n), np.nan)
         size = n if self._pool.kind == "serial" else max(1, -(-n // (2 * self._pool.workers)))
-        local = lambda Pc: ex.pointwise(self._R, Pc)
+        local = lambda Pc: ex.pointwise(self._R, Pc, isolate=True)  # one point integrates all rows
         for sl, vals, _failed in ex.run_chunks(self._pool, self._payload, P, size, None, local):
             Y[:, sl] = vals
         return Y.T / 1e3

@@ -10,8 +10,8 @@ process pool gives each worker its own copy, and a thread pool passed in by a us
 A chunk whose evaluation fails is re-evaluated point by point, so that one failed point is
 recorded with its error and does not stop the sweep.
 
-Ctrl-C: a point evaluated in this process runs through :func:`pbc_bond.interrupt.interruptible`
-(stopped at once); the workers of a process pool ignore SIGINT, and :func:`run_chunks` kills
+Ctrl-C: a point evaluated in this process may run through :func:`pbc_bond.interrupt.interruptible`
+(``pointwise(..., isolate=True)``: stopped at once); the workers of a process pool ignore SIGINT, and :func:`run_chunks` kills
 those of a pool we own after one.
 """
 from __future__ import annotations
@@ -87,14 +87,17 @@ def evaluate_chunk(payload: Payload | None, key: str, P: np.ndarray) -> tuple[np
     return pointwise(fn, P)
 
 
-def pointwise(fn, P: np.ndarray) -> tuple[np.ndarray, list[tuple[int, str]]]:
-    """``fn`` at each column of ``P`` separately: values (NaN where it failed) and failures."""
+def pointwise(fn, P: np.ndarray, isolate: bool = False) -> tuple[np.ndarray, list[tuple[int, str]]]:
+    """``fn`` at each column of ``P`` separately: values (NaN where it failed) and failures.
+
+    ``isolate``: each call through :func:`pbc_bond.interrupt.interruptible` (a Ctrl-C stops it
+    at once; costs a fork, ~10 ms: for calls that take much longer than that)."""
     n = P.shape[1]
     cols, failed = [], []
     n_rows = fn.sparsity_out(0).numel()
     for j in range(n):
         try:
-            cols.append(interruptible(_column, fn, P[:, j]))
+            cols.append(interruptible(_column, fn, P[:, j]) if isolate else _column(fn, P[:, j]))
         except RuntimeError as exc:
             if is_interrupt(exc):
                 raise KeyboardInterrupt from None
