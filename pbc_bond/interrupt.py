@@ -15,6 +15,11 @@ the RuntimeError then carries "KeyboardInterrupt", whatever the handler raised).
   swallow a single ``KeyboardInterrupt`` as a failed overload, IPOPT and Python callbacks
   report one as a failed evaluation), any exception that follows a Ctrl-C is reported as the
   interrupt, and :func:`refuse_if_interrupted` keeps the writers from writing after one;
+* one long native call (an integration with forward sensitivities over a JIT-compiled
+  right-hand side runs no Python, so no handler) goes through :func:`interruptible`: it runs in
+  a forked copy of the process while this one waits on a pipe, and is killed on Ctrl-C or an
+  expired :func:`deadline`; :func:`detach_worker` makes a pool's worker process leave Ctrl-C to
+  its parent;
 * :func:`deadline` bounds the wall time of a block (a fit with ``max_wall_s``) with a
   ``SIGALRM`` that aborts even a running integration; :func:`raise_if_interrupted` then raises
   :class:`WallTimeExceeded` instead.  The alarm is only armed in the main thread (signals are

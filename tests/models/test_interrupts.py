@@ -88,3 +88,46 @@ def test_ctrl_c_stops_the_command_within_seconds_and_writes_nothing(name, tmp_pa
     time.sleep(0.2)
     assert not [w for w in workers if w.is_running() and w.status() != psutil.STATUS_ZOMBIE], \
         "worker processes outlived the command"
+
+
+def _integrate_with_sensitivities(p):
+    import casadi as cs
+    import numpy as np
+    x, k = cs.MX.sym("x"), cs.MX.sym("k")
+    F = cs.integrator("F", "cvodes", {"x": x, "p": k, "ode": -k * x * x}, 0.0, 3.0)
+    xf = F(x0=1.0, p=k)["xf"]
+    return np.array(cs.Function("g", [k], [xf, cs.jacobian(xf, k)])(p)[1])
+
+
+def test_interruptible_gives_the_same_numbers_and_the_same_errors():
+    """A call in the forked copy returns exactly what the call in-process returns, and raises
+    what it raises (a RuntimeError keeps its message: callers' ``except RuntimeError`` hold)."""
+    import numpy as np
+    from pbc_bond.interrupt import interruptible, sigint_guard
+    here = _integrate_with_sensitivities(0.7)
+    with sigint_guard():
+        there = interruptible(_integrate_with_sensitivities, 0.7)
+        with pytest.raises(RuntimeError, match="no such thing"):
+            interruptible(lambda: (_ for _ in ()).throw(RuntimeError("no such thing")))
+    assert np.array_equal(here, there) and here.shape == (1, 1)
+
+
+def test_a_sigint_stops_an_interruptible_call_at_once_and_ends_its_child():
+    """The parent waits on a pipe (where Python handles the signal at once) and kills the child."""
+    import os
+    from pbc_bond.interrupt import interruptible, sigint_guard
+    children: list[int] = []
+    t0 = time.perf_counter()
+
+    def sigint_soon():
+        time.sleep(0.5)
+        children.extend(c.pid for c in psutil.Process().children())
+        os.kill(os.getpid(), signal.SIGINT)
+
+    threading.Thread(target=sigint_soon, daemon=True).start()
+    with pytest.raises(KeyboardInterrupt):
+        with sigint_guard():
+            interruptible(time.sleep, 30)
+    assert time.perf_counter() - t0 < 2.5
+    assert children and not any(psutil.pid_exists(pid) and psutil.Process(pid).status() != psutil.STATUS_ZOMBIE
+                                for pid in children)
