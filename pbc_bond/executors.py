@@ -9,13 +9,19 @@ process pool gives each worker its own copy, and a thread pool passed in by a us
 
 A chunk whose evaluation fails is re-evaluated point by point, so that one failed point is
 recorded with its error and does not stop the sweep.
+
+Ctrl-C: a point evaluated in this process may run through :func:`pbc_bond.interrupt.interruptible`
+(``pointwise(..., isolate=True)``: stopped at once); the workers of a process pool ignore SIGINT, and :func:`run_chunks` kills
+those of a pool we own after one.
 """
 from __future__ import annotations
 
 import hashlib
 import os
 import pickle
+import shutil
 import sys
+import tempfile
 import time
 from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -24,7 +30,7 @@ from typing import Callable, Iterator, Sequence
 import numpy as np
 
 from .errors import ParameterError
-from .interrupt import is_interrupt
+from .interrupt import detach_worker, interrupted, interruptible, is_interrupt
 
 #: worker-process cache: digest -> deserialised casadi Function
 _FUNCTIONS: dict[str, object] = {}
@@ -53,8 +59,14 @@ def _function(payload: Payload | None, key: str):
     return fn
 
 
-def _install(payload: Payload) -> None:
-    """Process-pool initializer: deserialise the Function once per worker."""
+def _install(payload: Payload, scratch: str | None = None) -> None:
+    """Process-pool initializer: no Ctrl-C handling of its own (the parent stops the worker),
+    work in ``scratch`` (casadi's JIT writes its sources and objects to the current directory:
+    a killed worker's are removed with it, :meth:`Pool.close`), and deserialise the Function
+    once per worker."""
+    detach_worker()
+    if scratch is not None:
+        os.chdir(scratch)
     _function(payload, payload.key)
 
 
@@ -75,14 +87,17 @@ def evaluate_chunk(payload: Payload | None, key: str, P: np.ndarray) -> tuple[np
     return pointwise(fn, P)
 
 
-def pointwise(fn, P: np.ndarray) -> tuple[np.ndarray, list[tuple[int, str]]]:
-    """``fn`` at each column of ``P`` separately: values (NaN where it failed) and failures."""
+def pointwise(fn, P: np.ndarray, isolate: bool = False) -> tuple[np.ndarray, list[tuple[int, str]]]:
+    """``fn`` at each column of ``P`` separately: values (NaN where it failed) and failures.
+
+    ``isolate``: each call through :func:`pbc_bond.interrupt.interruptible` (a Ctrl-C stops it
+    at once; costs a fork, ~10 ms: for calls that take much longer than that)."""
     n = P.shape[1]
     cols, failed = [], []
     n_rows = fn.sparsity_out(0).numel()
     for j in range(n):
         try:
-            cols.append(np.asarray(fn(P[:, j])).reshape(-1))
+            cols.append(interruptible(_column, fn, P[:, j]) if isolate else _column(fn, P[:, j]))
         except RuntimeError as exc:
             if is_interrupt(exc):
                 raise KeyboardInterrupt from None
@@ -90,6 +105,10 @@ def pointwise(fn, P: np.ndarray) -> tuple[np.ndarray, list[tuple[int, str]]]:
             failed.append((j, text.splitlines()[-1][:300] if text else "RuntimeError"))
             cols.append(np.full(n_rows, np.nan))
     return np.column_stack(cols), failed
+
+
+def _column(fn, p: np.ndarray) -> np.ndarray:
+    return np.asarray(fn(p)).reshape(-1)
 
 
 @dataclass
@@ -105,10 +124,20 @@ class Pool:
     startup_s: float
     preinstalled: bool = False  # the workers already hold the Function (process-pool initializer)
     client: object = None
+    scratch: str | None = None  # the workers' working directory (removed on close)
 
     def close(self) -> None:
         if self.owned and self.executor is not None:
             self.executor.shutdown(wait=True, cancel_futures=True)
+        if self.scratch is not None:
+            shutil.rmtree(self.scratch, ignore_errors=True)
+
+    def kill(self) -> None:
+        """Kill the worker processes of an owned process pool (after a Ctrl-C: a chunk running in
+        a worker would otherwise be waited for by :meth:`close`)."""
+        if self.owned and self.executor is not None:
+            for proc in list((getattr(self.executor, "_processes", None) or {}).values()):
+                proc.kill()
 
 
 def _is_dask_client(obj) -> bool:
@@ -132,10 +161,11 @@ def resolve(executor, payload: Payload | None, workers: int | None = None) -> Po
         if not (isinstance(n, int) and n >= 1):
             raise ParameterError(f"sweep: workers must be a positive integer, not {workers!r}")
         import multiprocessing as mp
+        scratch = tempfile.mkdtemp(prefix="pbc-bond-workers-")
         ex = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("fork" if sys.platform == "linux" else "spawn"),
-                                 initializer=_install, initargs=(payload,))
+                                 initializer=_install, initargs=(payload, scratch))
         list(ex.map(_noop, range(n)))  # start the workers (and their initializers) now: start-up cost
-        return Pool("processes", ex, n, True, time.perf_counter() - t0, preinstalled=True)
+        return Pool("processes", ex, n, True, time.perf_counter() - t0, preinstalled=True, scratch=scratch)
     if _is_dask_client(executor):
         n = len(executor.scheduler_info().get("workers", {})) or 1
         return Pool("dask", executor.get_executor(pure=False), n, False, time.perf_counter() - t0, client=executor)
@@ -196,9 +226,11 @@ def run_chunks(pool: Pool, payload: Payload, P: np.ndarray, size: int,
             if on_done:
                 on_done(sl.stop - sl.start)
             yield sl, vals, failed
-    except BaseException:
+    except BaseException as exc:
         for fut in futures:
             fut.cancel()
+        if isinstance(exc, KeyboardInterrupt) or interrupted():
+            pool.kill()
         raise
 
 
