@@ -26,7 +26,7 @@ CALIBRATE = ["calibrate", "--starts", "4", "--polish", "1", "--max-evals", "6", 
 COMMANDS = {
     "simulate": (["simulate", "--actuations", "40", "--plot", "out.png", "--json"], 4.0),
     "table33": (["table33", "--plot", "out.png", "--quiet"], 4.0),
-    "run": (["run", "pbc_prototype", "--param", "t_end=2", "--csv", "out.csv", "--json"], 1.8),
+    "run": (["run", "pbc_prototype", "--param", "t_end=10", "--csv", "out.csv", "--json"], 1.8),
     "sweep": (["sweep", "pbc_prototype", "--param", "L2=0.06:0.14:40", "--out", "out.csv"], 3.0),
     "optimise": (["optimise", "pbc_lossless", "--design", "L2", "--json"], 4.0),
     "fit": (["fit", "--plot", "out.png"], 1.0),
@@ -117,11 +117,12 @@ def test_a_sigint_stops_an_interruptible_call_at_once_and_ends_its_child():
     import os
     from pbc_bond.interrupt import interruptible, sigint_guard
     children: list[int] = []
+    before = {c.pid for c in psutil.Process().children()}  # earlier tests' helpers (resource tracker, ...)
     t0 = time.perf_counter()
 
     def sigint_soon():
         time.sleep(0.5)
-        children.extend(c.pid for c in psutil.Process().children())
+        children.extend(c.pid for c in psutil.Process().children() if c.pid not in before)
         os.kill(os.getpid(), signal.SIGINT)
 
     threading.Thread(target=sigint_soon, daemon=True).start()
