@@ -23,7 +23,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--starts", type=int, default=d.starts)
     ap.add_argument("--polish", type=int, default=d.polish)
-    ap.add_argument("--max-evals", type=int, default=d.nm_evals)
+    ap.add_argument("--max-evals", type=int, default=d.polish_evals)
     ap.add_argument("--restart-evals", type=int, default=d.restart_evals)
     ap.add_argument("--out", default=None)
     ap.add_argument("--json", action="store_true")

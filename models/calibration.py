@@ -17,12 +17,19 @@ hold-out), all budgets counted in model evaluations:
    scale where declared), simulated once and shared by every problem (a simulation is the
    model's output, not data);
 2. each problem ranks them by its *own* objective (only its own rows) and polishes its best
-   ``polish`` with a bounded Nelder-Mead (:func:`pbc_bond.fit.multistart.simplex_steps`,
-   ``nm_evals`` each); the objective is rugged (a row switches between one and several
-   reclaiming strokes as a parameter moves, so its gradient jumps where the optimum lies),
-   which is why the polish is derivative-free;
-3. the best polish is restarted once with the parameters the simplex pushed onto a bound held
-   there (``restart_evals``).
+   ``polish`` (at least ``spread`` apart) with a bounded Levenberg-Marquardt on the per-trial
+   residuals (:func:`pbc_bond.fit.levenberg.levenberg_steps`, ``polish_evals`` each), its
+   Jacobian by forward differences in one batch.  casadi's exact forward sensitivities are not
+   used here: on this model (the exhausting cylinder's piston, the ball's stops) CVODES fails
+   on some sensitivity directions (``CV_ERR_FAILURE``) and one direction costs ~12 simulations
+   where a difference costs one (docs/reproduction.md).  A polish whose start or difference
+   point does not integrate is redone derivative-free (a bounded Nelder-Mead,
+   :func:`pbc_bond.fit.multistart.simplex_steps`), and each problem reports how each of its
+   polishes ended (``Optimum.methods``);
+3. the best polish is restarted once, derivative-free, with the parameters sitting on a bound
+   held there (``restart_evals``): the objective is piecewise smooth (a row switches between
+   one and several reclaiming strokes as a parameter moves), and a simplex can cross a kink
+   where the Gauss-Newton model stalls.
 
 All problems advance in lockstep (:func:`pbc_bond.fit.lockstep.lockstep`): each round's trial
 points of every search form one batch, evaluated on the executors of :mod:`pbc_bond.executors`
@@ -51,6 +58,7 @@ import numpy as np
 from pbc_bond import Model
 from pbc_bond import executors as ex
 from pbc_bond.fit import Experiment, Measurement, residual_function
+from pbc_bond.fit.levenberg import levenberg_steps
 from pbc_bond.fit.lockstep import Search, Stopped, halton, lockstep
 from pbc_bond.fit.multistart import simplex_search, simplex_steps
 from pbc_bond.units import psig_to_pa
@@ -249,16 +257,17 @@ class Space:
 class Budget:
     """The search's budgets, all in model evaluations (never wall time).
 
-    ``starts`` space-filling points shared by every problem; per problem ``polish`` simplex
-    polishes of ``nm_evals`` evaluations each from its best starts, then one active-set
-    restart of ``restart_evals``.  ``xtol``: the simplex's convergence size in the unit cube
-    (or ``10 xtol`` with its values within ``ftol``, relative).  The polished starts are the
+    ``starts`` space-filling points shared by every problem; per problem ``polish`` local
+    polishes of at most ``polish_evals`` evaluations each from its best starts (Levenberg-Marquardt
+    on the per-trial residuals, a simplex where that fails), then one derivative-free active-set
+    restart of ``restart_evals``.  ``xtol``: the simplex's convergence size in the unit cube (or
+    ``10 xtol`` with its values within ``ftol``, relative).  The polished starts are the
     problem's best that lie at least ``spread`` apart (max-norm in the unit cube): distinct basins.
     """
 
     starts: int = 48
-    polish: int = 2
-    nm_evals: int = 100
+    polish: int = 3
+    polish_evals: int = 100
     restart_evals: int = 40
     xtol: float = 5e-3
     ftol: float = 1e-3
@@ -266,7 +275,7 @@ class Budget:
     spread: float = 0.15
 
     def __post_init__(self) -> None:
-        for k in ("starts", "polish", "nm_evals"):
+        for k in ("starts", "polish", "polish_evals"):
             if not (isinstance(getattr(self, k), int) and getattr(self, k) >= 1):
                 raise ValueError(f"calibration budget: {k} must be a positive integer, not {getattr(self, k)!r}")
         if not (isinstance(self.restart_evals, int) and self.restart_evals >= 0):
@@ -283,6 +292,7 @@ class Optimum:
     evaluations: int  # simplex evaluations of this problem (shared starts not included)
     converged: bool
     polishes: list[float]  # the objective each polish ended at, in the order of its starts
+    methods: list[str] = field(default_factory=list)  # each local search run and how it ended
 
 
 @dataclass(frozen=True)
@@ -341,6 +351,18 @@ def spread_best(U: np.ndarray, f: np.ndarray, k: int, spread: float) -> list[int
     return taken
 
 
+def _lm(u0: np.ndarray, evals: int, use) -> tuple:
+    return levenberg_steps(u0, evals), (lambda y, rows, use=use: residuals(y, rows, use))
+
+
+def _stage(sim: CachedBatch, evaluate, jobs: list[tuple[str, str, object, Callable]], on_round, stop) -> list:
+    """Run ``jobs`` = ``(problem, method, steps, score(y, rows))`` in lockstep; ``[(problem, method, result)]``."""
+    rows = sim.rows
+    res = lockstep([Search(steps, lambda y, sc=score: sc(y, rows)) for _, _, steps, score in jobs], evaluate,
+                   on_round, stop)
+    return [(p, m, r) for (p, m, _, _), r in zip(jobs, res)]
+
+
 def search(sim: CachedBatch, space: Space, problems: Sequence[Problem], budget: Budget,
            on_round: Callable[[int, int], None] | None = None,
            stop: Callable[[], bool] | None = None, at_bound: float = 1e-3) -> dict[str, Optimum]:
@@ -350,43 +372,52 @@ def search(sim: CachedBatch, space: Space, problems: Sequence[Problem], budget: 
     U0 = halton(budget.starts, len(space.names), budget.seed)
     Y0 = evaluate(U0)
     done = _converged(budget.xtol, budget.ftol)
-    searches, owners = [], []
+    nm_score = lambda use: (lambda y, rows, use=use: objective(y, rows, use))
+    starts: dict[str, list[int]] = {}
+    jobs = []
     for p in problems:
         f0 = np.array([objective(y, rows, p.use) for y in Y0])
-        for i in spread_best(U0, f0, budget.polish, budget.spread):
-            searches.append(Search(simplex_steps(U0[i], 0.08, budget.nm_evals, done),
-                                   lambda y, use=p.use: objective(y, rows, use)))
-            owners.append(p.name)
-    polished = lockstep(searches, evaluate, on_round, stop)
-    best: dict[str, tuple] = {}
-    for name, res in zip(owners, polished):
-        u, fu, n, reason = res
-        b = best.get(name)
-        entry = (u, fu, n + (b[2] if b else 0), reason == "converged", (b[4] if b else []) + [fu])
-        if b is None or fu < b[1]:
-            best[name] = entry
-        else:
-            best[name] = (b[0], b[1], entry[2], b[3], entry[4])
-    restarts, names = [], []
+        starts[p.name] = spread_best(U0, f0, budget.polish, budget.spread)
+        for i in starts[p.name]:
+            jobs.append((p.name, "levenberg-marquardt", *_lm(U0[i], budget.polish_evals, p.use)))
+    polished = _stage(sim, evaluate, jobs, on_round, stop)
+    # derivative-free where the gradient polish failed (a difference point did not integrate)
+    uses = {p.name: p.use for p in problems}
+    fallback = [(name, "nelder-mead", simplex_steps(U0[i], 0.08, budget.polish_evals, done), nm_score(uses[name]))
+                for (name, _, res), i in zip(polished, [i for p in problems for i in starts[p.name]])
+                if res[3] == "failed"]
+    polished += _stage(sim, evaluate, fallback, on_round, stop)
+    best: dict[str, dict] = {}
+    for name, method, (u, fu, n, reason) in polished:
+        b = best.setdefault(name, {"u": None, "f": math.inf, "n": 0, "ok": False, "pol": [], "how": []})
+        b["n"] += n
+        b["pol"].append(float(fu))
+        b["how"].append(f"{method}: {reason}")
+        if fu < b["f"]:
+            b.update(u=u, f=fu, ok=reason == "converged")
+    restarts = []
     for p in problems:
-        u0 = best[p.name][0]
-        free = (u0 > at_bound) & (u0 < 1 - at_bound)
-        if budget.restart_evals <= 0 or not free.any():
+        u0 = best[p.name]["u"]
+        free = None if u0 is None else (u0 > at_bound) & (u0 < 1 - at_bound)
+        if budget.restart_evals <= 0 or free is None or not free.any():
             continue
 
         def embed(w, u0=u0, free=free):
             u = u0.copy()
             u[free] = w
             return u
-        restarts.append(Search(_embedded(simplex_steps(u0[free], 0.02, budget.restart_evals, done), embed),
-                               lambda y, use=p.use: objective(y, rows, use)))
-        names.append(p.name)
-    for name, (u, fu, n, reason) in zip(names, lockstep(restarts, evaluate, on_round, stop)):
+        restarts.append((p.name, "nelder-mead restart",
+                         _embedded(simplex_steps(u0[free], 0.02, budget.restart_evals, done), embed),
+                         nm_score(p.use)))
+    for name, method, (u, fu, n, reason) in _stage(sim, evaluate, restarts, on_round, stop):
         b = best[name]
-        better = fu < b[1]
-        best[name] = (u, fu, b[2] + n, reason == "converged", b[4]) if better else (b[0], b[1], b[2] + n, b[3], b[4])
-    return {name: Optimum(space.to_theta(u), float(fu), int(n), bool(ok), [float(v) for v in pol])
-            for name, (u, fu, n, ok, pol) in best.items()}
+        b["n"] += n
+        b["how"].append(f"{method}: {reason}" + (f" ({b['f'] - fu:.3g} lower)" if fu < b["f"] else " (no gain)"))
+        if fu < b["f"]:
+            b.update(u=u, f=fu, ok=reason == "converged")
+    return {name: Optimum(space.to_theta(b["u"]) if b["u"] is not None else np.full(len(space.names), np.nan),
+                          float(b["f"]), int(b["n"]), bool(b["ok"]), b["pol"], b["how"])
+            for name, b in best.items()}
 
 
 def residuals(y: np.ndarray, rows: Sequence[Row], use: Sequence[bool] | None = None) -> np.ndarray:
@@ -475,6 +506,7 @@ class Fold:
     full_optimum_fold_objective: float
     estimate: np.ndarray
     converged: bool
+    methods: list[str] = field(default_factory=list)
 
     @property
     def reached(self) -> bool:
@@ -486,7 +518,7 @@ class Fold:
                 "predicted_kPa": self.predicted_kPa, "fold_objective": self.fold_objective,
                 "full_optimum_fold_objective": self.full_optimum_fold_objective,
                 "reached_full_optimum": self.reached, "converged": self.converged,
-                "estimate": dict(zip(names, self.estimate.tolist()))}
+                "estimate": dict(zip(names, self.estimate.tolist())), "local_searches": self.methods}
 
 
 @dataclass
@@ -632,7 +664,7 @@ def _calibrate(sim, space, budget, options, t0, say, max_wall_s, checkpoint, res
                 f"{time.perf_counter() - t0:.0f} s")
     probs = problems(rows)
     say(f"search: {budget.starts} shared starts; per problem ({len(probs)}: full, {len(rows)} folds, hold-out) "
-        f"{budget.polish} simplex polishes of <= {budget.nm_evals} evaluations and a restart of <= "
+        f"{budget.polish} Levenberg-Marquardt polishes of <= {budget.polish_evals} evaluations and a restart of <= "
         f"{budget.restart_evals}")
     opt = search(sim, space, probs, budget, on_round, stop)
     best = opt["full"]
@@ -646,13 +678,13 @@ def _calibrate(sim, space, budget, options, t0, say, max_wall_s, checkpoint, res
         o = opt[f"fold{i}"]
         use = probs[1 + i].use
         folds.append(Fold(r.supply_psig, r.L2_mm, r.mean_kPa, float(sim(o.theta)[i]), o.objective,
-                          objective(y_best, rows, use), o.theta, o.converged))
+                          objective(y_best, rows, use), o.theta, o.converged, o.methods))
     hold = opt["holdout"]
     short = [f"{f.L2_mm} mm at {f.supply_psig:.0f} psig ({f.fold_objective:.4g} > {f.full_optimum_fold_objective:.4g})"
              for f in folds if not f.reached]
     problems_left = []
     if not best.converged:
-        problems_left.append(f"full-data simplex not converged within {best.evaluations} evaluations")
+        problems_left.append(f"full-data search not converged within {best.evaluations} evaluations ({best.methods[-1] if best.methods else 'no local search'})")
     if short:
         problems_left.append("fold search short of the full-data optimum on the fold: " + ", ".join(short))
     if not np.all(np.isfinite(y_best)):
@@ -704,9 +736,10 @@ def report(c: Calibration) -> dict:
         "evaluations": c.evaluations, "evaluations_this_run": c.evaluations_this_run,
         "failed_evaluations": c.failures,
         "budget": asdict(c.budget), "workers": c.workers,
-        "search": "shared Halton starts, per-problem bounded Nelder-Mead polishes and an active-set restart, "
-                  "all problems in lockstep on the executors (derivative-free: the objective's gradient jumps "
-                  "where a row changes its number of reclaiming strokes)",
+        "search": "shared Halton starts; per problem bounded Levenberg-Marquardt polishes (forward-difference "
+                  "Jacobians; a Nelder-Mead simplex where a polish fails) and a derivative-free active-set "
+                  "restart; all problems in lockstep on the executors",
+        "local_searches": c.optimum.methods,
         "holdout_estimate": dict(zip(c.names, c.holdout.theta.tolist())),
         "options": asdict(c.options),
         "provenance": provenance(c.options, dict(zip(c.names, c.estimate.tolist()))),

@@ -34,8 +34,8 @@ def register_cli(sub) -> None:
                        "deterministic global search, leave-one-condition-out CV, 70 psig hold-out")
     d = cal_defaults()
     c.add_argument("--starts", type=int, default=d.starts, help=f"space-filling starts shared by every fit (default {d.starts})")
-    c.add_argument("--polish", type=int, default=d.polish, help=f"simplex polishes per fit (default {d.polish})")
-    c.add_argument("--max-evals", type=int, default=d.nm_evals, help=f"model evaluations per polish (default {d.nm_evals})")
+    c.add_argument("--polish", type=int, default=d.polish, help=f"local polishes per fit (Levenberg-Marquardt, a simplex where it fails) (default {d.polish})")
+    c.add_argument("--max-evals", type=int, default=d.polish_evals, help=f"model evaluations per polish (default {d.polish_evals})")
     c.add_argument("--restart-evals", type=int, default=d.restart_evals,
                    help=f"model evaluations of the active-set restart per fit (default {d.restart_evals})")
     c.add_argument("--seed", type=int, default=d.seed, help=f"seed of the starts (default {d.seed})")
@@ -50,6 +50,9 @@ def register_cli(sub) -> None:
     c.add_argument("--resume", action="store_true", help="continue from --checkpoint (same flags required)")
     c.add_argument("--select", action="store_true",
                    help="compare the candidate models (parameter subsets, options) by honest CV: model_selection")
+    c.add_argument("--profiles", action="store_true",
+                   help="then profile each parameter (held on 9 grid values, the others re-optimised with <= 40 "
+                        "evaluations each): 'profiles' with each profile's 95 %% interval and whether it is flat")
     c.add_argument("--no-jit", action="store_true", help="do not compile the model with gcc")
     output_option(c, "--out", (".toml",), "the calibrated parameter file (provenance and validation table)",
                   default=str(default_parameter_file()))
@@ -142,6 +145,8 @@ def calibrate_main(args) -> int:
         raise UsageError(f"--max-wall-s {args.max_wall_s}: give a positive number of seconds")
     if args.resume and args.select:
         raise UsageError("--resume continues one calibration; it does not combine with --select")
+    if args.profiles and args.select:
+        raise UsageError("--profiles profiles the calibrated model; it does not combine with --select")
     from pbc_bond.io import check_output_path
     check_output_path(args.checkpoint, (".json",), "--checkpoint")
     budget = cal.Budget(args.starts, min(args.polish, args.starts), args.max_evals, args.restart_evals, seed=args.seed)
@@ -150,8 +155,19 @@ def calibrate_main(args) -> int:
     try:
         if args.select:
             return _select(args, budget, executor, say)
-        c = cal.calibrate(budget=budget, workers=args.workers, executor=executor, jit=not args.no_jit,
-                          max_wall_s=args.max_wall_s, checkpoint=args.checkpoint, resume=args.resume, progress=say)
+        sim = cal.Simulator(cal.PARAMS, jit=not args.no_jit, workers=args.workers, executor=executor)
+        try:
+            c = cal.calibrate(budget=budget, max_wall_s=args.max_wall_s, checkpoint=args.checkpoint,
+                              resume=args.resume, progress=say, simulator=sim)
+            out = cal.report(c)
+            if args.profiles:
+                from .calibration_profiles import profiles
+                if say:
+                    say("profiles: each parameter on 9 grid values, the others re-optimised")
+                prof = profiles(sim, cal.Space(c.names), c.estimate, c.optimum.objective)
+                out["profiles"] = {n: p.as_dict() for n, p in prof.items()}
+        finally:
+            sim.close()
     except cal.Stopped as stop:
         print(f"calibrate: stopped by --max-wall-s {args.max_wall_s:g} before the search finished ({stop}); "
               f"no result written; the checkpoint {args.checkpoint} keeps the evaluations: rerun with --resume")
@@ -159,7 +175,6 @@ def calibrate_main(args) -> int:
     finally:
         if executor is not None:
             executor.close()
-    out = cal.report(c)
     calibrated.write(out, args.out)
     if args.plot:
         cal.figure(c, cal.b_only_rises(jit=not args.no_jit), path=args.plot)
@@ -181,6 +196,12 @@ def calibrate_main(args) -> int:
         print(f"{f['supply_psig']:5.0f} {f['L2_mm']:6.1f} {f['measured_kPa']:9.3f} {f['predicted_kPa']:8.3f} "
               f"{f['fold_objective']:9.4g} {f['full_optimum_fold_objective']:12.4g}"
               + ("" if f["reached_full_optimum"] else "  (short)"))
+    for n, p in out.get("profiles", {}).items():
+        iv = p["interval95"]
+        print(f"  profile {n}: 95 % interval " + ("none on the grid" if iv is None else f"{iv[0]:.4g} .. {iv[1]:.4g}")
+              + (" (flat over its bounds)" if p["flat"] else "")
+              + (f" (reaches the {' and '.join(p['interval_reaches_bound'])} bound)" if p["interval_reaches_bound"]
+                 and not p["flat"] else ""))
     print(f"parameter file written to {args.out}")
     if args.plot:
         print(f"plot written to {args.plot}")

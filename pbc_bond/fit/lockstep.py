@@ -1,8 +1,9 @@
 """Many derivative-free searches advanced together, their trial points evaluated as one batch.
 
 A search is a generator in the protocol of :func:`pbc_bond.fit.multistart.simplex_steps`: it
-yields a list of points of the unit cube, is sent back one objective value per point, and
-returns its result.  :func:`lockstep` primes every search, then repeats *rounds*: it collects
+yields a list of points of the unit cube, is sent back one score per point (an objective
+value for a simplex, the residual vector for :func:`pbc_bond.fit.levenberg.levenberg_steps`),
+and returns its result.  :func:`lockstep` primes every search, then repeats *rounds*: it collects
 the pending points of all live searches, evaluates them with one call of ``evaluate`` (which
 may spread the batch over worker processes or a dask cluster, and may cache), scores each
 search's points with that search's own ``score``, and sends them back.
@@ -29,10 +30,11 @@ class Stopped(RuntimeError):
 
 @dataclass
 class Search:
-    """One search: its generator and the score of a model output (``evaluate``'s row) for it."""
+    """One search: its generator and the score of a model output (``evaluate``'s row) for it
+    (what the generator takes: a float, or the residual vector)."""
 
     steps: Generator[list, list, Any]
-    score: Callable[[np.ndarray], float]
+    score: Callable[[np.ndarray], Any]
 
 
 def halton(n: int, d: int, seed: int = 0) -> np.ndarray:
@@ -89,7 +91,7 @@ def lockstep(searches: Sequence[Search], evaluate: Callable[[np.ndarray], np.nda
         at = 0
         for i in order:
             m = len(pending[i])
-            vals = [float(searches[i].score(y)) for y in Y[at:at + m]]
+            vals = [searches[i].score(y) for y in Y[at:at + m]]
             at += m
             try:
                 pending[i] = searches[i].steps.send(vals)

@@ -33,7 +33,7 @@ class Synthetic(cal.CachedBatch):
 
 
 #: a budget small enough for tests, large enough for the simplex to move
-TINY = cal.Budget(starts=12, polish=2, nm_evals=40, restart_evals=10)
+TINY = cal.Budget(starts=12, polish=2, polish_evals=40, restart_evals=10)
 
 
 def run(checkpoint=None, resume=False, delay_s=0.0, every_s=0.0):

@@ -164,7 +164,7 @@ def test_calibrate_killed_mid_way_resumes_to_the_same_result(tmp_path):
 def test_resume_reuses_points_across_budgets_and_refuses_another_model(tmp_path):
     ck = tmp_path / "ck.json"
     run(checkpoint=ck)
-    larger = cal.Budget(starts=16, polish=2, nm_evals=50, restart_evals=10)
+    larger = cal.Budget(starts=16, polish=2, polish_evals=50, restart_evals=10)
     fresh = cal.calibrate(budget=larger, simulator=Synthetic())
     resumed = cal.calibrate(budget=larger, simulator=Synthetic(), checkpoint=ck, resume=True)
     assert np.array_equal(resumed.estimate, fresh.estimate) and resumed.evaluations == fresh.evaluations
