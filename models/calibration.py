@@ -758,12 +758,24 @@ CANDIDATES: tuple[tuple[tuple[str, ...], pp.PrototypeOptions], ...] = (
 )
 
 
+def candidate_checkpoint(base, names: Sequence[str], options: pp.PrototypeOptions) -> str | None:
+    """The checkpoint file of one ``--select`` candidate: ``base`` with the candidate in its name."""
+    if base is None:
+        return None
+    import os
+    stem, ext = os.path.splitext(str(base))
+    return f"{stem}.{'+'.join(names)}.{options.exhaust}{ext or '.json'}"
+
+
 def select(candidates=CANDIDATES, budget: Budget = Budget(), workers: int = 1, executor=None, jit: bool = True,
            progress: Callable[[str], None] | None = None, max_wall_s: float | None = None,
-           make_simulator: Callable[[Sequence[str], pp.PrototypeOptions], CachedBatch] | None = None) -> list[dict]:
+           make_simulator: Callable[[Sequence[str], pp.PrototypeOptions], CachedBatch] | None = None,
+           checkpoint=None, resume: bool = False) -> list[dict]:
     """Each candidate model calibrated and cross-validated with the same search; ``model_selection`` rows,
     best honest CV (recommended rows) first.  ``make_simulator(names, options)`` replaces the
-    prototype (tests)."""
+    prototype (tests).  ``checkpoint``: each candidate keeps its own checkpoint beside it
+    (:func:`candidate_checkpoint`); ``resume`` continues each from its file where there is one."""
+    import os
     say = progress or (lambda s: None)
     out = []
     t0 = time.perf_counter()
@@ -771,13 +783,17 @@ def select(candidates=CANDIDATES, budget: Budget = Budget(), workers: int = 1, e
         say(f"candidate {list(names)} ({options.exhaust} exhaust)")
         left = None if max_wall_s is None else max_wall_s - (time.perf_counter() - t0)
         sim = None if make_simulator is None else make_simulator(names, options)
-        c = calibrate(names, budget, options, workers, executor, jit, left, progress=None, simulator=sim)
+        ck = candidate_checkpoint(checkpoint, names, options)
+        c = calibrate(names, budget, options, workers, executor, jit, left, ck,
+                      resume and ck is not None and os.path.exists(ck), progress=None, simulator=sim)
         out.append({"params": list(names), "options": asdict(options),
                     "in_sample_pct": mean_abs_errors(c.sim_kPa, c.rows), "cv_pct": mean_abs_errors(c.cv_sim_kPa, c.rows),
                     "holdout_70psig_pct": holdout_error(c), "objective": c.optimum.objective,
                     "estimate": dict(zip(c.names, c.estimate.tolist())), "success": c.success, "status": c.status,
-                    "evaluations": c.evaluations, "wall_s": c.wall_s})
-        say(f"  in-sample {out[-1]['in_sample_pct']}, CV {out[-1]['cv_pct']}")
+                    "evaluations": c.evaluations, "evaluations_this_run": c.evaluations_this_run, "wall_s": c.wall_s,
+                    "cv_folds": [f.as_dict(c.names) for f in c.folds]})
+        say(f"  in-sample {out[-1]['in_sample_pct']}, CV {out[-1]['cv_pct']}, {c.evaluations_this_run} "
+            f"evaluations, {c.wall_s:.0f} s")
     key = lambda r: math.inf if r["cv_pct"]["recommended"] is None else r["cv_pct"]["recommended"]
     return sorted(out, key=key)
 

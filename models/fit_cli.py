@@ -46,8 +46,11 @@ def register_cli(sub) -> None:
                    help="optional wall-time cap in s: past it the run stops, says so, exits 1 and writes no result "
                         "(the checkpoint keeps the work; continue with --resume)")
     c.add_argument("--checkpoint", default="pbc-bond-calibrate.checkpoint.json",
-                   help="checkpoint file written atomically during the run (default pbc-bond-calibrate.checkpoint.json)")
-    c.add_argument("--resume", action="store_true", help="continue from --checkpoint (same flags required)")
+                   help="checkpoint file written atomically during the run (default pbc-bond-calibrate.checkpoint.json); "
+                        "with --select each candidate keeps its own file beside it, named after its parameters")
+    c.add_argument("--resume", action="store_true",
+                   help="continue from --checkpoint (same parameters and options required; with --select, each "
+                        "candidate from its own file where there is one)")
     c.add_argument("--select", action="store_true",
                    help="compare the candidate models (parameter subsets, options) by honest CV: model_selection")
     c.add_argument("--profiles", action="store_true",
@@ -143,8 +146,6 @@ def calibrate_main(args) -> int:
         raise UsageError(f"--restart-evals must be at least 0, not {args.restart_evals}")
     if args.max_wall_s is not None and not args.max_wall_s > 0:
         raise UsageError(f"--max-wall-s {args.max_wall_s}: give a positive number of seconds")
-    if args.resume and args.select:
-        raise UsageError("--resume continues one calibration; it does not combine with --select")
     if args.profiles and args.select:
         raise UsageError("--profiles profiles the calibrated model; it does not combine with --select")
     from pbc_bond.io import check_output_path
@@ -211,7 +212,7 @@ def calibrate_main(args) -> int:
 def _select(args, budget, executor, say) -> int:
     from . import calibration as cal
     rows = cal.select(budget=budget, workers=args.workers, executor=executor, jit=not args.no_jit, progress=say,
-                      max_wall_s=args.max_wall_s)
+                      max_wall_s=args.max_wall_s, checkpoint=args.checkpoint, resume=args.resume)
     ok = all(r["success"] for r in rows)
     if args.json:
         from pbc_bond.io import provenance

@@ -197,6 +197,17 @@ def test_select_ranks_candidates_by_honest_cv():
         assert set(r["cv_pct"]) == set(r["in_sample_pct"]) == {"recommended", "all"}
 
 
+def test_select_keeps_a_checkpoint_per_candidate_and_resumes_each(tmp_path):
+    cands = ((("b",), cal.CALIBRATED), (("b", "A_leak"), cal.CALIBRATED))
+    base = tmp_path / "sel.json"
+    first = cal.select(cands, TINY, make_simulator=lambda n, o: Synthetic(n), checkpoint=base)
+    files = sorted(p.name for p in tmp_path.iterdir())
+    assert files == ["sel.b+A_leak.piston.json", "sel.b.piston.json"]
+    again = cal.select(cands, TINY, make_simulator=lambda n, o: Synthetic(n), checkpoint=base, resume=True)
+    assert [r["evaluations_this_run"] for r in again] == [0, 0]  # every point read back
+    assert [r["estimate"] for r in again] == [r["estimate"] for r in first]
+
+
 def test_calibrate_rejects_bad_flags(capsys):
     assert main(["calibrate", "--starts", "0"]) == 2
     assert "--starts must be at least 1" in capsys.readouterr().err
