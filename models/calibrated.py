@@ -14,7 +14,8 @@
 ``[validation]``
     mean |(Exp-Sim)/Sim| in sample, cross-validated and on the 70 psig hold-out, and
     ``[[validation.rows]]``: per measured condition the measured mean, the calibrated rise, its
-    95 % band, the leave-one-condition-out prediction and the 80 psig fit's prediction.
+    95 % band, the leave-one-condition-out prediction, the 80 psig fit's prediction and the
+    fold's own estimate (``fold_estimate``: the parameters fitted without that condition).
 """
 from __future__ import annotations
 
@@ -78,7 +79,7 @@ def render(rep: dict) -> str:
         row = {"supply_psig": r["supply_psig"], "L2_mm": r["L2_mm"], "measured_kPa": r["exp_kPa"],
                "calibrated_kPa": r["sim_kPa"], "band95_kPa": r["band95_kPa"], "cv_kPa": r["cv_kPa"],
                "holdout_kPa": r["holdout_kPa"], "fold_objective": f["fold_objective"],
-               "full_optimum_fold_objective": f["full_optimum_fold_objective"]}
+               "full_optimum_fold_objective": f["full_optimum_fold_objective"], "fold_estimate": f["estimate"]}
         lines += ["", "[[validation.rows]]"] + [f"{k} = {_value(v)}" for k, v in row.items()]
     return "\n".join(lines) + "\n"
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import sys
 
-from pbc_bond.cli import UsageError, add_model_params, output_option
+from pbc_bond.cli import positive_int, UsageError, add_model_params, output_option
 from pbc_bond.io import FIGURE_SUFFIXES
 
 from . import pbc_fit as pf
@@ -63,6 +63,38 @@ def register_cli(sub) -> None:
     c.add_argument("--json", action="store_true")
     c.add_argument("--quiet", action="store_true")
     c.set_defaults(func=calibrate_main)
+
+    k = sub.add_parser("claims", help="what the calibrated prototype says: removing the ball's damping, the best "
+                       "L2 and check-valve area at 80 psig, each with its jackknife error over the CV folds")
+    k.add_argument("--file", default=str(default_parameter_file()), help="the calibrated parameter file to read")
+    k.add_argument("--workers", type=positive_int, default=1, help="processes to run the simulations on")
+    k.add_argument("--json", action="store_true")
+    k.add_argument("--quiet", action="store_true")
+    k.set_defaults(func=claims_main)
+
+
+def claims_main(args) -> int:
+    from .calibrated_claims import claims
+    out = claims(args.file, workers=args.workers, quiet=args.quiet or args.json)
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0 if out["failed_points"] == 0 else 1
+    se = lambda x: "" if x is None else f" +- {x:.3g}"
+    d = out["damping"]
+    if out["failed_points"]:
+        print(f"NOT complete: {out['failed_points']} of {out['simulations']} simulations failed (their values are NaN)")
+    print(f"calibrated model ({out['file']}), {out['supply_psig']:.0f} psig, uncertainty: jackknife over "
+          f"{out['folds']} CV folds")
+    print(f"removing the ball's damping (b = {d['b_calibrated']:.4g} -> 0): energy reclaimed x{d['mean_ratio']:.3f}"
+          f"{se(d['mean_ratio_jackknife_se'])} on average over the measured L2 (thesis: 'nearly double')")
+    for r in d["rows"]:
+        print(f"  L2 {r['L2_mm']:6.1f} mm: {r['E_calibrated_J']:.3f} -> {r['E_no_damping_J']:.3f} J "
+              f"(x{r['ratio']:.3f}{se(r['ratio_jackknife_se'])})")
+    bl, ba = out["best_L2"], out["best_A_cv_max"]
+    print(f"best L2: {bl['L2_mm']:.1f}{se(bl['L2_mm_jackknife_se'])} mm ({bl['E_reclaimed_J']:.3f} J)")
+    print(f"best A_cv_max at L2 {ba['L2_mm']:.1f} mm: {ba['A_cv_max_mm2']:.2f}{se(ba['A_cv_max_mm2_jackknife_se'])} "
+          f"mm^2 ({ba['E_reclaimed_J']:.3f} J)")
+    return 0 if out["failed_points"] == 0 else 1
 
 
 def main(args) -> int:
