@@ -746,15 +746,16 @@ def report(c: Calibration) -> dict:
     }
 
 
-#: the candidate models of ``calibrate --select``: (parameters, options)
+#: the candidate models of ``calibrate --select``: (parameters, options).  The printed model's
+#: fixed exhaust with ``b`` alone is the thesis's own tuning (III.C); against it, the piston's
+#: exhaust with ``b`` alone, then the parameter subsets that the bounds and correlations of the
+#: five-parameter fit suggest (docs/reproduction.md §3.5).
 CANDIDATES: tuple[tuple[tuple[str, ...], pp.PrototypeOptions], ...] = (
+    (("b",), pp.PrototypeOptions()),
     (("b",), CALIBRATED),
-    (("b", "A_leak"), CALIBRATED),
     (("A_leak", "A_cv_max"), CALIBRATED),
     (("b", "A_leak", "A_cv_max"), CALIBRATED),
-    (("b_piston", "A_leak", "A_cv_max", "e_ceiling"), CALIBRATED),
     (PARAMS, CALIBRATED),
-    (("b", "A_leak", "A_cv_max", "e_ceiling"), pp.PrototypeOptions()),
 )
 
 
