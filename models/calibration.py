@@ -29,7 +29,9 @@ hold-out), all budgets counted in model evaluations:
 3. the best polish is restarted once, derivative-free, with the parameters sitting on a bound
    held there (``restart_evals``): the objective is piecewise smooth (a row switches between
    one and several reclaiming strokes as a parameter moves), and a simplex can cross a kink
-   where the Gauss-Newton model stalls.
+   where the Gauss-Newton model stalls;
+4. where the restart lowered the objective, a last Levenberg-Marquardt polish from its end
+   (``restart_evals``) decides whether the point is an optimum (``converged``).
 
 All problems advance in lockstep (:func:`pbc_bond.fit.lockstep.lockstep`): each round's trial
 points of every search form one batch, evaluated on the executors of :mod:`pbc_bond.executors`
@@ -409,11 +411,22 @@ def search(sim: CachedBatch, space: Space, problems: Sequence[Problem], budget: 
         restarts.append((p.name, "nelder-mead restart",
                          _embedded(simplex_steps(u0[free], 0.02, budget.restart_evals, done), embed),
                          nm_score(p.use)))
+    moved = []
     for name, method, (u, fu, n, reason) in _stage(sim, evaluate, restarts, on_round, stop):
         b = best[name]
         b["n"] += n
         b["how"].append(f"{method}: {reason}" + (f" ({b['f'] - fu:.3g} lower)" if fu < b["f"] else " (no gain)"))
         if fu < b["f"]:
+            b.update(u=u, f=fu, ok=reason == "converged")
+            moved.append(name)
+    # where the simplex moved the point, a last gradient polish from there says whether it is an optimum
+    finals = [(name, "levenberg-marquardt final", *_lm(best[name]["u"], budget.restart_evals, uses[name]))
+              for name in moved]
+    for name, method, (u, fu, n, reason) in _stage(sim, evaluate, finals, on_round, stop):
+        b = best[name]
+        b["n"] += n
+        b["how"].append(f"{method}: {reason}")
+        if fu <= b["f"]:
             b.update(u=u, f=fu, ok=reason == "converged")
     return {name: Optimum(space.to_theta(b["u"]) if b["u"] is not None else np.full(len(space.names), np.nan),
                           float(b["f"]), int(b["n"]), bool(b["ok"]), b["pol"], b["how"])

@@ -47,10 +47,12 @@ def levenberg_steps(u0: Sequence[float], max_evals: int, h: float = 1e-3, dampin
         Forward-difference step in the unit cube (taken backwards at an upper bound).
     damping, dampings
         The first Marquardt damping ``lambda`` and the factors tried together at each iteration;
-        the best trial's damping becomes the next, and a failed iteration multiplies it by 100.
+        the best trial's damping becomes the next, and a failed iteration multiplies it by 1000.
     xtol, ftol
         Converged when an accepted step is below ``xtol`` (max-norm) or lowers ``f = r.r`` by
-        less than ``ftol`` relative; also when the damping passes 1e8 without a descent.
+        less than ``ftol`` relative; also when the damping passes 1e6 without a descent (a step
+        of ~1e-6 of the Gauss-Newton step does not descend: a kink's minimum, to the
+        differences' resolution).
 
     ``reason`` is ``"converged"``, ``"budget"`` or ``"failed"`` (the start or a Jacobian point
     did not integrate).
@@ -93,7 +95,7 @@ def levenberg_steps(u0: Sequence[float], max_evals: int, h: float = 1e-3, dampin
             if moved < xtol or gain < ftol:
                 return u, f, n, "converged"
         else:
-            lam *= 100.0
-            if lam > 1e8:
+            lam *= 1000.0
+            if lam > 1e6:
                 return u, f, n, "converged"
     return u, f, n, "budget"
