@@ -42,3 +42,21 @@ def test_a_one_parameter_profile_is_the_objective_on_the_grid():
     space = cal.Space(["b"])
     direct = [cal.objective(sim(space.to_theta(np.array([g]))), sim.rows) for g in np.linspace(0, 1, 5)]
     assert np.allclose(p.objective, direct, rtol=1e-12)
+
+
+def test_calibrate_profiles_flag_adds_a_profile_per_parameter(tmp_path, monkeypatch, capsys):
+    """``pbc-bond calibrate --profiles --json`` (the synthetic model in place of the prototype)."""
+    import json
+
+    from pbc_bond.cli import main
+    monkeypatch.setattr(cal, "Simulator", lambda names, options=None, jit=True, workers=1, executor=None:
+                        Synthetic(names))
+    rc = main(["calibrate", "--profiles", "--json", "--starts", "12", "--polish", "2", "--max-evals", "40",
+               "--restart-evals", "10", "--out", str(tmp_path / "c.toml"), "--checkpoint", str(tmp_path / "ck.json")])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == (0 if out["success"] else 1)
+    assert set(out["profiles"]) == set(cal.PARAMS)
+    for p in out["profiles"].values():
+        assert len(p["values"]) == len(p["objective"]) == 9 and p["threshold"] > out["objective"]
+    assert main(["calibrate", "--profiles", "--select"]) == 2
+    assert "does not combine with --select" in capsys.readouterr().err
