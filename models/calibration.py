@@ -353,8 +353,8 @@ def spread_best(U: np.ndarray, f: np.ndarray, k: int, spread: float) -> list[int
     return taken
 
 
-def _lm(u0: np.ndarray, evals: int, use) -> tuple:
-    return levenberg_steps(u0, evals), (lambda y, rows, use=use: residuals(y, rows, use))
+def _lm(u0: np.ndarray, evals: int, use, ftol: float) -> tuple:
+    return levenberg_steps(u0, evals, ftol=ftol), (lambda y, rows, use=use: residuals(y, rows, use))
 
 
 def _stage(sim: CachedBatch, evaluate, jobs: list[tuple[str, str, object, Callable]], on_round, stop) -> list:
@@ -375,13 +375,14 @@ def search(sim: CachedBatch, space: Space, problems: Sequence[Problem], budget: 
     Y0 = evaluate(U0)
     done = _converged(budget.xtol, budget.ftol)
     nm_score = lambda use: (lambda y, rows, use=use: objective(y, rows, use))
+    lm_ftol = budget.ftol / 10  # a polish's last gain below a tenth of the folds' 0.1 % check
     starts: dict[str, list[int]] = {}
     jobs = []
     for p in problems:
         f0 = np.array([objective(y, rows, p.use) for y in Y0])
         starts[p.name] = spread_best(U0, f0, budget.polish, budget.spread)
         for i in starts[p.name]:
-            jobs.append((p.name, "levenberg-marquardt", *_lm(U0[i], budget.polish_evals, p.use)))
+            jobs.append((p.name, "levenberg-marquardt", *_lm(U0[i], budget.polish_evals, p.use, lm_ftol)))
     polished = _stage(sim, evaluate, jobs, on_round, stop)
     # derivative-free where the gradient polish failed (a difference point did not integrate)
     uses = {p.name: p.use for p in problems}
@@ -420,7 +421,7 @@ def search(sim: CachedBatch, space: Space, problems: Sequence[Problem], budget: 
             b.update(u=u, f=fu, ok=reason == "converged")
             moved.append(name)
     # where the simplex moved the point, a last gradient polish from there says whether it is an optimum
-    finals = [(name, "levenberg-marquardt final", *_lm(best[name]["u"], budget.restart_evals, uses[name]))
+    finals = [(name, "levenberg-marquardt final", *_lm(best[name]["u"], budget.polish_evals, uses[name], lm_ftol))
               for name in moved]
     for name, method, (u, fu, n, reason) in _stage(sim, evaluate, finals, on_round, stop):
         b = best[name]
