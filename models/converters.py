@@ -11,7 +11,8 @@ from pbc_bond.components.electrical import (Capacitor, Circuit, Diode, Inductor,
 from pbc_bond.components.signals import clock_parameters
 
 DEFAULTS = {"V_in": 12.0, "L": 100e-6, "C": 100e-6, "C1": 10e-6, "R": 10.0, "period": 20e-6, "duty": 0.5,
-            "r_on": 10e-3, "r_off": 1e6, "g_on": 1e3, "g_off": 1e-6, "edge": 20e-9, "C_sw": 10e-9,
+            "r_on": 10e-3, "r_off": 1e6, "g_on": 1e3, "g_off": 1e-6, "edge": 20e-9,
+            "C_sw": 1e-9,  # the switch's output capacitance: ~0.1-1 nF for a 12 V / 1 A MOSFET
             "t_end": 10e-3}
 
 

@@ -311,8 +311,12 @@ def equilibrium(model, params: Mapping[str, float] | None = None, guess: Mapping
             lam *= 0.5
         v, r, J = v1, r1, J1
         mag = np.maximum(np.abs(v), scale * 1e-6)
-        if np.all(np.abs(lam * dv) <= tol * mag) or np.linalg.norm(r * _row_scale(J)) <= tol * 1e-3:
-            return Equilibrium(v[: s.nx], v[s.nx:], it, float(np.max(np.abs(r * _row_scale(J)))))
+        # each residual against the change that a relative change of the unknowns makes in it (a
+        # row scaled by the raw Jacobian alone is in the unknowns' units: a small charge, such as a
+        # quasi-static switch node's 1e-8 C, passed with amperes left in its equation)
+        rel = np.abs(r * _row_scale(J * mag[None, :]))
+        if np.all(np.abs(lam * dv) <= tol * mag) or np.linalg.norm(rel) <= tol * 1e-3:
+            return Equilibrium(v[: s.nx], v[s.nx:], it, float(np.max(rel)))
     k = int(np.argmax(np.abs(r * _row_scale(J))))
     raise SolverError(f"no equilibrium found in {max_iter} Newton iterations from the initial state; largest residual "
                       f"{names[k]} = {r[k]:.3g}; give a starting guess (guess={{state: value}}) near the equilibrium")

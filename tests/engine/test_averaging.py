@@ -2,22 +2,24 @@
 control-to-output ``Vg / (L C s^2 + (L/R) s + 1)`` (both methods) and ngspice's .ac of the averaged model."""
 from __future__ import annotations
 
+import casadi as cs
 import numpy as np
 import pytest
 
 from pbc_bond import Model, averaged, equilibrium, linearise, periodic_steady_state, switched_response
 from pbc_bond.components.electrical import Capacitor, Circuit, Diode, Inductor, Resistor, Switch, VoltageSource, pwm
+from pbc_bond.linear import system_of
 from pbc_bond.spice import ngspice_available
 
 VG, L, C, R, T, D = 10.0, 50e-6, 50e-6, 2.0, 10e-6, 0.4
 
 
-def _buck() -> Circuit:
+def _buck(c_sw: float = 1e-9) -> Circuit:
     c = Circuit("buck")
     c.add(VoltageSource("V_in", VG), "in", "0")
     duty = c.param("duty", D, "1", (0.0, 1.0), "PWM duty")
     c.add(Switch("SW", pwm(T, D, 5e-9, symbols={"duty": duty}), r_on=1e-3, r_off=1e6), "in", "sw")
-    c.add(Capacitor("C_sw", 1e-9), "sw", "0")
+    c.add(Capacitor("C_sw", c_sw), "sw", "0")
     c.add(Diode("D", g_on=1e4, g_off=1e-6, v_f=0.0, width=1e-3), "0", "sw")
     c.add(Inductor("L", L), "sw", "out")
     c.add(Capacitor("C_out", C), "out", "0")
@@ -46,6 +48,20 @@ def test_averaged_buck_is_the_textbook_model():
     G = ss.transfer("C_out.v", "V_in", F)
     np.testing.assert_allclose(np.abs(G), D * np.abs(_ideal(F)) / VG, rtol=0.02)
     assert eq.iterations < 50
+
+
+def test_averaged_equilibrium_does_not_depend_on_the_quasi_static_capacitance():
+    """The switch node is quasi-static: its per-phase voltage, and so the averaged model's
+    equilibrium and transfer function, are the same for any small ``C_sw``, although its charge,
+    the algebraic unknown, scales with it (a Newton stopped on residuals in coulombs is not)."""
+    H = []
+    for c_sw in (1e-10, 1e-8):
+        am = averaged(_buck(c_sw))
+        s, eq = system_of(am), equilibrium(am)
+        f, g = cs.Function("fg", [s.x, s.z, s.p, s.t], [s.ode, s.alg])(eq.x, eq.z, s.parameter_vector(None), 0.0)
+        assert np.max(np.abs(np.array(f))) < 1e-9 and np.max(np.abs(np.array(g))) < 1e-9  # V and A
+        H.append(linearise(am, ["duty"], ["C_out.v"]).transfer("C_out.v", "duty", F))
+    np.testing.assert_allclose(H[0], H[1], rtol=1e-6)
 
 
 def test_switched_buck_small_signal_about_its_pss():

@@ -16,7 +16,7 @@ from pbc_bond.models import boost_converter as bc
 from pbc_bond.models import converters as cv
 
 #: the ideal converter the literature formulas describe: small switch-node capacitance, low
-#: conduction losses (the defaults' 10 nF node loses C dV^2 f, which damps the resonance)
+#: conduction losses (the defaults' 10 mohm switch and 1e3 S diode damp the resonance)
 NEAR_IDEAL = {"C_sw": 1e-9, "r_on": 1e-3, "g_on": 1e4, "width": 1e-3}
 
 
@@ -77,10 +77,13 @@ def test_dc_gain_is_the_slope_of_the_periodic_steady_state():
     difference of two periodic steady states): |V|/(D D'), not |V|/(D D'^2)."""
     T = cv.DEFAULTS["period"]
     model = Model(cv.buck_boost())
-    means = [periodic_steady_state(model, T, params={"duty": d}, t0=0.75 * T, tol=1e-9).mean("C_out.v")
+    # integrated at 1e-10 so that Newton can meet the 1e-9 cycle-to-cycle tolerance (at 1e-9 the
+    # residual stalls at the integration noise, 3e-8 in L.p at D = 0.5)
+    tight = {"tol": 1e-9, "rtol": 1e-10, "atol": 1e-10}
+    means = [periodic_steady_state(model, T, params={"duty": d}, t0=0.75 * T, **tight).mean("C_out.v")
              for d in (0.495, 0.505)]
     slope = (means[1] - means[0]) / 0.01
-    pss = periodic_steady_state(model, T, t0=0.75 * T, tol=1e-9)
+    pss = periodic_steady_state(model, T, t0=0.75 * T, **tight)
     H0 = switched_response(model, pss, "duty", ["C_out.v"], [1.0]).H[0, 0]
     assert H0.real == pytest.approx(slope, rel=2e-3) and abs(H0.imag) < 1e-2 * abs(H0.real)
     V = pss.mean("C_out.v")
@@ -154,6 +157,21 @@ def test_bode_cli_json_csv_plot(tmp_path, capsys):
     lines = open(csv).read().splitlines()
     assert lines[0].startswith("# provenance: ") and lines[1] == "f [Hz],mag [dB],phase [deg],re,im"
     assert len(lines) == 9 and png.stat().st_size > 0
+
+
+@pytest.mark.parametrize("method", ["averaged", "switched"])
+def test_bode_cli_at_the_defaults_matches_the_ideal_buck_boost(capsys, method):
+    """The issue's command at the catalogue defaults (no overrides; the conduction losses and the
+    1 nF switch node included): within 1 dB and 10 degrees of the ideal CCM formula from 50 Hz to fs/10."""
+    d = _json(capsys, ["bode", "buck_boost", "--input", "duty", "--output", "v_out", "--method", method,
+                       "--points", "13", "--json"])
+    v = cv.DEFAULTS
+    f = np.array(d["f_Hz"])
+    assert d["method"] == method and f[0] == pytest.approx(50.0) and f[-1] == pytest.approx(0.1 / v["period"])
+    lit = erickson("bb", v["V_in"], v["duty"], v["L"], v["C"], v["R"], f)
+    ratio = 10 ** (np.array(d["mag_dB"]) / 20) * np.exp(1j * np.radians(d["phase_deg"])) / lit
+    assert np.max(np.abs(20 * np.log10(np.abs(ratio)))) < 1.0
+    assert np.max(np.abs(np.degrees(np.angle(ratio)))) < 10.0
 
 
 def test_bode_cli_user_errors(capsys):
