@@ -233,6 +233,9 @@ def analogue_main(args) -> int:
         t_end, options = ac.T_EXCHANGE, ac.SPICE_OPTIONS
     else:
         g = analogue(entry.build(values), args.to)
+        if args.model in ("buck_boost", "cuk") and args.to == "electrical":
+            from . import converters as cv
+            options = cv.SPICE_OPTIONS
     print(f"{g.name}: {len(g.elements)} elements, {len(g.bonds)} bonds in domain '{args.to}'")
     validity = getattr(g, "validity", None)
     if validity is not None and (validity.linearisations or validity.conditions):

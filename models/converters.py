@@ -15,6 +15,11 @@ DEFAULTS = {"V_in": 12.0, "L": 100e-6, "C": 100e-6, "C1": 10e-6, "R": 10.0, "per
             "C_sw": 1e-9,  # the switch's output capacitance: ~0.1-1 nF for a 12 V / 1 A MOSFET
             "t_end": 10e-3}
 
+#: ngspice options for these circuits' transients (:class:`pbc_bond.spice.TranOptions`): with the
+#: 1 nF switch node, at ngspice's ``abstol = 1e-12`` A the buck-boost's transient stops ("Timestep
+#: too small" at the switch node, D = 0.2-0.8); at 1e-10 A both converters complete
+SPICE_OPTIONS = {"abstol": 1e-10}
+
 
 def _circuit(name: str, v: dict) -> Circuit:
     """A circuit with the supply at node ``in`` (the part every converter starts from)."""

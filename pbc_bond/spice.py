@@ -344,8 +344,10 @@ def ngspice_available() -> bool:
 class TranOptions:
     """The ngspice ``.options`` of every transient we write (one card for runs and decks).
 
-    The defaults complete on every catalogued circuit and on switched converters with the
-    smooth diode and the PWM switch (:mod:`pbc_bond.components.electrical`):
+    The defaults complete on the catalogued circuits and on switched converters with the
+    smooth diode and the PWM switch (:mod:`pbc_bond.components.electrical`) and a switch node
+    of a few nF; a model that needs others declares them beside its builder (the lossless PBC's
+    analogue, the converters' ``SPICE_OPTIONS``):
 
     * ``reltol = 1e-4`` — ngspice's relative tolerance, both for the local truncation error
       and for Newton convergence of every node voltage and branch current.  At ``1e-5`` and
@@ -357,7 +359,9 @@ class TranOptions:
     * ``abstol = 1e-12`` A and ``vntol = 1e-6`` V — the absolute current and voltage
       tolerances (ngspice's defaults).  They are in the circuit's units: an analogue whose
       "currents" are mass flows of mg/s wants a smaller ``abstol`` (the lossless PBC's
-      analogue uses ``1e-15``).
+      analogue uses ``1e-15``); the buck-boost with a 1 nF switch node a larger one (at
+      ``1e-12`` its transient stops, "Timestep too small" at the switch node; ``1e-10``
+      completes).
     * ``gmin = 1e-12`` S — the conductance ngspice puts across every pn junction (ngspice's
       default; our diodes are behavioural sources, which it does not touch).
     * ``rshunt`` — off by default.  With a value (ohm) ngspice puts a resistor from every node
