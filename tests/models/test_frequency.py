@@ -94,7 +94,7 @@ def test_dc_gain_is_the_slope_of_the_periodic_steady_state():
 def test_switched_response_matches_a_modulated_transient(fm, window):
     """Line-to-output at 800 Hz (the double pole) and at 20 kHz (0.4 fs): the supply modulated by
     50 mV, the transient started on the periodic orbit and run 600 periods (the homogeneous part
-    decays as 0.988^600), the output's component at ``fm`` over the last ``window`` modulation
+    decays as 0.989^600 = 1.5e-3), the output's component at ``fm`` over the last ``window`` modulation
     periods (a whole number of switching periods too)."""
     T, a = cv.DEFAULTS["period"], 0.05
     model = Model(cv.buck_boost())
@@ -128,7 +128,7 @@ def test_pss_cli_against_a_long_transient(capsys):
         assert key in d
     T = d["period_s"]
     assert d["converged"] and d["residual"] <= 1e-7 and set(d["x0"]) == {"L.p", "C_sw.q", "C_out.q"}
-    # the transient: 800 periods (the envelope decays as |0.988|^n: 1e-4 of the start is left)
+    # the transient: 800 periods (the envelope decays as |0.989|^n: 1.7e-4 of the start is left)
     n = 800
     res = simulate(cv.buck_boost(), n * T, n_out=n * 20 + 1, rtol=1e-9, atol=1e-11)
     k = res.t >= (n - 1) * T - 1e-12
