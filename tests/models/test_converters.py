@@ -12,8 +12,8 @@ from pbc_bond.models import converters as cv
 def test_inverting_converters_reach_the_ideal_ratio(name, duty):
     s = cv.steady_output(name, duty=duty)
     assert s["v_out_mean_V"] < 0
-    # within 3 % of the ideal conversion ratio (measured +1.0/+1.0 % at D = 0.3, -0.05/-0.02 %
-    # at 0.5, -2.4/-2.6 % at 0.8, where the conduction losses pull it down)
+    # within 3 % of the ideal conversion ratio (measured -0.37/+0.48 % at D = 0.3, -0.58/-0.43 %
+    # at 0.5, -2.50/-2.77 % at 0.8, where the conduction losses pull it down)
     assert s["v_out_mean_V"] == pytest.approx(s["ideal_V"], rel=0.03)
 
 
@@ -21,8 +21,8 @@ def test_inverting_converters_reach_the_ideal_ratio(name, duty):
 @pytest.mark.parametrize("duty", [0.5, 0.8])
 def test_conduction_loss_model_predicts_the_output(name, duty):
     # the averaged model with switch and diode resistance (ideal inductors, no switch-node
-    # capacitance): within 1 % where the 10 nF switch node's transition time is a small part of
-    # the period (measured +0.17/+0.20 % at D = 0.5, -0.35/-0.63 % at 0.8)
+    # capacitance, ideal edges): within 1 % (measured -0.36/-0.21 % at D = 0.5, -0.50/-0.78 % at
+    # 0.8; the 20 ns PWM edges shorten the effective on-time by about one edge time)
     s = cv.steady_output(name, duty=duty)
     assert s["v_out_mean_V"] == pytest.approx(cv.loss_model_output(name, duty=duty), rel=0.01)
 
