@@ -15,10 +15,12 @@ DEFAULTS = {"V_in": 12.0, "L": 100e-6, "C": 100e-6, "C1": 10e-6, "R": 10.0, "per
             "C_sw": 1e-9,  # the switch's output capacitance: ~0.1-1 nF for a 12 V / 1 A MOSFET
             "t_end": 10e-3}
 
-#: ngspice options for these circuits' transients (:class:`pbc_bond.spice.TranOptions`): with the
-#: 1 nF switch node, at ngspice's ``abstol = 1e-12`` A the buck-boost's transient stops ("Timestep
-#: too small" at the switch node, D = 0.2-0.8); at 1e-10 A both converters complete
-SPICE_OPTIONS = {"abstol": 1e-10}
+#: ngspice options for these circuits' transients (:class:`pbc_bond.spice.TranOptions`).  With the
+#: 1 nF switch node the buck-boost's transient stops ("Timestep too small" at the switch node or
+#: the output) at the defaults (reltol 1e-4, abstol 1e-12 A) and, for some duties, run lengths
+#: and step bounds, at either option alone; with both these it completed every case tried
+#: (both converters, D = 0.2-0.8, 3 and 10 ms, the clock's step bound or period/40)
+SPICE_OPTIONS = {"reltol": 2e-4, "abstol": 1e-10}
 
 
 def _circuit(name: str, v: dict) -> Circuit:

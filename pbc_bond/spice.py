@@ -359,9 +359,8 @@ class TranOptions:
     * ``abstol = 1e-12`` A and ``vntol = 1e-6`` V — the absolute current and voltage
       tolerances (ngspice's defaults).  They are in the circuit's units: an analogue whose
       "currents" are mass flows of mg/s wants a smaller ``abstol`` (the lossless PBC's
-      analogue uses ``1e-15``); the buck-boost with a 1 nF switch node a larger one (at
-      ``1e-12`` its transient stops, "Timestep too small" at the switch node; ``1e-10``
-      completes).
+      analogue uses ``1e-15``); the buck-boost with a 1 nF switch node a larger one, with
+      ``reltol = 2e-4`` (``models/converters.py``'s ``SPICE_OPTIONS``).
     * ``gmin = 1e-12`` S — the conductance ngspice puts across every pn junction (ngspice's
       default; our diodes are behavioural sources, which it does not touch).
     * ``rshunt`` — off by default.  With a value (ohm) ngspice puts a resistor from every node

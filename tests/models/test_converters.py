@@ -58,9 +58,8 @@ def test_converters_match_ngspice_within_one_percent_of_range(name):
     s = cv.steady_output(name, duty=0.5, t_end=3e-3)
     g, r = s["graph"], s["result"]
     v = g.meta
-    # ngspice's own Newton needs reltol 1e-4 here (at 1e-6 it aborts at the first switch-off) and
-    # the converters' abstol (cv.SPICE_OPTIONS: at 1e-12 A the buck-boost's 1 nF switch node stops it)
-    sr = run_ngspice(netlist(g), v["t_end"], v["t_end"] / 2000, max_step=v["period"] * 0.5 / 20, reltol=1e-4,
-                     **cv.SPICE_OPTIONS)
+    # the converters' ngspice options (cv.SPICE_OPTIONS: at ngspice's reltol 1e-6 it aborts at the
+    # first switch-off, at 1e-4 with abstol 1e-12 A at the buck-boost's 1 nF switch node)
+    sr = run_ngspice(netlist(g), v["t_end"], v["t_end"] / 2000, max_step=v["period"] * 0.5 / 20, **cv.SPICE_OPTIONS)
     ours = r.effort("C_out", "p")
     assert np.max(np.abs(np.interp(r.t, sr.t, sr.effort("C_out", "p")) - ours)) / np.ptp(ours) < 0.01
