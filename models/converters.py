@@ -11,8 +11,16 @@ from pbc_bond.components.electrical import (Capacitor, Circuit, Diode, Inductor,
 from pbc_bond.components.signals import clock_parameters
 
 DEFAULTS = {"V_in": 12.0, "L": 100e-6, "C": 100e-6, "C1": 10e-6, "R": 10.0, "period": 20e-6, "duty": 0.5,
-            "r_on": 10e-3, "r_off": 1e6, "g_on": 1e3, "g_off": 1e-6, "edge": 20e-9, "C_sw": 10e-9,
+            "r_on": 10e-3, "r_off": 1e6, "g_on": 1e3, "g_off": 1e-6, "edge": 20e-9,
+            "C_sw": 1e-9,  # the switch's output capacitance: ~0.1-1 nF for a 12 V / 1 A MOSFET
             "t_end": 10e-3}
+
+#: ngspice options for these circuits' transients (:class:`pbc_bond.spice.TranOptions`).  With the
+#: 1 nF switch node the buck-boost's transient stops ("Timestep too small" at the switch node or
+#: the output) at the defaults (reltol 1e-4, abstol 1e-12 A) and, for some duties, run lengths
+#: and step bounds, at either option alone; with both these it completed every case tried
+#: (both converters, D = 0.2-0.8, 3 and 10 ms, the clock's step bound or period/40)
+SPICE_OPTIONS = {"reltol": 2e-4, "abstol": 1e-10}
 
 
 def _circuit(name: str, v: dict) -> Circuit:
