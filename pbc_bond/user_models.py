@@ -208,7 +208,9 @@ def graph_entry(name: str, build: Callable[[], object], graph=None) -> ModelEntr
     def derive(m, params: Mapping, finals: Mapping) -> dict:
         return dict(finals)
 
-    states = list(compiled(key, lambda: Model(graph)).dae.x_names)
+    # an open graph (exposed ports not bonded: a component) has no states until its ports are closed (export --ports)
+    is_open = any(ref not in graph.connections for ref in graph.exposed.values())
+    states = [] if is_open else list(compiled(key, lambda: Model(graph)).dae.x_names)
     units = _series_units(graph, states)
     return ModelEntry(
         name, (build.__doc__ or "").strip().splitlines()[0] if build.__doc__ else f"graph '{graph.name}' (user model)",

@@ -52,9 +52,11 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FMUExportError
+from ..graph import BondGraph
 from .build import PROVENANCE_FILE, build_fmu
 from .content import build_content, check_exportable, port_inputs, select_outputs, series_names
 from .description import Experiment, model_description
+from .ports import close_ports, component_nominals
 from .units import fmi_unit, si_base_exponents
 
 __all__ = ["export_fmu", "FMUExportError", "PROVENANCE_FILE", "si_base_exponents", "fmi_unit", "series_names",
@@ -182,10 +184,13 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
         raise FMUExportError(f"export_fmu: fmi_version must be 2 or 3, not {fmi_version!r}")
     if not (t_end > 0 and math.isfinite(t_end)):
         raise FMUExportError(f"export_fmu: t_end must be a positive number of seconds, not {t_end!r}")
+    if isinstance(model_or_graph, BondGraph):  # exposed ports: closed by boundary sources
+        model_or_graph, ports, _ = close_ports(model_or_graph, ports)
     model = _as_model(model_or_graph)
     check_exportable(model)
     values = np.asarray(model.parameters(params), float)
     inputs, conjugates = port_inputs(model, ports) if ports else ([], [])
+    conjugates += list(ports)  # the sources' own outputs (a boundary source's conjugate variables)
     aliases = [a for a in aliases if not set(a.targets) & set(inputs)]  # an input is no parameter
     chosen = select_outputs(model, outputs)
     if outputs is not None and conjugates:
@@ -193,6 +198,8 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
         chosen += [i for i in select_outputs(model, None)
                    if i.name not in have and i.name.rsplit(".", 1)[0] in conjugates]
     nominals = pilot_run(model, values, t_end, tolerance)
+    if inputs:  # (the pilot holds the inputs at their start values: it does not know the drive)
+        nominals = component_nominals(model, values, nominals)
     ident = _identifier(name or model.graph.name)
     content = build_content(model, values, chosen, nominals, ident, aliases, inputs)
     step = float(output_interval) if output_interval is not None else t_end / 1000
