@@ -1,0 +1,170 @@
+"""The PBC cell as an FMU component: the prototype's inlet orifice, ball-in-tube cell and check
+valve cut out of the full model (:func:`pbc_bond.fmi.ports.subsystem`), its ports exposed
+(``exhaust``: the inlet orifice's upstream end, where tubing 2 was; ``tank``: the check valve's
+downstream end; ``tank_wall``: the valve disk's back face, which pushes on the tank's gas),
+exported with those ports as inputs, and driven in FMPy by the full model's efforts there
+reproduces the full model's reclaimed mass (the mass the check valve passed).
+
+The boundary is the full run's output at 40001 instants (10 us), linearly interpolated.
+FMPy's Model-Exchange driver sets inputs only when it evaluates the event indicators, once per
+integrator step, so it holds them over each step (up to 8 ms); a tool that connects the FMU's
+inputs to its own equations evaluates them at every right-hand side.  The test drives FMPy's
+``simulate_fmu`` so: its FMU instance sets the inputs at each derivative evaluation.  (Driven
+by ``simulate_fmu(F, input=...)`` alone, the held tank pressure jumps at every step excite the
+disk's stiff seat mode until CVode gives up when the valve opens, at t = 37.7 ms; with the
+quasi-static valve that run ends 2.1e-3 off the full model's mass.)
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+fmpy = pytest.importorskip("fmpy")
+from fmpy.validation import validate_fmu  # noqa: E402
+
+from pbc_bond import BondGraph, simulate  # noqa: E402
+from pbc_bond.components.generic import C, R, Zero  # noqa: E402
+from pbc_bond.components.compounds import ball_tube_cell  # noqa: E402
+from pbc_bond.domains import ELECTRICAL  # noqa: E402
+from pbc_bond.errors import FMUExportError  # noqa: E402
+from pbc_bond.fmi import export_fmu  # noqa: E402
+from pbc_bond.fmi.ports import close_ports, subsystem  # noqa: E402
+from pbc_bond.models import pbc_prototype as pp  # noqa: E402
+
+OPTIONS = pp.PrototypeOptions()  # (the dynamic check valve)
+T_END = 0.4
+SAMPLES = 40001
+PORTS = {"exhaust": "inlet.a", "tank": "cv.outlet", "tank_wall": "cv.face_out"}
+
+
+def _cell() -> BondGraph:
+    return subsystem(pp.build(OPTIONS), ["inlet", "cell.", "cv."], PORTS, "pbc_cell")
+
+
+def _boundary(full) -> dict[str, np.ndarray]:
+    """The full run's efforts at the cut: tubing 2's gas at the inlet orifice, the tank's at the valve and disk."""
+    return {"exhaust.pressure": full["tubing2.p"], "exhaust.temperature": full["tubing2.T"],
+            "tank.pressure": full["tank.p"], "tank.temperature": full["tank.T"], "tank_wall.pressure": full["tank.p"]}
+
+
+def _driven(path, signal: np.ndarray, outputs: list[str]):
+    """``fmpy.simulate_fmu`` with the inputs of ``signal`` set at every derivative evaluation."""
+    md = fmpy.read_model_description(str(path))
+    unzipped = fmpy.extract(str(path))
+    fmu = fmpy.instantiate_fmu(unzipped, md, fmi_type="ModelExchange")
+    fmi2 = md.fmiVersion.startswith("2")
+    names = [n for n in signal.dtype.names if n != "time"]
+    refs = [next(v.valueReference for v in md.modelVariables if v.name == n) for n in names]
+    now = {"t": 0.0}
+    set_time = fmu.setTime
+    derivatives = fmu.getDerivatives if fmi2 else fmu.getContinuousStateDerivatives
+    set_values = fmu.setReal if fmi2 else fmu.setFloat64
+
+    def at_time(t):
+        now["t"] = t
+        set_time(t)
+
+    def driven_derivatives(dx, nx):
+        set_values(refs, [float(np.interp(now["t"], signal["time"], signal[n])) for n in names])
+        return derivatives(dx, nx)
+
+    fmu.setTime = at_time
+    if fmi2:
+        fmu.getDerivatives = driven_derivatives
+    else:
+        fmu.getContinuousStateDerivatives = driven_derivatives
+    try:
+        return fmpy.simulate_fmu(unzipped, model_description=md, fmu_instance=fmu, input=signal, output=outputs)
+    finally:
+        fmu.freeInstance()
+
+
+@pytest.fixture(scope="module")
+def full():
+    return simulate(pp.model(OPTIONS), T_END, n_out=SAMPLES, rtol=1e-9, atol=1e-9)
+
+
+def test_the_cells_ports_take_the_effort_of_the_outside():
+    """The fluid ports are orifice ends (fixed flow causality): the outside imposes pressure and
+    temperature there, and the tank's pressure on the disk (its inertia takes an effort); a port
+    on a gas volume (the bare cell's V1 inlet) takes a flow."""
+    _, names, imposed = close_ports(_cell(), list(PORTS))
+    assert names == list(PORTS) and imposed == {"exhaust": "effort", "tank": "effort", "tank_wall": "effort"}
+    bare = ball_tube_cell("cell", face=False)
+    _, _, imposed = close_ports(bare, ["inlet", "outlet"])
+    assert imposed == {"inlet": "flow", "outlet": "flow"}
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_the_cell_driven_by_the_full_models_boundary_reclaims_its_mass(tmp_path, full, version):
+    boundary = _boundary(full)
+    start = {k: float(v[0]) for k, v in boundary.items()}
+    start["exhaust.pressure"] = float(full["exhaust.p"][0])  # the pilot run (nominals): a blow-down from the supply
+    path = export_fmu(_cell(), tmp_path / "cell.fmu", ports=list(PORTS), params=start, t_end=T_END, tolerance=1e-8,
+                      fmi_version=version)
+    assert validate_fmu(str(path)) == []
+    md = fmpy.read_model_description(str(path))
+    inputs = {v.name: v.unit for v in md.modelVariables if v.causality == "input"}
+    assert inputs == {"exhaust.pressure": "Pa", "exhaust.temperature": "K", "tank.pressure": "Pa",
+                      "tank.temperature": "K", "tank_wall.pressure": "Pa"}
+    outputs = {v.name: v.unit for v in md.modelVariables if v.causality == "output"}
+    assert outputs["tank.mass_flow"] == "kg/s" and outputs["exhaust.enthalpy_flow"] == "W"
+    signal = np.zeros(full.t.size, dtype=[("time", float)] + [(k, float) for k in boundary])
+    signal["time"] = full.t
+    for k, v in boundary.items():
+        signal[k] = v
+    res = _driven(path, signal, ["cv.orifice.m_passed", "cv.orifice.mdot", "tank.mass_flow"])
+    reclaimed, ours = float(full["cv.orifice.m_passed"][-1]), float(res["cv.orifice.m_passed"][-1])
+    assert reclaimed > 1e-6  # (an event that reclaims: 10 mg)
+    assert ours == pytest.approx(reclaimed, rel=1e-3)
+    # the conjugate output is the mass flow into the cell at the port: the valve's, reversed
+    flow, valve = res["tank.mass_flow"], res["cv.orifice.mdot"]
+    assert np.max(valve) > 1e-4 and np.max(np.abs(flow + valve)) <= 1e-9 * np.max(np.abs(valve))
+
+
+def test_a_port_set_without_an_integral_causal_inside_is_refused_naming_the_port():
+    """Two capacitors on one 0-junction: one of them is in derivative causality whatever the
+    port imposes."""
+    g = BondGraph("two_caps").add(C("C1", ELECTRICAL, c=1e-6), C("C2", ELECTRICAL, c=1e-6), Zero("n", ELECTRICAL),
+                                  R("R", ELECTRICAL, r=1.0))
+    for el in ("C1", "C2", "R"):
+        g.connect("n", el)
+    g.expose(("n", g.elements["n"].grow_port()), "a")
+    with pytest.raises(FMUExportError, match=r"port 'a' of 'two_caps' cannot be exported: .*effort imposed: .*flow "
+                                             r"imposed: .*derivative causality") as info:
+        close_ports(g, ["a"])
+    assert "\n" not in str(info.value)
+
+
+def test_open_ports_left_out_and_bonded_ports_are_refused(tmp_path):
+    with pytest.raises(FMUExportError, match=r"exposed port\(s\) tank, tank_wall are open; .*--ports exhaust,tank,tank_w"):
+        export_fmu(_cell(), tmp_path / "x.fmu", ports=["exhaust"])
+    with pytest.raises(FMUExportError, match=r"exposed port\(s\) exhaust, tank, tank_wall are open"):
+        export_fmu(_cell(), tmp_path / "x.fmu")
+    with pytest.raises(FMUExportError, match="bond 'cv.orifice.b>tank.in' is cut at 'cv.orifice.b'"):
+        subsystem(pp.build(OPTIONS), ["inlet", "cell.", "cv."], {"exhaust": "inlet.a", "tank_wall": "cv.face_out"})
+    assert not (tmp_path / "x.fmu").exists()
+
+
+def test_export_cli_takes_the_exposed_ports_of_a_graph_file(tmp_path, capsys):
+    from pbc_bond.cli import main
+    model = tmp_path / "node.py"
+    model.write_text(
+        "from pbc_bond import BondGraph\n"
+        "from pbc_bond.components.generic import C, R, Zero\n"
+        "from pbc_bond.domains import ELECTRICAL\n\n\n"
+        "def build():\n"
+        "    g = BondGraph('node_rc').add(C('C', ELECTRICAL, c=1e-6), Zero('n', ELECTRICAL), R('R', ELECTRICAL, r=1e3))\n"
+        "    g.connect('n', 'C'); g.connect('n', 'R')\n"
+        "    g.expose(('n', g.elements['n'].grow_port()), 'a')\n"
+        "    g.meta['t_end'] = 5e-3\n"
+        "    return g\n")
+    fmu = tmp_path / "node.fmu"
+    assert main(["export", f"{model}:build", "--fmu", str(fmu), "--ports", "a"]) == 0
+    assert "inputs (the ports' imposed values): a.current [A]" in capsys.readouterr().out
+    signal = np.array([(0.0, 1e-3), (5e-3, 1e-3)], dtype=[("time", float), ("a.current", float)])
+    res = fmpy.simulate_fmu(str(fmu), input=signal, output=["a.voltage"])
+    assert res["a.voltage"][-1] == pytest.approx(1e3 * 1e-3 * (1 - np.exp(-5.0)), rel=1e-4)  # 1 mA into R || C
+    assert main(["export", f"{model}:build", "--fmu", str(tmp_path / "y.fmu")]) == 2
+    err = capsys.readouterr().err
+    assert "exposed port(s) a are open" in err and "Traceback" not in err
