@@ -67,8 +67,10 @@ def register_cli(sub) -> None:
     output_option(ex, "--fmu", (".fmu",), "the FMU file to write", required=True)
     ex.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version: 2 (2.0) or 3 (3.0)")
     ex.add_argument("--ports", default=None, metavar="NAME,...",
-                    help="boundary source elements (reservoirs, effort or flow sources) whose imposed values become "
-                         "FMU inputs, their bonds' flows and efforts outputs: the model as a component")
+                    help="exposed ports of the model's graph (each closed by an effort or flow source, whichever keeps "
+                         "the inside integral-causal) and boundary source elements (reservoirs, effort or flow sources): "
+                         "their imposed values become FMU inputs, the conjugate flows and efforts outputs: the model "
+                         "as a component")
     ex.add_argument("--tolerance", type=positive_float, default=None,
                     help="relative tolerance of the FMU's default experiment (default: the model's export hint)")
     ex.add_argument("--output-interval", type=positive_float, default=None, metavar="S",
@@ -284,7 +286,7 @@ def export_main(args) -> int:
     known = registry_aliases(entry, values, graph)
     ports = [p.strip() for p in args.ports.split(",") if p.strip()] if args.ports else []
     if args.ports is not None and not ports:
-        raise UsageError("--ports needs at least one source element name (e.g. --ports supply)")
+        raise UsageError("--ports needs at least one exposed port or source element name (e.g. --ports supply)")
     path = export_fmu(graph, args.fmu, t_end=t_end, tolerance=tolerance, name=entry.name, output_interval=interval,
                       fmi_version=args.fmi, note=note, aliases=known.aliases, ports=ports)
     md = fmpy.read_model_description(str(path))
@@ -303,6 +305,9 @@ def export_main(args) -> int:
           f"{', '.join(a.name for a in known.aliases if a.name in tunable)}")
     for name, why in known.fixed.items():
         print(f"fixed at its exported value: {name} ({why})")
-    if not note:
+    if inputs:
+        print(f"run it: fmpy.simulate_fmu({str(path)!r}, input=SIGNALS)  (SIGNALS: a structured array of time and "
+              "the inputs)")
+    elif not note:
         print(f"run it: fmpy.simulate_fmu({str(path)!r})  (the default experiment is what it needs)")
     return 0

@@ -24,11 +24,38 @@ Events
 
 A model as a component
 ----------------------
-``ports=`` names boundary source elements (a supply reservoir, an effort or flow source): the
-values they impose become FMU inputs and their bonds' flows and efforts are outputs, so that
-an importer's system model drives the bond graph through them.  The sources keep their
-causality, so the inside is the closed model's: no derivative causality or algebraic loop
-appears; a value that also sets an initial state (a volume's initial pressure) is refused.
+``ports=`` names the places where an importer's system model drives the bond graph:
+
+* **Exposed ports** of a graph (:meth:`~pbc_bond.graph.BondGraph.expose`: the PBC cell's
+  ``inlet``/``outlet``, or a part cut out of a model by :func:`pbc_bond.fmi.ports.subsystem`).
+  Each is closed by a boundary source (:mod:`pbc_bond.fmi.ports`) that imposes every effort
+  component of the port's domain (a thermofluid port's pressure and temperature, in Pa and K)
+  or every flow component (mass and enthalpy flow into the part, kg/s and W); those are the
+  FMU's inputs (``<port>.pressure``, ...), and the conjugate components are outputs
+  (``<port>.mass_flow``: the flow into the part at an imposed effort, ``<port>.pressure`` the
+  effort at an imposed flow).  Which one the outside imposes is chosen per port, effort first:
+  the first choice for which SCAP assigns causality without conflict and without derivative
+  causality, and the DAE has no algebraic unknown (an orifice's end takes an effort, a gas
+  volume's port a flow).  A port set no choice can close is refused, naming the port and why
+  each causality fails there; every open exposed port must be named.
+* **Boundary source elements** already in the graph (a supply reservoir, an effort or flow
+  source): the values they impose become inputs and their bonds' flows and efforts outputs;
+  they keep their causality, so the inside is the closed model's.  A value that also sets an
+  initial state (a volume's initial pressure) is refused.
+
+The inputs' start values (``params=``, e.g. ``{"exhaust.pressure": ...}``) are what the pilot
+run (the states' nominals) holds them at; each ledger quadrature's nominal is also raised to the
+largest state nominal of its unit (:func:`pbc_bond.fmi.ports.component_nominals`), because that
+run does not know the importer's drive.
+
+Measured (``tests/models/test_fmu_cell.py``): the prototype's inlet orifice, cell and dynamic
+check valve cut out of ``pbc_prototype``, exported with ports ``exhaust`` (tubing 2's side),
+``tank`` and ``tank_wall`` (the disk's back face) and driven in FMPy by the full run's pressures
+and temperatures there (40001 samples over 0.4 s, linearly interpolated, set at every
+derivative evaluation) passes the full model's check-valve mass within 1.3e-5 (FMI 2.0 and 3.0).
+FMPy's own ``simulate_fmu(F, input=...)`` sets Model-Exchange inputs only once per integrator
+step; holding the tank pressure over each step, it does not get past the valve's opening
+(CVode's mxstep at t = 37.7 ms), and with the quasi-static valve it ends 2.1e-3 off.
 
 Defaults an importer reads
 --------------------------
@@ -146,8 +173,9 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
         Model parameters that replace the graph parameters they set
         (:func:`pbc_bond.fmi.aliases.registry_aliases`: ``V_in`` for ``V_in.e``).
     ports : sequence of str
-        Boundary source elements whose imposed values become FMU inputs (a subsystem as a
-        component: :func:`pbc_bond.fmi.content.port_inputs`); their bonds' series are outputs.
+        Exposed ports of the graph (closed by boundary sources: :func:`pbc_bond.fmi.ports.close_ports`)
+        and boundary source elements (:func:`pbc_bond.fmi.content.port_inputs`) whose imposed
+        values become FMU inputs, their conjugate variables outputs (a subsystem as a component).
 
     Notes
     -----
@@ -159,7 +187,8 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
     ------
     FMUExportError
         Algebraic unknowns, a two-sided event, an unknown output name, an FMI version other
-        than 2 or 3, FMPy (the FMI headers) or gcc missing, or a compilation failure.
+        than 2 or 3, FMPy (the FMI headers) or gcc missing, or a compilation failure; an open
+        exposed port not among ``ports``, or ports no boundary causality can close.
     OutputPathError
         A bad ``path``.
 

@@ -23,7 +23,8 @@ Functions (:mod:`pbc_bond.fmi.build`) runs behind the wrapper ``wrapper.c``.
   are exactly the engine's.
 * **Time events**: the clock edges the elements declare (:attr:`pbc_bond.element.Element.time_events`).
 * **Inputs** (a subsystem as a component): the values a boundary source imposes (a
-  reservoir's pressure and temperature, an effort or flow source's value) become FMU inputs
+  reservoir's pressure and temperature, an effort or flow source's value, or the boundary
+  source :func:`pbc_bond.fmi.ports.close_ports` puts on an exposed port) become FMU inputs
   (:func:`port_inputs`); the conjugate variables at its port (the bond's flows or efforts) are
   outputs.  The source keeps its causality, so the boundary causality is the one SCAP gave the
   closed model: no derivative causality or algebraic loop appears inside.
