@@ -175,8 +175,9 @@ def port_inputs(model, ports: Sequence[str]) -> tuple[list[str], list[str]]:
         el = g.elements.get(name)
         if el is None or el.role != Role.SOURCE or len(el.ports) != 1 or not el.fixed_causality():
             sources = sorted(n for n, e in g.elements.items() if e.role == Role.SOURCE and len(e.ports) == 1)
-            raise FMUExportError(f"port '{name}' of '{g.name}': name a boundary source element (a reservoir, an "
-                                 f"effort or flow source); this graph's: {', '.join(sources) or '(none)'}")
+            raise FMUExportError(f"port '{name}' of '{g.name}': name an exposed port or a boundary source element (a "
+                                 f"reservoir, an effort or flow source); this graph's sources: "
+                                 f"{', '.join(sources) or '(none)'}, exposed ports: {', '.join(sorted(g.exposed)) or '(none)'}")
         for prm in el.PARAMS:
             value = el.values.get(prm.name, prm.default)
             key = f"{name}.{prm.name}"
