@@ -67,10 +67,15 @@ class BoundarySource(Element):
         if imposes not in IMPOSED:
             raise ValueError(f"boundary source '{name}': imposes must be 'effort' or 'flow', not {imposes!r}")
         self.domain, self.imposes = domain, imposes
-        given, other = ((domain.efforts, domain.effort_units), (domain.flows, domain.flow_units))[::1 if imposes == "effort" else -1]
-        start = REFERENCE_EFFORT.get(domain.name, (0.0,) * domain.dim) if imposes == "effort" else (0.0,) * domain.dim
-        what = "imposed at the port" if imposes == "effort" else "imposed into the port"
-        self.PARAMS = tuple(Parameter(c, float(s), u, doc=f"{c} {what}") for c, u, s in zip(*given, start))
+        effort = (domain.efforts, domain.effort_units)
+        flow = (domain.flows, domain.flow_units)
+        if imposes == "effort":
+            (given, units), other = effort, flow
+            start, what = REFERENCE_EFFORT.get(domain.name, (0.0,) * domain.dim), "at the port"
+        else:
+            (given, units), other = flow, effort
+            start, what = (0.0,) * domain.dim, "into the port"
+        self.PARAMS = tuple(Parameter(c, float(v), u, doc=f"{c} imposed {what}") for c, u, v in zip(given, units, start))
         self.SERIES_UNITS = dict(zip(*other))
         super().__init__(name, **params)
 
@@ -131,7 +136,10 @@ def _attempt(graph: BondGraph, refs: dict[str, PortRef], choice: Sequence[str]):
         return None, _first_sentence(str(exc))
     if caus.derivative:
         return None, f"storage(s) {', '.join(caus.derivative)} in derivative causality"
-    model = Model(g)
+    try:
+        model = Model(g)
+    except BondGraphError as exc:
+        return None, _first_sentence(str(exc))
     if model.dae.z.numel():
         return None, f"algebraic loop ({', '.join(model.dae.z_names[:3])})"
     return model, ""

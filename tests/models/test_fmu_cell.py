@@ -23,7 +23,7 @@ fmpy = pytest.importorskip("fmpy")
 from fmpy.validation import validate_fmu  # noqa: E402
 
 from pbc_bond import BondGraph, simulate  # noqa: E402
-from pbc_bond.components.generic import C, R, Zero  # noqa: E402
+from pbc_bond.components.generic import C, One, R, Zero  # noqa: E402
 from pbc_bond.components.compounds import ball_tube_cell  # noqa: E402
 from pbc_bond.domains import ELECTRICAL  # noqa: E402
 from pbc_bond.errors import FMUExportError  # noqa: E402
@@ -134,6 +134,20 @@ def test_a_port_set_without_an_integral_causal_inside_is_refused_naming_the_port
                                              r"imposed: .*derivative causality") as info:
         close_ports(g, ["a"])
     assert "\n" not in str(info.value)
+
+
+def test_a_port_whose_inside_keeps_an_algebraic_loop_is_refused():
+    """A resistive ladder behind the port (no storage): SCAP's free resistor choices leave an
+    algebraic loop whichever variable the port imposes, and an FMU solves no algebraic equation."""
+    g = BondGraph("ladder").add(One("j1", ELECTRICAL), R("R1", ELECTRICAL, r=1.0), Zero("n", ELECTRICAL),
+                                R("R2", ELECTRICAL, r=2.0), One("j2", ELECTRICAL), R("R3", ELECTRICAL, r=3.0),
+                                R("R4", ELECTRICAL, r=4.0))
+    for a, b in (("j1", "R1"), ("j1", "n"), ("n", "R2"), ("n", "j2"), ("j2", "R3"), ("j2", "R4")):
+        g.connect(a, b)
+    g.expose(("j1", g.elements["j1"].grow_port()), "a")
+    with pytest.raises(FMUExportError, match=r"port 'a' of 'ladder' cannot be exported: .*effort imposed: algebraic "
+                                             r"loop .*flow imposed: algebraic loop"):
+        close_ports(g, ["a"])
 
 
 def test_open_ports_left_out_and_bonded_ports_are_refused(tmp_path):
