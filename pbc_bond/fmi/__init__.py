@@ -52,10 +52,13 @@ Measured (``tests/models/test_fmu_cell.py``): the prototype's inlet orifice, cel
 check valve cut out of ``pbc_prototype``, exported with ports ``exhaust`` (tubing 2's side),
 ``tank`` and ``tank_wall`` (the disk's back face) and driven in FMPy by the full run's pressures
 and temperatures there (40001 samples over 0.4 s, linearly interpolated, set at every
-derivative evaluation) passes the full model's check-valve mass within 1.3e-5 (FMI 2.0 and 3.0).
-FMPy's own ``simulate_fmu(F, input=...)`` sets Model-Exchange inputs only once per integrator
-step; holding the tank pressure over each step, it does not get past the valve's opening
-(CVode's mxstep at t = 37.7 ms), and with the quasi-static valve it ends 2.1e-3 off.
+derivative evaluation, 0.1 ms output intervals) passes the full model's check-valve mass
+within 1.3e-6 (FMI 2.0 and 3.0; 1.5e-5 from 4001 samples, 1.4e-3 from 401).  FMPy's own
+``simulate_fmu(F, input=...)`` sets Model-Exchange inputs only once per integrator step;
+holding the tank pressure over each step, it does not get past the valve's opening (CVode's
+mxstep at t = 37.7 ms), and with the quasi-static valve it ends 2.1e-3 off.  FMPy allows CVode
+500 steps per output interval: at its default 1 ms the valve's opening, driven from outside,
+may need more.
 
 Defaults an importer reads
 --------------------------

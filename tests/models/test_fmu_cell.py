@@ -9,10 +9,13 @@ The boundary is the full run's output at 40001 instants (10 us), linearly interp
 FMPy's Model-Exchange driver sets inputs only when it evaluates the event indicators, once per
 integrator step, so it holds them over each step (up to 8 ms); a tool that connects the FMU's
 inputs to its own equations evaluates them at every right-hand side.  The test drives FMPy's
-``simulate_fmu`` so: its FMU instance sets the inputs at each derivative evaluation.  (Driven
-by ``simulate_fmu(F, input=...)`` alone, the held tank pressure jumps at every step excite the
-disk's stiff seat mode until CVode gives up when the valve opens, at t = 37.7 ms; with the
-quasi-static valve that run ends 2.1e-3 off the full model's mass.)
+``simulate_fmu`` so: its FMU instance sets the inputs at each derivative evaluation, and the
+output interval is 0.1 ms (FMPy allows CVode 500 steps per interval; at its default 1 ms the
+valve's opening exhausted them for some of the exports tried: tolerance 1e-9, or the inputs'
+start values at atmosphere, stopped at t = 37.7-37.8 ms).  (Driven by ``simulate_fmu(F,
+input=...)`` alone, which holds the tank pressure over each step, CVode does not get past the
+valve's opening, t = 37.7 ms, at 1 ms or 0.1 ms intervals; with the quasi-static valve that run
+ends 2.1e-3 off the full model's mass.)
 """
 from __future__ import annotations
 
@@ -35,6 +38,9 @@ OPTIONS = pp.PrototypeOptions()  # (the dynamic check valve)
 T_END = 0.4
 SAMPLES = 40001
 PORTS = {"exhaust": "inlet.a", "tank": "cv.outlet", "tank_wall": "cv.face_out"}
+#: FMPy's output interval: it allows CVode 500 steps per interval, and the valve's opening, driven
+#: from outside, can take more than 500 within FMPy's default 1 ms
+INTERVAL = 1e-4
 
 
 def _cell() -> BondGraph:
@@ -48,7 +54,8 @@ def _boundary(full) -> dict[str, np.ndarray]:
 
 
 def _driven(path, signal: np.ndarray, outputs: list[str]):
-    """``fmpy.simulate_fmu`` with the inputs of ``signal`` set at every derivative evaluation."""
+    """``fmpy.simulate_fmu`` with the inputs of ``signal`` set at every derivative evaluation,
+    at output intervals of :data:`INTERVAL`."""
     md = fmpy.read_model_description(str(path))
     unzipped = fmpy.extract(str(path))
     fmu = fmpy.instantiate_fmu(unzipped, md, fmi_type="ModelExchange")
@@ -74,7 +81,8 @@ def _driven(path, signal: np.ndarray, outputs: list[str]):
     else:
         fmu.getContinuousStateDerivatives = driven_derivatives
     try:
-        return fmpy.simulate_fmu(unzipped, model_description=md, fmu_instance=fmu, input=signal, output=outputs)
+        return fmpy.simulate_fmu(unzipped, model_description=md, fmu_instance=fmu, input=signal, output=outputs,
+                                 output_interval=INTERVAL)
     finally:
         fmu.freeInstance()
 
@@ -95,11 +103,18 @@ def test_the_cells_ports_take_the_effort_of_the_outside():
     assert imposed == {"inlet": "flow", "outlet": "flow"}
 
 
+def _signal(full) -> np.ndarray:
+    boundary = _boundary(full)
+    signal = np.zeros(full.t.size, dtype=[("time", float)] + [(k, float) for k in boundary])
+    signal["time"] = full.t
+    for k, v in boundary.items():
+        signal[k] = v
+    return signal
+
+
 @pytest.mark.parametrize("version", [2, 3])
 def test_the_cell_driven_by_the_full_models_boundary_reclaims_its_mass(tmp_path, full, version):
-    boundary = _boundary(full)
-    start = {k: float(v[0]) for k, v in boundary.items()}
-    start["exhaust.pressure"] = float(full["exhaust.p"][0])  # the pilot run (nominals): a blow-down from the supply
+    start = {k: float(v[0]) for k, v in _boundary(full).items()}  # (the drive's initial values)
     path = export_fmu(_cell(), tmp_path / "cell.fmu", ports=list(PORTS), params=start, t_end=T_END, tolerance=1e-8,
                       fmi_version=version)
     assert validate_fmu(str(path)) == []
@@ -109,17 +124,36 @@ def test_the_cell_driven_by_the_full_models_boundary_reclaims_its_mass(tmp_path,
                       "tank.temperature": "K", "tank_wall.pressure": "Pa"}
     outputs = {v.name: v.unit for v in md.modelVariables if v.causality == "output"}
     assert outputs["tank.mass_flow"] == "kg/s" and outputs["exhaust.enthalpy_flow"] == "W"
-    signal = np.zeros(full.t.size, dtype=[("time", float)] + [(k, float) for k in boundary])
-    signal["time"] = full.t
-    for k, v in boundary.items():
-        signal[k] = v
-    res = _driven(path, signal, ["cv.orifice.m_passed", "cv.orifice.mdot", "tank.mass_flow"])
+    res = _driven(path, _signal(full), ["cv.orifice.m_passed", "cv.orifice.mdot", "tank.mass_flow"])
     reclaimed, ours = float(full["cv.orifice.m_passed"][-1]), float(res["cv.orifice.m_passed"][-1])
     assert reclaimed > 1e-6  # (an event that reclaims: 10 mg)
     assert ours == pytest.approx(reclaimed, rel=1e-3)
     # the conjugate output is the mass flow into the cell at the port: the valve's, reversed
     flow, valve = res["tank.mass_flow"], res["cv.orifice.mdot"]
     assert np.max(valve) > 1e-4 and np.max(np.abs(flow + valve)) <= 1e-9 * np.max(np.abs(valve))
+
+
+def test_export_cli_makes_the_cell_of_a_model_file_a_component(tmp_path, capsys, full):
+    """`pbc-bond export cell.py:build --fmu F --ports exhaust,tank,tank_wall`: the model file
+    returns the open cell; its FMU (the export's defaults: inputs starting at atmosphere, the
+    user-model tolerance 1e-9) driven so reclaims the full model's mass."""
+    from pbc_bond.cli import main
+    model = tmp_path / "cell.py"
+    model.write_text(
+        "from pbc_bond.fmi.ports import subsystem\n"
+        "from pbc_bond.models import pbc_prototype as pp\n\n\n"
+        "def build():\n"
+        "    \"\"\"The prototype's cell with its inlet orifice and check valve.\"\"\"\n"
+        f"    g = subsystem(pp.build(), ['inlet', 'cell.', 'cv.'], {PORTS!r}, 'pbc_cell')\n"
+        f"    g.meta['t_end'] = {T_END!r}\n"
+        "    return g\n")
+    fmu = tmp_path / "cell.fmu"
+    assert main(["export", f"{model}:build", "--fmu", str(fmu), "--ports", ",".join(PORTS)]) == 0
+    printed = capsys.readouterr().out
+    assert ("inputs (the ports' imposed values): exhaust.pressure [Pa], exhaust.temperature [K], tank.pressure [Pa], "
+            "tank.temperature [K], tank_wall.pressure [Pa]") in printed
+    res = _driven(fmu, _signal(full), ["cv.orifice.m_passed"])
+    assert res["cv.orifice.m_passed"][-1] == pytest.approx(full["cv.orifice.m_passed"][-1], rel=1e-3)
 
 
 def test_a_port_set_without_an_integral_causal_inside_is_refused_naming_the_port():
