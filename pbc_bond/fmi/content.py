@@ -23,7 +23,8 @@ Functions (:mod:`pbc_bond.fmi.build`) runs behind the wrapper ``wrapper.c``.
   are exactly the engine's.
 * **Time events**: the clock edges the elements declare (:attr:`pbc_bond.element.Element.time_events`).
 * **Inputs** (a subsystem as a component): the values a boundary source imposes (a
-  reservoir's pressure and temperature, an effort or flow source's value) become FMU inputs
+  reservoir's pressure and temperature, an effort or flow source's value, or the boundary
+  source :func:`pbc_bond.fmi.ports.close_ports` puts on an exposed port) become FMU inputs
   (:func:`port_inputs`); the conjugate variables at its port (the bond's flows or efforts) are
   outputs.  The source keeps its causality, so the boundary causality is the one SCAP gave the
   closed model: no derivative causality or algebraic loop appears inside.
@@ -174,8 +175,9 @@ def port_inputs(model, ports: Sequence[str]) -> tuple[list[str], list[str]]:
         el = g.elements.get(name)
         if el is None or el.role != Role.SOURCE or len(el.ports) != 1 or not el.fixed_causality():
             sources = sorted(n for n, e in g.elements.items() if e.role == Role.SOURCE and len(e.ports) == 1)
-            raise FMUExportError(f"port '{name}' of '{g.name}': name a boundary source element (a reservoir, an "
-                                 f"effort or flow source); this graph's: {', '.join(sources) or '(none)'}")
+            raise FMUExportError(f"port '{name}' of '{g.name}': name an exposed port or a boundary source element (a "
+                                 f"reservoir, an effort or flow source); this graph's sources: "
+                                 f"{', '.join(sources) or '(none)'}, exposed ports: {', '.join(sorted(g.exposed)) or '(none)'}")
         for prm in el.PARAMS:
             value = el.values.get(prm.name, prm.default)
             key = f"{name}.{prm.name}"
