@@ -31,7 +31,10 @@ hold-out), all budgets counted in model evaluations:
    one and several reclaiming strokes as a parameter moves), and a simplex can cross a kink
    where the Gauss-Newton model stalls;
 4. where the restart lowered the objective, a last Levenberg-Marquardt polish from its end
-   (``restart_evals``) decides whether the point is an optimum (``converged``).
+   (``polish_evals``) decides whether the point is an optimum (``converged``);
+5. active-set probes: a parameter of the optimum within ``probe_zone`` of a bound is put on it
+   and the others polished; a probe that lowers the objective is polished once more in all
+   parameters (the optima of this model differ in which dampings sit on their bounds).
 
 All problems advance in lockstep (:func:`pbc_bond.fit.lockstep.lockstep`): each round's trial
 points of every search form one batch, evaluated on the executors of :mod:`pbc_bond.executors`
@@ -265,6 +268,8 @@ class Budget:
     restart of ``restart_evals``.  ``xtol``: the simplex's convergence size in the unit cube (or
     ``10 xtol`` with its values within ``ftol``, relative).  The polished starts are the
     problem's best that lie at least ``spread`` apart (max-norm in the unit cube): distinct basins.
+    ``probe_zone``: a parameter of a fit's optimum this close to a bound (in the unit cube) is
+    probed on that bound (:func:`_probe_bounds`; 0 switches the probes off).
     """
 
     starts: int = 48
@@ -275,6 +280,7 @@ class Budget:
     ftol: float = 1e-3
     seed: int = 0
     spread: float = 0.15
+    probe_zone: float = 0.2
 
     def __post_init__(self) -> None:
         for k in ("starts", "polish", "polish_evals"):
@@ -365,6 +371,54 @@ def _stage(sim: CachedBatch, evaluate, jobs: list[tuple[str, str, object, Callab
     return [(p, m, r) for (p, m, _, _), r in zip(jobs, res)]
 
 
+def _probe_bounds(sim, evaluate, space, problems, best, budget, uses, lm_ftol, on_round, stop, at_bound) -> None:
+    """Active-set probes: each parameter of a fit's optimum that lies within ``budget.probe_zone``
+    of a bound (but not on it) is put on that bound and the others polished (Levenberg-Marquardt,
+    ``budget.polish_evals``); a probe that lowers the objective is followed by a polish of all
+    parameters from its end, which decides ``converged``.  Different optima of this objective
+    differ in which bounds are active (the piston's and the ball's damping), which a polish from
+    inside a basin does not cross."""
+    if budget.probe_zone <= 0:
+        return
+    probes = []
+    for p in problems:
+        u0 = best[p.name]["u"]
+        if u0 is None:
+            continue
+        for j, uj in enumerate(u0):
+            for edge, near in ((0.0, at_bound < uj < budget.probe_zone), (1.0, 1 - budget.probe_zone < uj < 1 - at_bound)):
+                if not near:
+                    continue
+                start = u0.copy()
+                start[j] = edge
+                free = np.arange(len(u0)) != j
+
+                def embed(w, start=start, free=free):
+                    u = start.copy()
+                    u[free] = w
+                    return u
+                steps, score = _lm(start[free], budget.polish_evals, uses[p.name], lm_ftol)
+                probes.append((p.name, f"bound probe {space.names[j]}={'upper' if edge else 'lower'}",
+                               _embedded(steps, embed), score))
+    improved: dict[str, np.ndarray] = {}
+    for name, method, (u, fu, n, reason) in _stage(sim, evaluate, probes, on_round, stop):
+        b = best[name]
+        b["n"] += n
+        gain = b["f"] - fu
+        b["how"].append(f"{method}: {reason}" + (f" ({gain:.3g} lower)" if gain > 0 else " (no gain)"))
+        if gain > 0:
+            b.update(u=u, f=fu, ok=reason == "converged")
+            improved[name] = u
+    finals = [(name, "levenberg-marquardt after probe", *_lm(u, budget.polish_evals, uses[name], lm_ftol))
+              for name, u in improved.items()]
+    for name, method, (u, fu, n, reason) in _stage(sim, evaluate, finals, on_round, stop):
+        b = best[name]
+        b["n"] += n
+        b["how"].append(f"{method}: {reason}")
+        if fu <= b["f"]:
+            b.update(u=u, f=fu, ok=reason == "converged")
+
+
 def search(sim: CachedBatch, space: Space, problems: Sequence[Problem], budget: Budget,
            on_round: Callable[[int, int], None] | None = None,
            stop: Callable[[], bool] | None = None, at_bound: float = 1e-3) -> dict[str, Optimum]:
@@ -429,6 +483,7 @@ def search(sim: CachedBatch, space: Space, problems: Sequence[Problem], budget: 
         b["how"].append(f"{method}: {reason}")
         if fu <= b["f"]:
             b.update(u=u, f=fu, ok=reason == "converged")
+    _probe_bounds(sim, evaluate, space, problems, best, budget, uses, lm_ftol, on_round, stop, at_bound)
     return {name: Optimum(space.to_theta(b["u"]) if b["u"] is not None else np.full(len(space.names), np.nan),
                           float(b["f"]), int(b["n"]), bool(b["ok"]), b["pol"], b["how"])
             for name, b in best.items()}
