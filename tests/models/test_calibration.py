@@ -211,3 +211,17 @@ def test_select_keeps_a_checkpoint_per_candidate_and_resumes_each(tmp_path):
 def test_calibrate_rejects_bad_flags(capsys):
     assert main(["calibrate", "--starts", "0"]) == 2
     assert "--starts must be at least 1" in capsys.readouterr().err
+
+
+def test_bound_probes_never_raise_a_fits_objective_and_are_reported():
+    from dataclasses import replace
+    with_probes = cal.calibrate(budget=TINY, simulator=Synthetic())
+    without = cal.calibrate(budget=replace(TINY, probe_zone=0.0), simulator=Synthetic())
+    pairs = [(with_probes.optimum, without.optimum)] + [(a, b) for a, b in zip(with_probes.folds, without.folds)]
+    for a, b in pairs:
+        fa = a.objective if isinstance(a, cal.Optimum) else a.fold_objective
+        fb = b.objective if isinstance(b, cal.Optimum) else b.fold_objective
+        assert fa <= fb
+    methods = with_probes.optimum.methods + [m for f in with_probes.folds for m in f.methods]
+    assert any(m.startswith("bound probe") for m in methods)
+    assert not any(m.startswith("bound probe") for m in without.optimum.methods)
