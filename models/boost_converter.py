@@ -19,6 +19,7 @@ from pbc_bond import Result, simulate
 from pbc_bond.components.electrical import (Capacitor, Circuit, Diode, Inductor, Resistor, Switch,
                                             VoltageSource, pwm)
 from pbc_bond.components.signals import clock_parameters
+from pbc_bond.models.converters import load_current
 from pbc_bond.params import ParamEntry, load_parameter_sets, merge_overrides
 
 PARAMETER_FILE = Path(__file__).with_name("parameters") / "boost_converter.toml"
@@ -49,6 +50,7 @@ def build(set_name: str = "thesis", **overrides: float) -> Circuit:
     c.add(Diode("D", g_on=v["g_on"], g_off=v["g_off"], v_f=v["v_f"], width=v["width"]), "sw", "out")
     c.add(Capacitor("C_load", v["C_load"]), "out", "0")
     c.add(Resistor("R_load", v["R_load"]), "out", "0")
+    load_current(c, "out", v["i_load"])
     c.meta = v
     return c
 

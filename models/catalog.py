@@ -181,7 +181,8 @@ REGISTRY.register(ModelEntry(
 
 
 # ---------------------------------------------------------------------------------- electrical
-_CIRCUIT_BOUNDS = {"duty": FRACTION, "v_f": ((0.0, math.inf), (False, False))}
+_CIRCUIT_BOUNDS = {"duty": FRACTION, "v_f": ((0.0, math.inf), (False, False)),
+                   "i_load": ((-math.inf, math.inf), (False, False))}
 
 
 def _boost_parameters() -> tuple[ModelParameter, ...]:
@@ -225,8 +226,11 @@ def _mid_off(values: Mapping) -> float:
     return 0.5 * (1.0 + values["duty"]) * values["period"]
 
 
-def _frequency(supply: str, outputs: Mapping[str, str]) -> FrequencySpec:
-    return FrequencySpec({"duty": "duty", supply: "V_in.e"}, outputs, t0=_mid_off)
+def _frequency(supply: str, outputs: Mapping[str, str], load: bool = True) -> FrequencySpec:
+    """``load``: the graph parameter ``i_load`` (a current drawn from the output) is an input, the
+    output impedance's (``converters.load_current``)."""
+    inputs = {"duty": "duty", supply: "V_in.e", **({"i_load": "i_load"} if load else {})}
+    return FrequencySpec(inputs, outputs, t0=_mid_off)
 
 REGISTRY.register(ModelEntry(
     "boost", "Chapter II electrical boost converter (Fig 2-1..2-5), parameter sets thesis|steady",
@@ -240,12 +244,15 @@ REGISTRY.register(ModelEntry(
              "ideal_ratio_V": "ideal V_in/(1-D) (V)", "ledger_relative_closure": "energy ledger closure (1)"}))
 
 _CONVERTER_UNITS = {"V_in": "V", "L": "H", "C": "F", "C1": "F", "R": "ohm", "period": "s", "duty": "1",
-                    "r_on": "ohm", "r_off": "ohm", "g_on": "S", "g_off": "S", "edge": "s", "C_sw": "F", "t_end": "s"}
+                    "r_on": "ohm", "r_off": "ohm", "g_on": "S", "g_off": "S", "edge": "s", "C_sw": "F", "i_load": "A",
+                    "t_end": "s"}
 _CONVERTER_DOCS = {"V_in": "supply voltage", "L": "inductance (each inductor)", "C": "output capacitance",
                    "C1": "coupling capacitance (Cuk)", "R": "load resistance", "period": "PWM period",
                    "duty": "PWM duty cycle", "r_on": "closed switch resistance", "r_off": "open switch resistance",
                    "g_on": "diode on conductance", "g_off": "diode off conductance", "edge": "switch edge time",
-                   "C_sw": "switch-node capacitance", "t_end": "simulated time"}
+                   "C_sw": "switch-node capacitance",
+                   "i_load": "load current drawn from the output node (the output impedance's input)",
+                   "t_end": "simulated time"}
 
 
 def _converter_parameters(skip: tuple[str, ...] = ()) -> tuple[ModelParameter, ...]:
@@ -324,7 +331,7 @@ def _volume_flow(name: str) -> None:
     def parameters() -> tuple[ModelParameter, ...]:
         return (ModelParameter("p_in_gauge", 50e3, "Pa", POSITIVE[0], POSITIVE[1],
                                doc="supply pressure above atmosphere (the electrical V_in)"),
-                *_converter_parameters(skip=("V_in",)))
+                *_converter_parameters(skip=("V_in", "i_load")))
 
     def build(values: Mapping):
         from pbc_bond.analogue import analogue
@@ -342,7 +349,7 @@ def _volume_flow(name: str) -> None:
         f"{name}_volume_flow", f"{name.replace('_', '-')} mapped to the volume-flow domain by analogue()",
         parameters, build, run, quantities=(Quantity("C_out.p", "output gauge pressure", "Pa", "kPa"),),
         frequency=_frequency("p_in", {"p_out": "C_out.p", "Q_L": "L.Q"} if name == "buck_boost" else
-                             {"p_out": "C_out.p", "Q_L": "L2.Q", "Q_L1": "L1.Q", "Q_L2": "L2.Q"}),
+                             {"p_out": "C_out.p", "Q_L": "L2.Q", "Q_L1": "L1.Q", "Q_L2": "L2.Q"}, load=False),
         derived={"p_out_gauge_Pa": "mean output gauge pressure (Pa)", "ideal_gauge_Pa": "ideal output (Pa)",
                  "efficiency": "load power / supply power (1)", "ledger_relative_closure": "energy ledger closure (1)"}))
 

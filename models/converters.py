@@ -6,13 +6,14 @@ import numpy as np
 
 from pbc_bond import simulate
 from pbc_bond.params import merge_overrides
-from pbc_bond.components.electrical import (Capacitor, Circuit, Diode, Inductor, Resistor, Switch,
-                                            VoltageSource, pwm)
+from pbc_bond.components.electrical import (Capacitor, Circuit, CurrentSource, Diode, Inductor, Resistor,
+                                            Switch, VoltageSource, pwm)
 from pbc_bond.components.signals import clock_parameters
 
 DEFAULTS = {"V_in": 12.0, "L": 100e-6, "C": 100e-6, "C1": 10e-6, "R": 10.0, "period": 20e-6, "duty": 0.5,
             "r_on": 10e-3, "r_off": 1e6, "g_on": 1e3, "g_off": 1e-6, "edge": 20e-9,
             "C_sw": 1e-9,  # the switch's output capacitance: ~0.1-1 nF for a 12 V / 1 A MOSFET
+            "i_load": 0.0,  # a current drawn from the output node: the output impedance's input
             "t_end": 10e-3}
 
 #: ngspice options for these circuits' transients (:class:`pbc_bond.spice.TranOptions`).  With the
@@ -42,6 +43,14 @@ def _diode(v: dict) -> Diode:
     return Diode("D", g_on=v["g_on"], g_off=v["g_off"], v_f=0.0, width=1e-2)
 
 
+def load_current(c: Circuit, node: str, i_load: float) -> Circuit:
+    """A current source drawing the graph parameter ``i_load`` (A, default 0) from ``node``: the
+    small-signal input of the output impedance ``Z_out = -d v_out / d i_load`` (positive at DC
+    for a converter with losses; the ideal converter's ``R || sL/D'^2 || 1/(sC)``)."""
+    i = c.param("i_load", i_load, "A", doc="load current drawn from the output node")
+    return c.add(CurrentSource("I_load", -i), node, "0")  # delivers -i_load into the node
+
+
 def _load(c: Circuit, v: dict) -> Circuit:
     """Output capacitor and load resistor at node ``out``."""
     c.add(Capacitor("C_out", v["C"]), "out", "0")
@@ -60,7 +69,7 @@ def buck_boost(load=None, **overrides) -> Circuit:
     c.add(Inductor("L", v["L"]), "sw", "0")
     c.add(Capacitor("C_sw", v["C_sw"]), "sw", "0")
     c.add(_diode(v), "out", "sw")
-    return (load or _load)(c, v)
+    return load_current((load or _load)(c, v), "out", v["i_load"])
 
 
 def cuk(load=None, **overrides) -> Circuit:
@@ -74,7 +83,7 @@ def cuk(load=None, **overrides) -> Circuit:
     c.add(Capacitor("C1", v["C1"]), "a", "b")
     c.add(_diode(v), "b", "0")
     c.add(Inductor("L2", v["L"]), "b", "out")
-    return (load or _load)(c, v)
+    return load_current((load or _load)(c, v), "out", v["i_load"])
 
 
 BUILDERS = {"buck_boost": buck_boost, "cuk": cuk}
