@@ -36,7 +36,8 @@ def register_cli(sub) -> None:
                                      "pbc-bond bode MODEL --input NAME --output NAME")
     bo.add_argument("model", metavar="MODEL", help="one of: " + names)
     add_model_params(bo)
-    bo.add_argument("--input", required=True, help="the model's declared input (duty, V_in, i_load: the output impedance's, ...)")
+    bo.add_argument("--input", required=True,
+                    help="the model's declared input (duty, V_in, i_load: the output impedance's, ...)")
     bo.add_argument("--output", required=True, help="the model's declared output (v_out, i_L, ...)")
     bo.add_argument("--fmin", type=positive_float, default=None, metavar="HZ",
                     help="lowest frequency (default: a thousandth of the switching frequency)")

@@ -176,7 +176,7 @@ def test_bode_cli_at_the_defaults_matches_the_ideal_buck_boost(capsys, method):
 
 def test_bode_cli_user_errors(capsys):
     assert main(["bode", "buck_boost", "--input", "dutty", "--output", "v_out"]) == 2
-    assert "declares the inputs duty, V_in" in capsys.readouterr().err
+    assert "declares the inputs duty, V_in, i_load" in capsys.readouterr().err
     assert main(["bode", "buck_boost", "--input", "duty", "--output", "v_out", "--method", "switched",
                  "--fmax", "30000"]) == 2
     assert "half the switching frequency" in capsys.readouterr().err
@@ -196,3 +196,61 @@ def test_averaged_converter_in_ngspice_ac_matches_our_bode(name):
     ours = linearise(am, ["duty"], ["C_out.v"]).transfer("C_out.v", "duty", f)
     assert np.max(np.abs(20 * np.log10(np.abs(H[:, 0] / ours)))) < 1e-3
     assert np.max(np.abs(np.degrees(np.angle(H[:, 0] / ours)))) < 1e-2
+
+
+def ideal_output_impedance(D, L, C, R, f):
+    """Ideal CCM output impedance of the buck-boost and the boost (averaged model, d and v_g fixed):
+    ``L di/dt = ... + D' v``, ``C dv/dt = -D' i - v/R - i_load`` (buck-boost; the boost's signs differ, its
+    ``Z_out`` is the same) give ``Z_out = -v/i_load = R || sL/D'^2 || 1/(sC)``."""
+    s = 2j * np.pi * f
+    return 1.0 / (s * C + 1.0 / R + (1 - D) ** 2 / (s * L))
+
+
+#: the switched converter's switching losses (the switch node's charge dumped every period, the 20 ns
+#: edges) grow with the load current: an output resistance (13.6 mohm at NEAR_IDEAL against the averaged
+#: model's 2.9 mohm) that the ideal formula has not; with 5 ns edges and a 0.1 nF node it is 5.1 mohm
+ZOUT_NEAR_IDEAL = {"C_sw": 1e-10, "r_on": 1e-3, "g_on": 1e4, "edge": 5e-9}
+
+
+@pytest.mark.parametrize("method", ["averaged", "switched"])
+def test_output_impedance_matches_the_ideal_formula(method):
+    """v_out/i_load of the near-ideal buck-boost (i_load drawn from the output node) is ``-Z_out``;
+    within 1 dB and 5 degrees of ``R || sL/D'^2 || 1/(sC)`` from 50 Hz to fs/10."""
+    v = {**cv.DEFAULTS, **ZOUT_NEAR_IDEAL}
+    T = v["period"]
+    f = np.logspace(np.log10(50), np.log10(0.1 / T), 13)
+    b = transfer_function(cv.buck_boost(**ZOUT_NEAR_IDEAL), "i_load", ["C_out.v"], f, method=method, period=T,
+                          t0=0.75 * T)
+    ratio = -b.response.of("C_out.v") / ideal_output_impedance(v["duty"], v["L"], v["C"], v["R"], f)
+    assert np.max(np.abs(20 * np.log10(np.abs(ratio)))) < 1.0
+    assert np.max(np.abs(np.degrees(np.angle(ratio)))) < 5.0
+
+
+def test_output_resistance_is_the_slope_of_the_periodic_steady_state():
+    """Z_out(0) of the switched buck-boost at its defaults against ``-d<v_out>/d i_load`` of two periodic
+    steady states (+-50 mA): positive (the conduction and switching losses), and above the averaged
+    model's, which has no switching loss."""
+    T = cv.DEFAULTS["period"]
+    model = Model(cv.buck_boost())
+    tight = {"tol": 1e-9, "rtol": 1e-10, "atol": 1e-10}
+    means = [periodic_steady_state(model, T, params={"i_load": i}, t0=0.75 * T, **tight).mean("C_out.v")
+             for i in (-0.05, 0.05)]
+    slope = -(means[1] - means[0]) / 0.1
+    pss = periodic_steady_state(model, T, t0=0.75 * T, **tight)
+    Z0 = -switched_response(model, pss, "i_load", ["C_out.v"], [1.0]).H[0, 0]
+    assert slope > 0 and Z0.real == pytest.approx(slope, rel=2e-3)
+    L, Dp = cv.DEFAULTS["L"], 1 - cv.DEFAULTS["duty"]
+    assert Z0.imag == pytest.approx(2 * np.pi * L / Dp**2, rel=0.01)  # the inductive part at 1 Hz
+    from pbc_bond import averaged, linearise
+    Za = -linearise(averaged(cv.buck_boost()), ["i_load"], ["C_out.v"]).transfer("C_out.v", "i_load", [1e-3])[0]
+    assert 0 < Za.real < Z0.real
+
+
+def test_bode_cli_output_impedance(capsys):
+    """``pbc-bond bode buck_boost --input i_load --output v_out``: |v_out/i_load| = |Z_out| at the defaults
+    within 1 dB of the ideal formula (the losses shift the phase below 200 Hz, not the magnitude)."""
+    d = _json(capsys, ["bode", "buck_boost", "--input", "i_load", "--output", "v_out", "--points", "13", "--json"])
+    v = cv.DEFAULTS
+    lit = ideal_output_impedance(v["duty"], v["L"], v["C"], v["R"], np.array(d["f_Hz"]))
+    assert d["input"] == "i_load" and d["operating_point"]["i_load"] == 0.0
+    assert np.max(np.abs(np.array(d["mag_dB"]) - 20 * np.log10(np.abs(lit)))) < 1.0
