@@ -64,6 +64,8 @@ def levenberg_steps(u0: Sequence[float], max_evals: int, h: float = 1e-3, dampin
     f, n, lam = _sq(r), 1, float(damping)
     if not np.isfinite(f):
         return u, f, n, "failed"
+    if d == 0:  # nothing free: the point itself
+        return u, f, n, "converged"
     while n + d + len(dampings) <= max_evals:
         hs = np.where(u + h <= 1.0, h, -h)
         R = yield [u + np.where(np.arange(d) == j, hs[j], 0.0) for j in range(d)]

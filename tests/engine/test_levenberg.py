@@ -56,3 +56,8 @@ def test_the_same_points_whether_batches_are_evaluated_together_or_one_by_one():
                       lambda U: np.array([_rosenbrock(u) for u in U]))[0] for s in starts]
     for a, b in zip(together, alone):
         assert np.array_equal(a[0], b[0]) and a[1:] == b[1:]
+
+
+def test_no_free_parameter_is_the_point_itself():
+    (u, f, n, why), calls = _run(lambda u: np.array([3.0, 4.0]), [], 50)
+    assert why == "converged" and n == 1 and f == 25.0 and calls == [1]
