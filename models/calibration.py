@@ -817,13 +817,12 @@ def report(c: Calibration) -> dict:
 
 #: the candidate models of ``calibrate --select``: (parameters, options).  The printed model's
 #: fixed exhaust with ``b`` alone is the thesis's own tuning (III.C); against it, the piston's
-#: exhaust with ``b`` alone, then the parameter subsets that the bounds and correlations of the
-#: five-parameter fit suggest (docs/reproduction.md §3.5).
+#: exhaust with ``b`` alone, the two areas (leak, check valve) that the five-parameter fit
+#: determines best, and all five (docs/reproduction.md §3.5).
 CANDIDATES: tuple[tuple[tuple[str, ...], pp.PrototypeOptions], ...] = (
     (("b",), pp.PrototypeOptions()),
     (("b",), CALIBRATED),
     (("A_leak", "A_cv_max"), CALIBRATED),
-    (("b", "A_leak", "A_cv_max"), CALIBRATED),
     (PARAMS, CALIBRATED),
 )
 
