@@ -34,7 +34,8 @@ hold-out), all budgets counted in model evaluations:
    (``polish_evals``) decides whether the point is an optimum (``converged``);
 5. active-set probes: a parameter of the optimum within ``probe_zone`` of a bound is put on it
    and the others polished; a probe that lowers the objective is polished once more in all
-   parameters (the optima of this model differ in which dampings sit on their bounds).
+   parameters and probed again (at most ``probe_rounds`` rounds): the optima of this model
+   differ in which dampings sit on their bounds.
 
 All problems advance in lockstep (:func:`pbc_bond.fit.lockstep.lockstep`): each round's trial
 points of every search form one batch, evaluated on the executors of :mod:`pbc_bond.executors`
@@ -269,7 +270,8 @@ class Budget:
     ``10 xtol`` with its values within ``ftol``, relative).  The polished starts are the
     problem's best that lie at least ``spread`` apart (max-norm in the unit cube): distinct basins.
     ``probe_zone``: a parameter of a fit's optimum this close to a bound (in the unit cube) is
-    probed on that bound (:func:`_probe_bounds`; 0 switches the probes off).
+    probed on that bound (:func:`_probe_bounds`; 0 switches the probes off), for at most
+    ``probe_rounds`` rounds while a round improves the fit.
     """
 
     starts: int = 48
@@ -281,6 +283,7 @@ class Budget:
     seed: int = 0
     spread: float = 0.15
     probe_zone: float = 0.2
+    probe_rounds: int = 3
 
     def __post_init__(self) -> None:
         for k in ("starts", "polish", "polish_evals"):
@@ -375,16 +378,25 @@ def _probe_bounds(sim, evaluate, space, problems, best, budget, uses, lm_ftol, o
     """Active-set probes: each parameter of a fit's optimum that lies within ``budget.probe_zone``
     of a bound (but not on it) is put on that bound and the others polished (Levenberg-Marquardt,
     ``budget.polish_evals``); a probe that lowers the objective is followed by a polish of all
-    parameters from its end, which decides ``converged``.  Different optima of this objective
-    differ in which bounds are active (the piston's and the ball's damping), which a polish from
-    inside a basin does not cross."""
+    parameters from its end, which decides ``converged``, and the fits a probe improved are
+    probed again from their new optimum (at most ``budget.probe_rounds`` rounds).  Different
+    optima of this objective differ in which bounds are active (the piston's and the ball's
+    damping), which a polish from inside a basin does not cross."""
     if budget.probe_zone <= 0:
         return
+    todo = [p for p in problems if best[p.name]["u"] is not None]
+    for _ in range(budget.probe_rounds):
+        improved = _probe_round(sim, evaluate, space, todo, best, budget, uses, lm_ftol, on_round, stop, at_bound)
+        todo = [p for p in todo if p.name in improved]
+        if not todo:
+            break
+
+
+def _probe_round(sim, evaluate, space, problems, best, budget, uses, lm_ftol, on_round, stop, at_bound) -> set[str]:
+    """One round of :func:`_probe_bounds`; the names of the fits it improved."""
     probes = []
     for p in problems:
         u0 = best[p.name]["u"]
-        if u0 is None:
-            continue
         for j, uj in enumerate(u0):
             for edge, near in ((0.0, at_bound < uj < budget.probe_zone), (1.0, 1 - budget.probe_zone < uj < 1 - at_bound)):
                 if not near:
@@ -417,6 +429,7 @@ def _probe_bounds(sim, evaluate, space, problems, best, budget, uses, lm_ftol, o
         b["how"].append(f"{method}: {reason}")
         if fu <= b["f"]:
             b.update(u=u, f=fu, ok=reason == "converged")
+    return set(improved)
 
 
 def search(sim: CachedBatch, space: Space, problems: Sequence[Problem], budget: Budget,
