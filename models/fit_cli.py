@@ -54,7 +54,7 @@ def register_cli(sub) -> None:
     c.add_argument("--select", action="store_true",
                    help="compare the candidate models (parameter subsets, options) by honest CV: model_selection")
     c.add_argument("--profiles", action="store_true",
-                   help="then profile each parameter (held on 9 grid values, the others re-optimised with <= 40 "
+                   help="then profile each parameter (held on 7 grid values, the others re-optimised with <= 30 "
                         "evaluations each): 'profiles' with each profile's 95 %% interval and whether it is flat")
     c.add_argument("--no-jit", action="store_true", help="do not compile the model with gcc")
     output_option(c, "--out", (".toml",), "the calibrated parameter file (provenance and validation table)",
@@ -196,8 +196,8 @@ def calibrate_main(args) -> int:
             if args.profiles:
                 from .calibration_profiles import profiles
                 if say:
-                    say("profiles: each parameter on 9 grid values, the others re-optimised")
-                prof = profiles(sim, cal.Space(c.names), c.estimate, c.optimum.objective)
+                    say("profiles: each parameter on 7 grid values, the others re-optimised")
+                prof = profiles(sim, cal.Space(c.names), c.estimate, c.optimum.objective, points=7, evals=30)
                 out["profiles"] = {n: p.as_dict() for n, p in prof.items()}
         finally:
             sim.close()

@@ -57,6 +57,6 @@ def test_calibrate_profiles_flag_adds_a_profile_per_parameter(tmp_path, monkeypa
     assert rc == (0 if out["success"] else 1)
     assert set(out["profiles"]) == set(cal.PARAMS)
     for p in out["profiles"].values():
-        assert len(p["values"]) == len(p["objective"]) == 9 and p["threshold"] > out["objective"]
+        assert len(p["values"]) == len(p["objective"]) == 7 and p["threshold"] > out["objective"]
     assert main(["calibrate", "--profiles", "--select"]) == 2
     assert "does not combine with --select" in capsys.readouterr().err
