@@ -421,15 +421,20 @@ def _probe_round(sim, evaluate, space, problems, best, budget, uses, lm_ftol, on
         if gain > 0:
             b.update(u=u, f=fu, ok=reason == "converged")
             improved[name] = u
-    finals = [(name, "levenberg-marquardt after probe", *_lm(u, budget.polish_evals, uses[name], lm_ftol))
-              for name, u in improved.items()]
+    _polish_all(sim, evaluate, best, improved, "levenberg-marquardt after probe", budget, uses, lm_ftol, on_round, stop)
+    return set(improved)
+
+
+def _polish_all(sim, evaluate, best, starts: dict, label: str, budget, uses, lm_ftol, on_round, stop) -> None:
+    """A Levenberg-Marquardt polish of all parameters from ``starts[name]`` for each fit named; it
+    replaces the fit's optimum when no worse and decides ``converged``."""
+    finals = [(name, label, *_lm(u, budget.polish_evals, uses[name], lm_ftol)) for name, u in starts.items()]
     for name, method, (u, fu, n, reason) in _stage(sim, evaluate, finals, on_round, stop):
         b = best[name]
         b["n"] += n
         b["how"].append(f"{method}: {reason}")
         if fu <= b["f"]:
             b.update(u=u, f=fu, ok=reason == "converged")
-    return set(improved)
 
 
 def search(sim: CachedBatch, space: Space, problems: Sequence[Problem], budget: Budget,
@@ -488,14 +493,8 @@ def search(sim: CachedBatch, space: Space, problems: Sequence[Problem], budget: 
             b.update(u=u, f=fu, ok=reason == "converged")
             moved.append(name)
     # where the simplex moved the point, a last gradient polish from there says whether it is an optimum
-    finals = [(name, "levenberg-marquardt final", *_lm(best[name]["u"], budget.polish_evals, uses[name], lm_ftol))
-              for name in moved]
-    for name, method, (u, fu, n, reason) in _stage(sim, evaluate, finals, on_round, stop):
-        b = best[name]
-        b["n"] += n
-        b["how"].append(f"{method}: {reason}")
-        if fu <= b["f"]:
-            b.update(u=u, f=fu, ok=reason == "converged")
+    _polish_all(sim, evaluate, best, {name: best[name]["u"] for name in moved}, "levenberg-marquardt final",
+                budget, uses, lm_ftol, on_round, stop)
     _probe_bounds(sim, evaluate, space, problems, best, budget, uses, lm_ftol, on_round, stop, at_bound)
     return {name: Optimum(space.to_theta(b["u"]) if b["u"] is not None else np.full(len(space.names), np.nan),
                           float(b["f"]), int(b["n"]), bool(b["ok"]), b["pol"], b["how"])
