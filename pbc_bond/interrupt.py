@@ -160,6 +160,7 @@ def sigint_guard() -> Iterator[None]:
         return
     hit = threading.Event()
     done = threading.Event()
+    repeater: list[threading.Thread] = []
 
     def repeat():
         while not done.wait(0.02):
@@ -168,7 +169,8 @@ def sigint_guard() -> Iterator[None]:
     def on_sigint(signum, frame):
         if not hit.is_set():
             hit.set()
-            threading.Thread(target=repeat, daemon=True).start()
+            repeater.append(threading.Thread(target=repeat, daemon=True))
+            repeater[0].start()
         if not done.is_set():
             raise KeyboardInterrupt
 
@@ -182,6 +184,8 @@ def sigint_guard() -> Iterator[None]:
         raise
     finally:
         done.set()
+        for thread in repeater:  # its last signal reaches on_sigint (a no-op now), not the previous handler
+            thread.join()
         _GUARDED.pop()
         signal.signal(signal.SIGINT, previous)
     if hit.is_set():

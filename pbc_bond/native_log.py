@@ -80,9 +80,10 @@ def native_stderr() -> Iterator[NativeLog]:
                 sys.stderr.flush()
             except (OSError, ValueError):
                 pass
-            os.dup2(saved, 2)
-            os.close(saved)
-            _REDIRECT.release()
+            finally:  # fd 2 comes back even if a Ctrl-C lands in the flush
+                os.dup2(saved, 2)
+                os.close(saved)
+                _REDIRECT.release()
             tmp.seek(0)
             text = tmp.read().decode("utf-8", errors="replace")
             other = []

@@ -26,7 +26,7 @@ CALIBRATE = ["calibrate", "--starts", "4", "--polish", "1", "--max-evals", "6", 
 COMMANDS = {
     "simulate": (["simulate", "--actuations", "40", "--plot", "out.png", "--json"], 4.0),
     "table33": (["table33", "--plot", "out.png", "--quiet"], 4.0),
-    "run": (["run", "pbc_prototype", "--param", "t_end=10", "--csv", "out.csv", "--json"], 1.8),
+    "run": (["run", "boost", "--param", "t_end=0.05", "--csv", "out.csv", "--json"], 2.5),
     "sweep": (["sweep", "pbc_prototype", "--param", "L2=0.06:0.14:40", "--out", "out.csv"], 3.0),
     "optimise": (["optimise", "pbc_lossless", "--design", "L2", "--json"], 4.0),
     "fit": (["fit", "--plot", "out.png"], 1.0),
