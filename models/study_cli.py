@@ -80,8 +80,11 @@ def register_optimise(sub) -> None:
                                                           "at least 200 points in the same box")
     op.add_argument("--grid", type=positive_int, default=225, help="points of the --verify grid (at least 200)")
     op.add_argument("--workers", type=positive_int, default=2, help="processes that screen the starts")
-    op.add_argument("--max-wall-s", type=float, default=600.0,
-                    help="wall-time bound of the optimisation; a run it stops exits 3, 'not converged: ...'")
+    op.add_argument("--max-wall-s", type=float, default=None,
+                    help="an optional wall-time bound of the optimisation; a run it stops exits 3, 'not converged: "
+                         "...' (default: none; the budget is counted in evaluations: --starts, --max-iter and at "
+                         "most 60 compass polls per local search, so the answer does not depend on the machine's "
+                         "load)")
     op.add_argument("--json", action="store_true", help="print one JSON object")
     op.set_defaults(func=optimise_main)
 
@@ -116,7 +119,7 @@ def optimise_main(args) -> int:
     spec = entry.sweep
     if args.verify and args.grid < 200:
         raise UsageError("--grid: --verify evaluates at least 200 points")
-    if not args.max_wall_s > 0:
+    if args.max_wall_s is not None and not args.max_wall_s > 0:
         raise UsageError("--max-wall-s must be positive")
     fixed = dict(item.partition("=")[::2] for item in args.param)
     values = entry.values(fixed)

@@ -26,6 +26,7 @@ import casadi as cs
 import numpy as np
 
 from .errors import ParameterError
+from .fit.compass import compass_search
 from .fit.iteration import IterationCallback
 from .fit.multistart import latin_hypercube, screen
 from .fit.shooting import FORWARD
@@ -45,10 +46,14 @@ class DesignOptimum:
     status: str
     success: bool
     on_bound: list[str]
+    #: where IPOPT stalled on a kink: the compass certificate (:mod:`pbc_bond.fit.compass`):
+    #: ``{"stationary", "mesh", "evaluations", "slopes": {name: [left, right]}}``, the one-sided
+    #: slopes of the objective in its units per SI unit of the parameter
+    certificate: dict | None = None
 
     def as_dict(self) -> dict:
         return {"design": self.design, "objective": self.objective, "status": self.status,
-                "success": self.success, "on_bound": self.on_bound}
+                "success": self.success, "on_bound": self.on_bound, "certificate": self.certificate}
 
 
 @dataclass
@@ -213,7 +218,7 @@ def optimise(model: Model, objective: str | Expr, design: Mapping[str, tuple[flo
                 stopped.append(f"{budget} before local search {k + 1} of {len(order)}")
                 break
             say(f"local search {k + 1}/{len(order)} (IPOPT) from {_fmt(dict(zip(names, X[i].tolist())))} ...")
-            o = _polish(J, G, constraints, X[i], box, sign, max_iter, wall, names, progress)
+            o = _polish(J, G, constraints, X[i], box, sign, max_iter, wall, names, progress, rtol)
             optima.append(o)
             say(f"  {'no point' if o is None else f'{o.objective:.6g} at {_fmt(o.design)}: {o.status}'}, "
                 f"{time.perf_counter() - t0:.1f} s")
@@ -269,13 +274,16 @@ def _answer(res: OptimiseResult, optima: list[DesignOptimum], sc: Screen, sign: 
 
 
 def _polish(J, G, constraints, x0, box, sign, max_iter, wall: Deadline, names,
-            progress: Callable[[str], None] | None = None) -> DesignOptimum | None:
+            progress: Callable[[str], None] | None = None, noise: float = 1e-8) -> DesignOptimum | None:
     """IPOPT from ``x0`` (exact gradient, limited-memory Hessian); None if it produced no point.
 
     IPOPT works on the box mapped to ``[0, 1]`` and on the objective divided by its magnitude at
     ``x0``: the design's parameters differ by orders of magnitude (a length, an area), and an
     objective integrated at ``rtol`` 1e-8 cannot meet an absolute tolerance of 1e-8 on a value of
-    order 100, so the tolerance is relative (``1e-6``, acceptable ``1e-4``)."""
+    order 100, so the tolerance is relative (``1e-6``, acceptable ``1e-4``).  Without
+    constraints a search whose best objective stops improving (:class:`_IterationWatch`: an
+    optimum at a kink, where the gradient does not vanish and the KKT test cannot pass) is
+    stopped and :func:`_certify` decides: compass stationary, or not converged."""
     lo, span = box[:, 0], box[:, 1] - box[:, 0]
     f0 = float(J(x0))
     scale = abs(f0) if math.isfinite(f0) and f0 != 0 else 1.0
@@ -290,10 +298,11 @@ def _polish(J, G, constraints, x0, box, sign, max_iter, wall: Deadline, names,
     if G is not None:
         nlp["g"] = G(th)
         args.update(lbg=[c[1] for c in constraints], ubg=[c[2] for c in constraints])
-    if progress is not None:
-        report = lambda k, u, f: progress(f"  IPOPT iteration {k}: {sign * scale * f:.6g} at "
-                                          f"{_fmt(dict(zip(names, (lo + span * u).tolist())))}")
-        opts["iteration_callback"] = _IterationReport(len(x0), int(nlp["g"].numel()) if "g" in nlp else 0, report)
+    report = None if progress is None else (
+        lambda k, u, f: progress(f"  IPOPT iteration {k}: {sign * scale * f:.6g} at "
+                                 f"{_fmt(dict(zip(names, (lo + span * u).tolist())))}"))
+    watch = _IterationWatch(len(x0), int(nlp["g"].numel()) if "g" in nlp else 0, report, stall=G is None)
+    opts["iteration_callback"] = watch
     solver = cs.nlpsol("optimise", "ipopt", nlp, opts)
     try:
         with redirect_stdout(io.StringIO()):
@@ -302,24 +311,74 @@ def _polish(J, G, constraints, x0, box, sign, max_iter, wall: Deadline, names,
         raise_if_interrupted(exc)
         return None
     st = solver.stats()
-    x = np.clip(lo + span * np.array(sol["x"]).ravel(), box[:, 0], box[:, 1])
+    status, success = st.get("return_status", "?"), bool(st.get("success", False))
+    u_end, f_end = np.clip(np.array(sol["x"]).ravel(), 0.0, 1.0), float(sol["f"])
+    certificate = None
+    if watch.stalled:
+        u_end, f_end = watch.best_u, watch.best_f
+        status = f"stalled (no gain above {_STALL_GAIN:g} in {_STALL_ITERATIONS} iterations)"
+        u_end, f_end, certificate, success, status = _certify(J, lo, span, sign, scale, u_end, f_end, noise,
+                                                              names, status)
+    x = np.clip(lo + span * u_end, box[:, 0], box[:, 1])
     on = [n for n, v, (a, b), s in zip(names, x, box, span) if min(v - a, b - v) <= 1e-6 * s]
-    return DesignOptimum(dict(zip(names, x.tolist())), float(sign * scale * float(sol["f"])),
-                         st.get("return_status", "?"), bool(st.get("success", False)), on)
+    return DesignOptimum(dict(zip(names, x.tolist())), float(sign * scale * f_end), status, success, on, certificate)
 
 
-class _IterationReport(IterationCallback):
+def _certify(J, lo, span, sign, scale, u, f, noise, names, status):
+    """IPOPT accepted a point where the objective stopped changing but its KKT error did not
+    fall below ``tol`` (a kink, or noise): compass polls from it (:func:`compass_search`, at
+    most 60 evaluations, steps 1e-2 down to 1e-4 of the box: below that an integrated
+    objective's noise, ~1e-6 relative at ``rtol`` 1e-8, can pass for a kink).  Compass stationary: a local
+    optimum at that mesh (success); otherwise not converged."""
+
+    def scaled(v: np.ndarray) -> float:
+        try:
+            return sign * float(J(lo + span * v)) / scale
+        except RuntimeError as exc:
+            raise_if_interrupted(exc)
+            return math.inf
+
+    c = compass_search(scaled, u, f, noise=noise)
+    slopes = {n: [None if s is None else float(sign * scale * s / w) for s in pair]
+              for n, pair, w in zip(names, c.slopes, span)}
+    certificate = {"stationary": c.stationary, "mesh": c.mesh, "evaluations": c.evaluations, "slopes": slopes}
+    if c.stationary:
+        return c.x, c.f, certificate, True, (f"{status}, compass stationary: no better design at "
+                                             f"+-{c.mesh:.2g} of the box width along any parameter")
+    return c.x, c.f, certificate, False, (f"{status}, and the compass polls still improved after "
+                                          f"{c.evaluations} evaluations")
+
+
+#: a local search stalls when its best (scaled) objective has not gained more than this, relative,
+#: in this many iterations: IPOPT's own tolerance, above the ~1e-6 noise of an integrated objective
+_STALL_GAIN, _STALL_ITERATIONS = 1e-6, 8
+
+
+class _IterationWatch(IterationCallback):
     """IPOPT's ``iteration_callback``: ``report(k, u, f)`` after each iteration (the box-mapped
-    design ``u`` and the scaled objective ``f``)."""
+    design ``u`` and the scaled objective ``f``), and, with ``stall``, IPOPT stopped once the best
+    objective has not improved by ``_STALL_GAIN`` in ``_STALL_ITERATIONS`` iterations (at a kink
+    IPOPT's KKT test cannot pass and it would circle the point until ``max_iter``)."""
 
-    def __init__(self, nx: int, ng: int, report: Callable[[int, np.ndarray, float], None]) -> None:
+    def __init__(self, nx: int, ng: int, report: Callable[[int, np.ndarray, float], None] | None,
+                 stall: bool) -> None:
         super().__init__(nx, ng)
-        self.report, self.k = report, 0
-        self.construct("iteration_report", {})
+        self.report, self.k, self.watch_stall = report, 0, stall
+        self.best_f, self.best_u, self.best_k, self.stalled = math.inf, None, 0, False
+        self.construct("iteration_watch", {})
 
     def eval(self, arg):
-        self.report(self.k, np.array(arg[0]).ravel(), float(arg[1]))
+        u, f = np.array(arg[0]).ravel(), float(arg[1])
+        if self.report is not None:
+            self.report(self.k, u, f)
+        if f < self.best_f - _STALL_GAIN * max(abs(self.best_f), 1.0) or self.best_u is None:
+            self.best_k = self.k
+        if f < self.best_f or self.best_u is None:
+            self.best_f, self.best_u = f, np.clip(u, 0.0, 1.0)
         self.k += 1
+        if self.watch_stall and self.k - 1 - self.best_k >= _STALL_ITERATIONS:
+            self.stalled = True
+            return [1]
         return [0]
 
 

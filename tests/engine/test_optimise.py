@@ -54,3 +54,22 @@ def test_the_answer_is_never_worse_than_the_screen_and_an_early_stop_is_not_conv
     assert stopped.objective_value >= stopped.screen.best_objective
     assert lines[0].startswith("screening 7 designs") and any(l.startswith("local search 1/") for l in lines)
     assert stopped.as_dict()["screen"]["best_objective"] == stopped.screen.best_objective
+
+
+def test_an_optimum_at_a_kink_is_certified_by_compass_polls():
+    """The load power held closest to 0.75 W, ``-|P - 0.75|``, peaks where its slope jumps
+    (RL = 3 ohm on the branch above the matched load): IPOPT cannot meet its KKT test there; the
+    answer is compass stationary, with one-sided slopes of opposite sign."""
+    import casadi as cs
+    m = _divider()
+    target = lambda v: -cs.fabs(v["RL.P_in"] - 0.75)
+    r = pbc_bond.optimise(m, target, {"RL.r": (1.5, 10.0)}, t_end=1.0, outputs=["RL.P_in"], starts=4, workers=1)
+    # P = 4 RL / (1 + RL)^2 = 0.75 at RL = 3 (and 1/3, outside the box)
+    assert r.success, r.status
+    assert r.design["RL.r"] == pytest.approx(3.0, rel=1e-3) and r.objective_value == pytest.approx(0.0, abs=1e-4)
+    best = r.local_optima[0]
+    assert best.certificate is not None and best.certificate["stationary"], best.status
+    left, right = best.certificate["slopes"]["RL.r"]
+    # dP/dRL at 3 ohm = 4 (1 - RL) / (1 + RL)^3 = -0.125 per ohm: the objective rises at +0.125, falls at -0.125
+    assert left == pytest.approx(0.125, rel=0.05) and right == pytest.approx(-0.125, rel=0.05)
+    assert "compass stationary" in best.status
