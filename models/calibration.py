@@ -35,7 +35,12 @@ hold-out), all budgets counted in model evaluations:
 5. active-set probes: a parameter of the optimum within ``probe_zone`` of a bound is put on it
    and the others polished; a probe that lowers the objective is polished once more in all
    parameters and probed again (at most ``probe_rounds`` rounds): the optima of this model
-   differ in which dampings sit on their bounds.
+   differ in which dampings sit on their bounds;
+6. compass polls from each optimum (:func:`pbc_bond.fit.compass.compass_steps`,
+   ``compass_evals``): the ``2 d`` coordinate neighbours at a step that shrinks from 1e-2 to
+   1e-4 of the cube, moving to a neighbour that gains more than ``ftol / 10`` relative.  They
+   cross the kinks at which a Levenberg-Marquardt polish stops, and they decide ``converged``:
+   no neighbour better at the smallest step (compass stationary).
 
 All problems advance in lockstep (:func:`pbc_bond.fit.lockstep.lockstep`): each round's trial
 points of every search form one batch, evaluated on the executors of :mod:`pbc_bond.executors`
@@ -64,6 +69,7 @@ import numpy as np
 from pbc_bond import Model
 from pbc_bond import executors as ex
 from pbc_bond.fit import Experiment, Measurement, residual_function
+from pbc_bond.fit.compass import compass_steps
 from pbc_bond.fit.levenberg import levenberg_steps
 from pbc_bond.fit.lockstep import Search, Stopped, halton, lockstep
 from pbc_bond.fit.multistart import simplex_search, simplex_steps
@@ -271,7 +277,9 @@ class Budget:
     problem's best that lie at least ``spread`` apart (max-norm in the unit cube): distinct basins.
     ``probe_zone``: a parameter of a fit's optimum this close to a bound (in the unit cube) is
     probed on that bound (:func:`_probe_bounds`; 0 switches the probes off), for at most
-    ``probe_rounds`` rounds while a round improves the fit.
+    ``probe_rounds`` rounds while a round improves the fit.  ``compass_evals``: the last stage's
+    compass polls per problem (:func:`_compass_all`; 0 switches them off, and ``converged`` is
+    then the last polish's verdict).
     """
 
     starts: int = 48
@@ -284,14 +292,15 @@ class Budget:
     spread: float = 0.15
     probe_zone: float = 0.2
     probe_rounds: int = 3
+    compass_evals: int = 200
 
     def __post_init__(self) -> None:
         for k in ("starts", "polish", "polish_evals"):
             if not (isinstance(getattr(self, k), int) and getattr(self, k) >= 1):
                 raise ValueError(f"calibration budget: {k} must be a positive integer, not {getattr(self, k)!r}")
-        if not (isinstance(self.restart_evals, int) and self.restart_evals >= 0):
-            raise ValueError(f"calibration budget: restart_evals must be a non-negative integer, "
-                             f"not {self.restart_evals!r}")
+        for k in ("restart_evals", "compass_evals"):
+            if not (isinstance(getattr(self, k), int) and getattr(self, k) >= 0):
+                raise ValueError(f"calibration budget: {k} must be a non-negative integer, not {getattr(self, k)!r}")
 
 
 @dataclass
@@ -437,6 +446,26 @@ def _polish_all(sim, evaluate, best, starts: dict, label: str, budget, uses, lm_
             b.update(u=u, f=fu, ok=reason == "converged")
 
 
+def _compass_all(sim, evaluate, problems, best, budget, nm_score, noise, on_round, stop) -> None:
+    """The last stage: compass polls (:func:`pbc_bond.fit.compass.compass_steps`, at most
+    ``budget.compass_evals``, steps 1e-2 down to 1e-4 of the unit cube, a gain counting above
+    ``noise`` relative) from each fit's optimum.  They cross the kinks at which a
+    Levenberg-Marquardt polish stops (its damping passing 1e6), and they decide ``converged``:
+    compass stationary, or not."""
+    if budget.compass_evals <= 0:
+        return
+    jobs = [(p.name, "compass", compass_steps(best[p.name]["u"], best[p.name]["f"], max_evals=budget.compass_evals,
+                                              noise=noise), nm_score(p.use))
+            for p in problems if best[p.name]["u"] is not None]
+    for name, method, c in _stage(sim, evaluate, jobs, on_round, stop):
+        b = best[name]
+        b["n"] += c.evaluations
+        gain = b["f"] - c.f
+        b["how"].append(f"{method}: {'stationary' if c.stationary else 'budget'} at step {c.mesh:.2g}"
+                        + (f" ({gain:.3g} lower)" if gain > 0 else " (no gain)"))
+        b.update(u=c.x, f=c.f, ok=c.stationary)
+
+
 def search(sim: CachedBatch, space: Space, problems: Sequence[Problem], budget: Budget,
            on_round: Callable[[int, int], None] | None = None,
            stop: Callable[[], bool] | None = None, at_bound: float = 1e-3) -> dict[str, Optimum]:
@@ -496,6 +525,7 @@ def search(sim: CachedBatch, space: Space, problems: Sequence[Problem], budget: 
     _polish_all(sim, evaluate, best, {name: best[name]["u"] for name in moved}, "levenberg-marquardt final",
                 budget, uses, lm_ftol, on_round, stop)
     _probe_bounds(sim, evaluate, space, problems, best, budget, uses, lm_ftol, on_round, stop, at_bound)
+    _compass_all(sim, evaluate, problems, best, budget, nm_score, lm_ftol, on_round, stop)
     return {name: Optimum(space.to_theta(b["u"]) if b["u"] is not None else np.full(len(space.names), np.nan),
                           float(b["f"]), int(b["n"]), bool(b["ok"]), b["pol"], b["how"])
             for name, b in best.items()}

@@ -38,6 +38,9 @@ def register_cli(sub) -> None:
     c.add_argument("--max-evals", type=int, default=d.polish_evals, help=f"model evaluations per polish (default {d.polish_evals})")
     c.add_argument("--restart-evals", type=int, default=d.restart_evals,
                    help=f"model evaluations of the active-set restart per fit (default {d.restart_evals})")
+    c.add_argument("--compass-evals", type=int, default=d.compass_evals,
+                   help=f"model evaluations of the last stage's compass polls per fit, which decide 'converged' "
+                        f"(0: none; default {d.compass_evals})")
     c.add_argument("--seed", type=int, default=d.seed, help=f"seed of the starts (default {d.seed})")
     c.add_argument("--workers", type=int, default=1, help="worker processes evaluating each batch (default 1)")
     c.add_argument("--dask", default=None, metavar="ADDRESS",
@@ -174,15 +177,17 @@ def calibrate_main(args) -> int:
                     ("--workers", args.workers)):
         if v < 1:
             raise UsageError(f"{flag} must be at least 1, not {v}")
-    if args.restart_evals < 0:
-        raise UsageError(f"--restart-evals must be at least 0, not {args.restart_evals}")
+    for flag, v in (("--restart-evals", args.restart_evals), ("--compass-evals", args.compass_evals)):
+        if v < 0:
+            raise UsageError(f"{flag} must be at least 0, not {v}")
     if args.max_wall_s is not None and not args.max_wall_s > 0:
         raise UsageError(f"--max-wall-s {args.max_wall_s}: give a positive number of seconds")
     if args.profiles and args.select:
         raise UsageError("--profiles profiles the calibrated model; it does not combine with --select")
     from pbc_bond.io import check_output_path
     check_output_path(args.checkpoint, (".json",), "--checkpoint")
-    budget = cal.Budget(args.starts, min(args.polish, args.starts), args.max_evals, args.restart_evals, seed=args.seed)
+    budget = cal.Budget(args.starts, min(args.polish, args.starts), args.max_evals, args.restart_evals, seed=args.seed,
+                        compass_evals=args.compass_evals)
     say = None if (args.quiet or args.json) else (lambda s: print(s, file=sys.stderr, flush=True))
     executor = _dask_client(args.dask) if args.dask else None
     try:

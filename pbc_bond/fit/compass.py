@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Generator
 
 import numpy as np
 
@@ -46,38 +46,41 @@ class CompassResult:
     slopes: list[tuple[float | None, float | None]] = field(default_factory=list)
 
 
-def compass_search(f: Callable[[np.ndarray], float], x0: np.ndarray, f0: float, step: float = 1e-2,
-                   min_step: float = 1e-4, shrink: float = 0.25, max_evals: int = 60,
-                   noise: float = 0.0) -> CompassResult:
-    """Minimise ``f`` over the unit box from ``x0`` by compass polls, to certify a minimum.
+def compass_steps(u0: np.ndarray, f0: float, step: float = 1e-2, min_step: float = 1e-4, shrink: float = 0.25,
+                  max_evals: int = 60, noise: float = 0.0) -> Generator[list, list, CompassResult]:
+    """Compass polls from ``u0`` in the lockstep protocol (:mod:`pbc_bond.fit.lockstep`).
+
+    Each poll yields the ``2 n`` coordinate neighbours at the current step that lie in the unit
+    box, is sent back their objective values (``inf`` or ``nan`` where one failed), and moves to
+    the best neighbour that improves; otherwise the step shrinks.  Returns a
+    :class:`CompassResult`.
 
     Parameters
     ----------
-    f : callable
-        The objective of a point of ``[0, 1]^n`` (``inf`` or an exception's ``nan`` where it fails).
-    x0, f0 : the start and its objective.
+    u0, f0 : the start (in the unit box) and its objective.
     step, min_step : the first and the smallest poll step (fractions of the box).
     shrink : factor of the step after a poll without improvement.
-    max_evals : the evaluation budget; the search stops there, not stationary.
+    max_evals : the evaluation budget; the search stops at it, not stationary (a poll that
+        would pass it is not started).
     noise : an improvement must exceed ``noise * max(|f|, 1e-300)`` to count (the objective's
         resolution, e.g. the integrator's relative tolerance).
     """
-    x = np.clip(np.asarray(x0, float), 0.0, 1.0)
+    x = np.clip(np.asarray(u0, float), 0.0, 1.0)
     fx = float(f0)
     h, evals = float(step), 0
     while True:
-        polls: list[tuple[float, int, int, np.ndarray]] = []
+        moves = []
         for i in range(len(x)):
             for sign in (-1, 1):
                 y = x.copy()
                 y[i] = min(max(x[i] + sign * h, 0.0), 1.0)
-                if y[i] == x[i]:
-                    continue
-                if evals >= max_evals:
-                    return CompassResult(x, fx, False, h, evals)
-                fy = float(f(y))
-                evals += 1
-                polls.append((fy if math.isfinite(fy) else math.inf, i, sign, y))
+                if y[i] != x[i]:
+                    moves.append((i, sign, y))
+        if evals + len(moves) > max_evals:
+            return CompassResult(x, fx, False, h, evals)
+        vals = list((yield [y for _, _, y in moves])) if moves else []
+        evals += len(moves)
+        polls = [(float(v) if math.isfinite(v) else math.inf, i, sign, y) for v, (i, sign, y) in zip(vals, moves)]
         better = [p for p in polls if p[0] < fx - noise * max(abs(fx), 1e-300)]
         if better:
             fx, _, _, x = min(better, key=lambda p: p[0])
@@ -85,6 +88,17 @@ def compass_search(f: Callable[[np.ndarray], float], x0: np.ndarray, f0: float, 
         if h * shrink < min_step:
             return CompassResult(x, fx, True, h, evals, _slopes(polls, x, fx, h))
         h *= shrink
+
+
+def compass_search(f: Callable[[np.ndarray], float], x0: np.ndarray, f0: float, **kw) -> CompassResult:
+    """:func:`compass_steps` driven serially: ``f(u)`` for each polled point (same keywords)."""
+    steps = compass_steps(x0, f0, **kw)
+    try:
+        points = next(steps)
+        while True:
+            points = steps.send([float(f(u)) for u in points])
+    except StopIteration as done:
+        return done.value
 
 
 def _slopes(polls, x: np.ndarray, fx: float, h: float) -> list[tuple[float | None, float | None]]:

@@ -77,6 +77,7 @@ CLI_CASES = [
     (["fit", "--plot", "/nonexistent/f.png"], ["--plot", "does not exist"]),
     (["calibrate", "--starts", "0"], ["--starts"]),
     (["calibrate", "--max-wall-s", "0"], ["--max-wall-s"]),
+    (["calibrate", "--compass-evals", "-1"], ["--compass-evals"]),
     (["calibrate", "--plot", "/nonexistent/c.png"], ["--plot", "does not exist"]),
     (["simulate", "--actuations", "0"], ["--actuations", "1 to 100"]),
     (["simulate", "--actuations", "-1"], ["--actuations"]),

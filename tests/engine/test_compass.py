@@ -20,7 +20,7 @@ def test_a_kinked_minimum_is_compass_stationary_with_its_one_sided_slopes():
 def test_a_slope_the_budget_cannot_descend_is_not_stationary():
     f = lambda u: float(u[0])
     c = compass_search(f, np.array([0.9]), 0.9, max_evals=10)
-    assert not c.stationary and c.evaluations == 10 and c.x[0] < 0.9
+    assert not c.stationary and c.evaluations == 10 and c.x[0] < 0.9  # five polls of 2
 
 
 def test_on_a_bound_only_the_inside_is_polled():

@@ -69,7 +69,7 @@ def test_measured_rows_and_objective():
 def test_calibrate_json_keys_and_the_same_estimate_on_1_and_2_workers(tmp_path, monkeypatch, capsys):
     """The real model with a tiny budget: the named keys, and workers 1 and 2 agree to 1e-9."""
     monkeypatch.chdir(tmp_path)  # casadi's JIT writes its sources into the working directory
-    flags = ["--starts", "3", "--polish", "1", "--max-evals", "7", "--restart-evals", "0"]
+    flags = ["--starts", "3", "--polish", "1", "--max-evals", "7", "--restart-evals", "0", "--compass-evals", "0"]
     rc = main(["calibrate", "--json", "--workers", "2", "--out", str(tmp_path / "cal.toml"),
                "--checkpoint", str(tmp_path / "ck.json")] + flags)
     out = json.loads(capsys.readouterr().out)
@@ -89,7 +89,7 @@ def test_calibrate_json_keys_and_the_same_estimate_on_1_and_2_workers(tmp_path, 
     assert out["options"]["exhaust"] == "piston"
     assert not out["success"] and "not converged" in out["status"]  # 7 simplex evaluations cannot converge
     assert calibrated.load(tmp_path / "cal.toml")["provenance"]["success"] is False
-    c1 = cal.calibrate(budget=cal.Budget(3, 1, 7, 0), workers=1)
+    c1 = cal.calibrate(budget=cal.Budget(3, 1, 7, 0, compass_evals=0), workers=1)
     assert c1.estimate == pytest.approx(np.array([out["estimate"][n] for n in cal.PARAMS]), rel=1e-9)
 
 
@@ -225,3 +225,23 @@ def test_bound_probes_never_raise_a_fits_objective_and_are_reported():
     methods = with_probes.optimum.methods + [m for f in with_probes.folds for m in f.methods]
     assert any(m.startswith("bound probe") for m in methods)
     assert not any(m.startswith("bound probe") for m in without.optimum.methods)
+
+
+def test_the_compass_stage_never_raises_an_objective_and_decides_converged():
+    from dataclasses import replace
+    with_compass = cal.calibrate(budget=TINY, simulator=Synthetic())
+    without = cal.calibrate(budget=replace(TINY, compass_evals=0), simulator=Synthetic())
+    fits = [(with_compass.optimum, without.optimum)] + list(zip(with_compass.folds, without.folds))
+    gained = 0
+    for a, b in fits:
+        fa = a.objective if isinstance(a, cal.Optimum) else a.fold_objective
+        fb = b.objective if isinstance(b, cal.Optimum) else b.fold_objective
+        assert fa <= fb
+        gained += fa < fb
+    assert gained > 0  # on this multi-modal surface the polls move some fits
+    opt = with_compass.optimum
+    last = opt.methods[-1]
+    assert last.startswith("compass: ") and opt.converged == ("stationary" in last)
+    assert not any(m.startswith("compass") for m in without.optimum.methods)
+    with pytest.raises(ValueError, match="compass_evals"):
+        cal.Budget(compass_evals=-1)
