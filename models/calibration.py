@@ -278,8 +278,9 @@ class Budget:
     ``probe_zone``: a parameter of a fit's optimum this close to a bound (in the unit cube) is
     probed on that bound (:func:`_probe_bounds`; 0 switches the probes off), for at most
     ``probe_rounds`` rounds while a round improves the fit.  ``compass_evals``: the last stage's
-    compass polls per problem (:func:`_compass_all`; 0 switches them off, and ``converged`` is
-    then the last polish's verdict).
+    compass polls per problem and round, for at most ``compass_rounds`` rounds of polls and
+    polishes (:func:`_compass_all`; 0 switches them off, and ``converged`` is then the last
+    polish's verdict).
     """
 
     starts: int = 48
@@ -293,11 +294,14 @@ class Budget:
     probe_zone: float = 0.2
     probe_rounds: int = 3
     compass_evals: int = 200
+    compass_rounds: int = 3
 
     def __post_init__(self) -> None:
         for k in ("starts", "polish", "polish_evals"):
             if not (isinstance(getattr(self, k), int) and getattr(self, k) >= 1):
                 raise ValueError(f"calibration budget: {k} must be a positive integer, not {getattr(self, k)!r}")
+        if not (isinstance(self.compass_rounds, int) and self.compass_rounds >= 1):
+            raise ValueError(f"calibration budget: compass_rounds must be a positive integer, not {self.compass_rounds!r}")
         for k in ("restart_evals", "compass_evals"):
             if not (isinstance(getattr(self, k), int) and getattr(self, k) >= 0):
                 raise ValueError(f"calibration budget: {k} must be a non-negative integer, not {getattr(self, k)!r}")
@@ -446,17 +450,31 @@ def _polish_all(sim, evaluate, best, starts: dict, label: str, budget, uses, lm_
             b.update(u=u, f=fu, ok=reason == "converged")
 
 
-def _compass_all(sim, evaluate, problems, best, budget, nm_score, noise, on_round, stop) -> None:
+def _compass_all(sim, evaluate, problems, best, budget, nm_score, uses, noise, on_round, stop) -> None:
     """The last stage: compass polls (:func:`pbc_bond.fit.compass.compass_steps`, at most
     ``budget.compass_evals``, steps 1e-2 down to 1e-4 of the unit cube, a gain counting above
     ``noise`` relative) from each fit's optimum.  They cross the kinks at which a
-    Levenberg-Marquardt polish stops (its damping passing 1e6), and they decide ``converged``:
-    compass stationary, or not."""
+    Levenberg-Marquardt polish stops (its damping passing 1e6).  Where they moved the point, a
+    Levenberg-Marquardt polish follows (along a valley no coordinate step descends), and where
+    that gains, the polls again: at most ``budget.compass_rounds`` rounds, always ending with
+    the polls, which decide ``converged`` (compass stationary, or not)."""
     if budget.compass_evals <= 0:
         return
-    jobs = [(p.name, "compass", compass_steps(best[p.name]["u"], best[p.name]["f"], max_evals=budget.compass_evals,
-                                              noise=noise), nm_score(p.use))
-            for p in problems if best[p.name]["u"] is not None]
+    todo = [p.name for p in problems if best[p.name]["u"] is not None]
+    for k in range(budget.compass_rounds):
+        moved = _poll(sim, evaluate, todo, best, budget, nm_score, uses, noise, on_round, stop)
+        if not moved or k == budget.compass_rounds - 1:
+            return
+        todo = _polish_gains(sim, evaluate, best, moved, budget, uses, noise, on_round, stop)
+        if not todo:
+            return
+
+
+def _poll(sim, evaluate, names, best, budget, nm_score, uses, noise, on_round, stop) -> list[str]:
+    """One round of compass polls for the fits named; the names of those it lowered."""
+    jobs = [(name, "compass", compass_steps(best[name]["u"], best[name]["f"], max_evals=budget.compass_evals,
+                                            noise=noise), nm_score(uses[name])) for name in names]
+    moved = []
     for name, method, c in _stage(sim, evaluate, jobs, on_round, stop):
         b = best[name]
         b["n"] += c.evaluations
@@ -464,6 +482,26 @@ def _compass_all(sim, evaluate, problems, best, budget, nm_score, noise, on_roun
         b["how"].append(f"{method}: {'stationary' if c.stationary else 'budget'} at step {c.mesh:.2g}"
                         + (f" ({gain:.3g} lower)" if gain > 0 else " (no gain)"))
         b.update(u=c.x, f=c.f, ok=c.stationary)
+        if gain > 0:
+            moved.append(name)
+    return moved
+
+
+def _polish_gains(sim, evaluate, best, names, budget, uses, noise, on_round, stop) -> list[str]:
+    """A Levenberg-Marquardt polish from each named fit's point; it replaces the point only where it
+    lowers the objective by more than ``noise`` relative.  The names of those it lowered."""
+    jobs = [(name, "levenberg-marquardt after compass", *_lm(best[name]["u"], budget.polish_evals, uses[name], noise))
+            for name in names]
+    gained = []
+    for name, method, (u, fu, n, reason) in _stage(sim, evaluate, jobs, on_round, stop):
+        b = best[name]
+        b["n"] += n
+        lower = fu < b["f"] - noise * abs(b["f"])
+        b["how"].append(f"{method}: {reason}" + (f" ({b['f'] - fu:.3g} lower)" if lower else " (no gain)"))
+        if lower:
+            b.update(u=u, f=fu)
+            gained.append(name)
+    return gained
 
 
 def search(sim: CachedBatch, space: Space, problems: Sequence[Problem], budget: Budget,
@@ -525,7 +563,7 @@ def search(sim: CachedBatch, space: Space, problems: Sequence[Problem], budget: 
     _polish_all(sim, evaluate, best, {name: best[name]["u"] for name in moved}, "levenberg-marquardt final",
                 budget, uses, lm_ftol, on_round, stop)
     _probe_bounds(sim, evaluate, space, problems, best, budget, uses, lm_ftol, on_round, stop, at_bound)
-    _compass_all(sim, evaluate, problems, best, budget, nm_score, lm_ftol, on_round, stop)
+    _compass_all(sim, evaluate, problems, best, budget, nm_score, uses, lm_ftol, on_round, stop)
     return {name: Optimum(space.to_theta(b["u"]) if b["u"] is not None else np.full(len(space.names), np.nan),
                           float(b["f"]), int(b["n"]), bool(b["ok"]), b["pol"], b["how"])
             for name, b in best.items()}
