@@ -29,10 +29,11 @@ def one(name: str, version: int, work: str) -> dict:
     values = entry.values()
     t0 = time.perf_counter()
     graph = entry.build(values)
+    known = registry_aliases(entry, values, graph)
     path = export_fmu(graph, os.path.join(work, f"{name}{version}.fmu"), t_end=float(values["t_end"]),
                       tolerance=entry.export.tolerance, name=name, fmi_version=version,
                       output_interval=float(values["t_end"]) / entry.export.intervals,
-                      note=entry.export.importer_note, aliases=registry_aliases(entry, values, graph).aliases)
+                      note=entry.export.importer_note, aliases=known.aliases, structure=known.structure)
     export_s = time.perf_counter() - t0
     hint = re.search(r"output_interval=([0-9.e-]+)", entry.export.importer_note)
     t0 = time.perf_counter()

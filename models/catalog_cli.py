@@ -291,7 +291,7 @@ def export_main(args) -> int:
     if args.ports is not None and not ports:
         raise UsageError("--ports needs at least one exposed port or source element name (e.g. --ports supply)")
     path = export_fmu(graph, args.fmu, t_end=t_end, tolerance=tolerance, name=entry.name, output_interval=interval,
-                      fmi_version=args.fmi, note=note, aliases=known.aliases, ports=ports)
+                      fmi_version=args.fmi, note=note, aliases=known.aliases, ports=ports, structure=known.structure)
     md = fmpy.read_model_description(str(path))
     n_par = sum(v.causality == "parameter" for v in md.modelVariables)
     n_out = sum(v.causality == "output" for v in md.modelVariables)
@@ -306,6 +306,15 @@ def export_main(args) -> int:
     tunable = {v.name for v in md.modelVariables if v.causality == "parameter"}
     print(f"tunable as `pbc-bond params {entry.name}` names them: "
           f"{', '.join(a.name for a in known.aliases if a.name in tunable)}")
+    if known.structure:
+        print(f"built with {', '.join(f'{k}={v}' for k, v in known.structure.items())} (options select the "
+              "equations: recorded in the FMU's description, not FMU variables)")
+    for a in known.aliases:
+        if a.stop:
+            print(f"{a.name}: the default experiment's stop time; the FMU requests termination there when an "
+                  "importer integrates past it")
+        elif not a.targets:
+            print(f"tunable but inert in this structure: {a.name} ({a.doc.rsplit('; ', 1)[-1]})")
     for name, why in known.fixed.items():
         print(f"fixed at its exported value: {name} ({why})")
     if inputs:

@@ -74,6 +74,7 @@ makes the importer's integrator chase round-off in a stiff mode until it fails.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from collections.abc import Mapping, Sequence
@@ -147,7 +148,8 @@ def _identifier(name: str) -> str:
 def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
                outputs: Sequence[str] | None = None, t_end: float = 1.0, tolerance: float = 1e-8,
                name: str | None = None, output_interval: float | None = None, fmi_version: int = 2,
-               note: str = "", aliases: Sequence = (), ports: Sequence[str] = ()) -> Path:
+               note: str = "", aliases: Sequence = (), ports: Sequence[str] = (),
+               structure: Mapping[str, str] | None = None) -> Path:
     """Write an FMI Model-Exchange FMU of a bond graph; returns its path.
 
     Parameters
@@ -179,6 +181,12 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
         Exposed ports of the graph (closed by boundary sources: :func:`pbc_bond.fmi.ports.close_ports`)
         and boundary source elements (:func:`pbc_bond.fmi.content.port_inputs`) whose imposed
         values become FMU inputs, their conjugate variables outputs (a subsystem as a component).
+    structure : mapping, optional
+        ``{option: value}``: the model options the graph was built with (a catalogued model's
+        choice parameters, :func:`pbc_bond.fmi.aliases.structure`).  They are no FMU variables
+        (they select the equations); the FMU records them in its ``description``, in an
+        annotation of tool ``pbc-bond`` (``<Structure><Option name= value=/>``: FMI 2.0
+        ``VendorAnnotations``, FMI 3.0 ``Annotations``) and in its provenance.
 
     Notes
     -----
@@ -224,6 +232,9 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
     inputs, conjugates = port_inputs(model, ports) if ports else ([], [])
     conjugates += list(ports)  # the sources' own outputs (a boundary source's conjugate variables)
     aliases = [a for a in aliases if not set(a.targets) & set(inputs)]  # an input is no parameter
+    # the stop parameter starts at the default experiment's stop time
+    aliases = [dataclasses.replace(a, value=float(t_end)) if a.stop else a for a in aliases]
+    structure = {str(k): str(v) for k, v in (structure or {}).items()}
     chosen = select_outputs(model, outputs)
     if outputs is not None and conjugates:
         have = {c.name for c in chosen}
@@ -236,11 +247,16 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
     content = build_content(model, values, chosen, nominals, ident, aliases, inputs)
     step = float(output_interval) if output_interval is not None else t_end / 1000
     prov = provenance(model.graph.name, {"t_end": t_end, "tolerance": tolerance, "output_interval": step,
-                                         "fmi": f"{fmi_version}.0 model exchange", "inputs": inputs},
+                                         "fmi": f"{fmi_version}.0 model exchange", "inputs": inputs,
+                                         "structure": structure},
                       dict(zip(model.dae.p_names, values)))
-    text = f"pbc-bond model '{prov['model']}'; provenance: {PROVENANCE_FILE}" + (f". {note}" if note else "")
+    text = f"pbc-bond model '{prov['model']}'"
+    if structure:
+        text += " built with " + ", ".join(f"{k}={v}" for k, v in structure.items())
+    text += f"; provenance: {PROVENANCE_FILE}" + (f". {note}" if note else "")
     experiment = Experiment(float(t_end), float(tolerance), step)
     data = build_fmu(content, fmi_version,
-                     lambda token: model_description(content, fmi_version, token, experiment, prov, text), prov)
+                     lambda token: model_description(content, fmi_version, token, experiment, prov, text, structure),
+                     prov)
     write_bytes(target, data, what="export_fmu(path)")
     return target

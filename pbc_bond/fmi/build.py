@@ -56,7 +56,7 @@ def model_header(c: FmuContent, token: str) -> str:
     lines = [f'#define INSTANTIATION_TOKEN "{token}"\n',
              f"#define NP {len(c.parameters)}\n#define NU {len(c.inputs)}\n#define NX {len(c.states)}\n",
              f"#define NY {len(c.outputs)}\n#define NZ {len(c.indicators)}\n#define NE {len(c.directions)}\n",
-             f"#define NCLOCK {len(c.clock_phases)}\n#define NCLOCK_OUT {n_clock_out}\n",
+             f"#define NCLOCK {len(c.clock_phases)}\n#define NCLOCK_OUT {n_clock_out}\n#define STOP_P {c.stop}\n",
              f"#define VR_P {lay.p}\n#define VR_U {lay.u}\n#define VR_X {lay.x}\n#define VR_DX {lay.dx}\n",
              f"#define VR_Y {lay.y}\n#define VR_Z {lay.z}\n#define VR_END {lay.end}\n",
              _array("P_START", "double", (v.start for v in c.parameters)),

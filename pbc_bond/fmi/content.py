@@ -21,7 +21,9 @@ Functions (:mod:`pbc_bond.fmi.build`) runs behind the wrapper ``wrapper.c``.
   stops at each breakpoint and restarts past it instead of stepping across the kink.  The
   relations are evaluated as they are (not frozen between events), so the FMU's equations
   are exactly the engine's.
-* **Time events**: the clock edges the elements declare (:attr:`pbc_bond.element.Element.time_events`).
+* **Time events**: the clock edges the elements declare (:attr:`pbc_bond.element.Element.time_events`),
+  and the stop parameter's time (a catalogued model's ``t_end``), at which the FMU requests
+  termination unless the importer's own stop time comes first.
 * **Inputs** (a subsystem as a component): the values a boundary source imposes (a
   reservoir's pressure and temperature, an effort or flow source's value, or the boundary
   source :func:`pbc_bond.fmi.ports.close_ports` puts on an exposed port) become FMU inputs
@@ -71,6 +73,9 @@ class FmuContent:
     clock_phases: list[int]
     functions: list[cs.Function]
     aliases: dict[str, str] = field(default_factory=dict)
+    #: index in :attr:`parameters` of the stop parameter (the FMU requests termination at its
+    #: value: :class:`pbc_bond.fmi.aliases.Alias` ``stop``), -1 if none
+    stop: int = -1
 
     @property
     def units(self) -> set[str]:
@@ -266,10 +271,15 @@ def build_content(model, values: np.ndarray, outputs: list[SeriesInfo], nominals
         unit, doc, _ = info.get(n, ("1", "", None))
         ins.append(Variable(n, doc or f"input {n}", fmi_unit(unit), float(values[index[n]])))
     params = []
+    stop = -1
     for a in aliases:
         lo, hi = a.bounds
-        params.append(Variable(a.name, a.doc or f"parameter {a.name}", fmi_unit(a.unit),
-                               float(values[index[a.targets[0]]]), _finite(lo), _finite(hi)))
+        start = float(values[index[a.targets[0]]]) if a.targets else float(a.value)
+        if a.stop:
+            if stop >= 0:
+                raise FMUExportError(f"export_fmu: two stop parameters, {params[stop].name} and {a.name}")
+            stop = len(params)
+        params.append(Variable(a.name, a.doc or f"parameter {a.name}", fmi_unit(a.unit), start, _finite(lo), _finite(hi)))
     own = [k for k, n in enumerate(d.p_names) if n not in driven and n not in fed]
     for k in own:
         n, v = d.p_names[k], values[k]
@@ -350,4 +360,4 @@ def build_content(model, values: np.ndarray, outputs: list[SeriesInfo], nominals
     # the same functions of the FMU's parameters (the model's aliases, then the graph's others)
     fns = [_of_fmu_parameters(f, p_of_P, P, fmu_args, seed) for f in fns]
     return FmuContent(ident, params, ins, states, outs, indicators, directions, phases, fns,
-                      {t: a.name for a in aliases for t in a.targets})
+                      {t: a.name for a in aliases for t in a.targets}, stop)

@@ -95,9 +95,24 @@ def _experiment(root: ET.Element, e: Experiment) -> None:
                                               "tolerance": _num(e.tolerance), "stepSize": _num(e.step_size)})
 
 
+#: the tool name of the FMU's annotations
+TOOL = "pbc-bond"
+
+
+def _structure(parent: ET.Element, structure: Mapping[str, str]) -> None:
+    """``<Structure><Option name= value=/>...``: the model options the FMU was built with."""
+    st = ET.SubElement(parent, "Structure")
+    for k, v in structure.items():
+        ET.SubElement(st, "Option", {"name": k, "value": v})
+
+
 def model_description(c: FmuContent, version: int, token: str, experiment: Experiment,
-                      provenance: Mapping, description: str) -> bytes:
-    """The XML text (UTF-8) of the model description for FMI ``version`` (2 or 3)."""
+                      provenance: Mapping, description: str, structure: Mapping[str, str] | None = None) -> bytes:
+    """The XML text (UTF-8) of the model description for FMI ``version`` (2 or 3).
+
+    ``structure`` (``{option: value}``): recorded as an annotation of tool :data:`TOOL`
+    (FMI 2.0 ``VendorAnnotations/Tool``, FMI 3.0 ``Annotations/Annotation``).
+    """
     lay = Layout.of(c)
     rows = _rows(c, lay)
     tool = f"pbc-bond {provenance['pbc_bond']} (casadi {provenance['casadi']} code generation)"
@@ -112,6 +127,8 @@ def model_description(c: FmuContent, version: int, token: str, experiment: Exper
                                               "providesDirectionalDerivative": "true"})
         _units(root, c.units)
         _experiment(root, experiment)
+        if structure:
+            _structure(ET.SubElement(ET.SubElement(root, "VendorAnnotations"), "Tool", {"name": TOOL}), structure)
         mv = ET.SubElement(root, "ModelVariables")
         index = {}
         for k, (vr, v, causality, variability, initial, with_start, der) in enumerate(rows, start=1):
@@ -166,5 +183,7 @@ def model_description(c: FmuContent, version: int, token: str, experiment: Exper
             ET.SubElement(ms, "InitialUnknown", {"valueReference": str(vr)})
         for i in range(len(c.indicators)):
             ET.SubElement(ms, "EventIndicator", {"valueReference": str(lay.z + i)})
+        if structure:
+            _structure(ET.SubElement(ET.SubElement(root, "Annotations"), "Annotation", {"type": TOOL}), structure)
     ET.indent(root, space="  ")
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)

@@ -14,6 +14,10 @@
  *   pbc_jvp(x, p, t, u, seed) -> J seed                (J = d(dx/dt, y)/d(x, u), exact: forward mode)
  *   pbc_clock(p)              -> period, phases        (time events: t = phase + k period)
  *
+ * STOP_P (model_data.h) is the index of the stop parameter (-1: none): a time event at its value,
+ * where the FMU requests termination (terminateSimulation), unless the importer's own stop time
+ * (fmi2SetupExperiment / fmi3EnterInitializationMode) is not later.
+ *
  * Value references: 0 time, then parameters, inputs, states, derivatives, outputs, indicators
  * (VR_P, VR_U, VR_X, VR_DX, VR_Y, VR_Z in model_data.h).
  *
@@ -66,6 +70,8 @@ typedef struct {
     double seed[NX + NU + 1];
     double jv[NX + NY + 1];
     int x_set[NX + 1];     /* a state set by the importer before initialization keeps its value */
+    int stop_defined;      /* the importer's stop time, if it gave one */
+    double stop_time;
     int dirty;
     int resets;            /* resets applied in this event mode (a bound against Zeno loops) */
     /* casadi work memory, large enough for every function */
@@ -155,14 +161,32 @@ static int update(Instance *c) {
 
 static void changed(Instance *c) { c->dirty = 1; }
 
-/* The next clock edge strictly after t (INFINITY if the model has no clock). */
+/* The stop parameter's time if the FMU is to request termination there (the importer's stop
+ * time is later or not given), else INFINITY. */
+static double own_stop(Instance *c) {
+    double te;
+    if (STOP_P < 0) return INFINITY;
+    te = c->p[STOP_P];
+    if (c->stop_defined && !(te < c->stop_time * (1.0 - 1e-9))) return INFINITY;
+    return te;
+}
+
+/* Whether the time has reached the stop parameter's (within FMPy's isclose, 1e-9 relative). */
+static int stop_reached(Instance *c) {
+    double te = own_stop(c);
+    return isfinite(te) && c->time >= te - 1e-9 * fabs(te);
+}
+
+/* The next clock edge or stop time strictly after t (INFINITY if none). */
 static double next_time_event(Instance *c) {
     double out[NCLOCK_OUT + 1], best = INFINITY, eps = 1e-12 * (fabs(c->time) > 1.0 ? fabs(c->time) : 1.0);
+    double te = own_stop(c);
     int k, j, at = 0;
-    if (NCLOCK == 0) return INFINITY;
+    if (isfinite(te) && !stop_reached(c)) best = te;
+    if (NCLOCK == 0) return best;
     c->arg[0] = c->p;
     c->res[0] = out;
-    if (pbc_clock(c->arg, c->res, c->iw, c->w, 0)) return INFINITY;
+    if (pbc_clock(c->arg, c->res, c->iw, c->w, 0)) return best;
     for (k = 0; k < NCLOCK; k++) {
         double period = out[at];
         for (j = 0; j < CLOCK_PHASES[k]; j++) {
@@ -321,9 +345,17 @@ static Status exit_initialization(Instance *c) {
     return OK;
 }
 
-/* One pass of the event iteration: needs another pass if a reset fired. */
-static Status event_update(Instance *c, int *again, int *values_changed, int *time_defined, double *next) {
+/* One pass of the event iteration: needs another pass if a reset fired; terminate at the stop time. */
+static Status event_update(Instance *c, int *again, int *values_changed, int *time_defined, double *next,
+                           int *terminate) {
     int fired = 0;
+    *terminate = stop_reached(c);
+    if (*terminate) {
+        logf_(c, OK, "t = %.17g: the stop parameter's time: termination requested", c->time);
+        *again = *values_changed = *time_defined = 0;
+        *next = 0.0;
+        return OK;
+    }
     if (state_events(c, &fired)) return ERROR;
     *again = fired;
     *values_changed = fired;
@@ -359,8 +391,10 @@ void fmi2FreeInstance(fmi2Component instance) { free_instance(INST); }
 
 fmi2Status fmi2SetupExperiment(fmi2Component instance, fmi2Boolean tol_defined, fmi2Real tol, fmi2Real start,
                                fmi2Boolean stop_defined, fmi2Real stop) {
-    (void)tol_defined; (void)tol; (void)stop_defined; (void)stop;
+    (void)tol_defined; (void)tol;
     INST->time = start;
+    INST->stop_defined = stop_defined ? 1 : 0;
+    INST->stop_time = stop;
     changed(INST);
     return fmi2OK;
 }
@@ -430,11 +464,11 @@ fmi2Status fmi2EnterEventMode(fmi2Component instance) {
 }
 
 fmi2Status fmi2NewDiscreteStates(fmi2Component instance, fmi2EventInfo *info) {
-    int again, values, defined;
+    int again, values, defined, terminate;
     double next;
-    if (event_update(INST, &again, &values, &defined, &next) != OK) return fmi2Error;
+    if (event_update(INST, &again, &values, &defined, &next, &terminate) != OK) return fmi2Error;
     info->newDiscreteStatesNeeded = again;
-    info->terminateSimulation = fmi2False;
+    info->terminateSimulation = terminate ? fmi2True : fmi2False;
     info->nominalsOfContinuousStatesChanged = fmi2False;
     info->valuesOfContinuousStatesChanged = values;
     info->nextEventTimeDefined = defined;
@@ -553,8 +587,10 @@ void fmi3FreeInstance(fmi3Instance instance) { free_instance(INST); }
 
 fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tol_defined, fmi3Float64 tol,
                                        fmi3Float64 start, fmi3Boolean stop_defined, fmi3Float64 stop) {
-    (void)tol_defined; (void)tol; (void)stop_defined; (void)stop;
+    (void)tol_defined; (void)tol;
     INST->time = start;
+    INST->stop_defined = stop_defined ? 1 : 0;
+    INST->stop_time = stop;
     INST->mode = INITIALIZATION;
     changed(INST);
     return fmi3OK;
@@ -715,11 +751,11 @@ fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) { (void)instance; r
 fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *again, fmi3Boolean *terminate,
                                     fmi3Boolean *nominals_changed, fmi3Boolean *values_changed,
                                     fmi3Boolean *time_defined, fmi3Float64 *next) {
-    int a, v, d;
+    int a, v, d, stop;
     double t;
-    if (event_update(INST, &a, &v, &d, &t) != OK) return fmi3Error;
+    if (event_update(INST, &a, &v, &d, &t, &stop) != OK) return fmi3Error;
     *again = a;
-    *terminate = fmi3False;
+    *terminate = stop ? fmi3True : fmi3False;
     *nominals_changed = fmi3False;
     *values_changed = v;
     *time_defined = d;

@@ -68,27 +68,120 @@ def test_fmu_runs_with_fmpy_defaults_and_ends_where_run_csv_ends(tmp_path, capsy
     assert shared >= 50 and bad == [], bad[:5]
 
 
-@pytest.mark.parametrize("model", ["pbc_lossless", "boost", "pbc_prototype"])
-def test_tunable_parameters_carry_the_names_and_units_of_params(tmp_path, capsys, model):
-    """Every numeric parameter of `pbc-bond params MODEL --json` but the simulated time (the
-    default experiment's stop time) and those the structure does not use (the prototype's
-    exhaust piston, of its option exhaust=piston) is a tunable FMU parameter with the same unit."""
+#: the parameters of `params MODEL --json` that the default structure's equations do not contain
+#: (the exhaust piston's, of option exhaust=piston; the Cuk coupling capacitor): tunable, inert
+INERT = {"pbc_prototype": {"m_piston", "b_piston"}, "buck_boost": {"C1"}}
+
+
+def _annotated_structure(fmu) -> dict[str, str]:
+    """The options the FMU records in its annotation of tool pbc-bond (FMI 2.0 VendorAnnotations,
+    FMI 3.0 Annotations)."""
+    import xml.etree.ElementTree as ET
+    import zipfile
+    md = ET.fromstring(zipfile.ZipFile(fmu).read("modelDescription.xml"))
+    found = md.findall("VendorAnnotations/Tool[@name='pbc-bond']/Structure/Option")
+    found += md.findall("Annotations/Annotation[@type='pbc-bond']/Structure/Option")
+    return {o.get("name"): o.get("value") for o in found}
+
+
+@pytest.mark.parametrize("model,version", [(m, v) for m in ("boost", "buck_boost", "pbc_lossless", "pbc_prototype")
+                                           for v in (2, 3)])
+def test_tunable_parameters_are_every_numeric_parameter_of_params(tmp_path, capsys, model, version):
+    """Every numeric parameter of `pbc-bond params MODEL --json` is a tunable FMU parameter with
+    the same unit and start value: t_end too (the stop parameter: the default experiment's stop
+    time), and those the default structure's equations do not contain (:data:`INERT`: their
+    description says which option uses them and that setting them changes nothing).
+
+    The options (rows with ``choices``: ``set``, ``geometry``, ``exhaust``, ``check_valve``...)
+    select the equations the FMU is built from, so they are *not* FMU variables; each is checked
+    to be recorded, with its value, in the FMU's description and its pbc-bond annotation."""
     fmu = tmp_path / f"{model}.fmu"
     assert main(["params", model, "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)["parameters"]
-    assert main(["export", model, "--fmu", str(fmu)]) == 0
+    assert main(["export", model, "--fmu", str(fmu), "--fmi", str(version)]) == 0
     printed = capsys.readouterr().out
-    unused = {"m_piston", "b_piston"} if model == "pbc_prototype" else set()
-    for name in unused | {"t_end"}:
-        assert f"fixed at its exported value: {name} (" in printed
+    assert "fixed at its exported value" not in printed
+    assert validate_fmu(str(fmu)) == []
     md = fmpy.read_model_description(str(fmu))
-    tunable = {v.name: v for v in md.modelVariables if v.causality == "parameter" and v.variability == "tunable"}
-    numeric = [r for r in rows if "unit" in r and r["name"] != "t_end" and r["name"] not in unused]
-    assert len(numeric) >= 6
+    variables = {v.name: v for v in md.modelVariables}
+    tunable = {n: v for n, v in variables.items() if v.causality == "parameter" and v.variability == "tunable"}
+    numeric = [r for r in rows if "choices" not in r]
+    options = [r for r in rows if "choices" in r]
+    assert len(numeric) >= 6 and "t_end" in {r["name"] for r in numeric}
     for r in numeric:
         assert r["name"] in tunable, r["name"]
-        assert (tunable[r["name"]].unit or "1") == r["unit"], (r["name"], tunable[r["name"]].unit, r["unit"])
+        v = tunable[r["name"]]
+        assert (v.unit or "1") == r["unit"], (r["name"], v.unit, r["unit"])
+        assert float(v.start) == pytest.approx(r["value"], rel=1e-15), r["name"]
+    inert = {n for n, v in tunable.items() if "setting it changes nothing" in (v.description or "")}
+    assert inert == INERT.get(model, set())
+    for n in inert:
+        assert f"tunable but inert in this structure: {n} (" in printed
+    if model == "pbc_prototype":
+        assert "used only with exhaust=piston (this FMU: exhaust=fixed)" in tunable["b_piston"].description
+    # the options: recorded, not variables
+    assert bool(options) == (model != "buck_boost"), model  # (buck_boost has no options)
+    recorded = _annotated_structure(fmu)
+    assert recorded == {r["name"]: r["value"] for r in options}
+    for r in options:
+        assert r["name"] not in variables
+        assert f"{r['name']}={r['value']}" in md.description
     assert float(md.defaultExperiment.stopTime) == next(r["value"] for r in rows if r["name"] == "t_end")
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_t_end_set_in_fmpy_is_where_the_fmu_stops(tmp_path, capsys, version):
+    """``start_values={'t_end': T}`` with a longer ``stop_time``: the FMU requests termination at T
+    (a time event) and FMPy's result ends there, where `run --param t_end=T --csv` ends."""
+    fmu, table = tmp_path / "lossless.fmu", tmp_path / "short.csv"
+    assert main(["export", "pbc_lossless", "--fmu", str(fmu), "--fmi", str(version)]) == 0
+    stop = float(fmpy.read_model_description(str(fmu)).defaultExperiment.stopTime)
+    t_end = 0.1234
+    res = fmpy.simulate_fmu(str(fmu), start_values={"t_end": t_end}, stop_time=stop)
+    assert res["time"][-1] == pytest.approx(t_end, rel=1e-9) and stop > 2 * t_end - 0.01
+    assert main(["run", "pbc_lossless", "--param", f"t_end={t_end}", "--csv", str(table), "--all-series"]) == 0
+    shared, bad = _disagreements(res, table)
+    assert shared >= 50 and bad == [], bad[:5]
+    # and with the default t_end, the default experiment runs to its stop time
+    assert fmpy.simulate_fmu(str(fmu), output=["cv.orifice.m_passed"])["time"][-1] == pytest.approx(stop)
+
+
+def test_inert_parameters_change_nothing(tmp_path, capsys):
+    """The default prototype (exhaust=fixed) carries the piston's parameters; setting them in FMPy
+    leaves every output as it was, bit for bit."""
+    fmu = tmp_path / "proto.fmu"
+    assert main(["export", "pbc_prototype", "--fmu", str(fmu)]) == 0
+    base = fmpy.simulate_fmu(str(fmu))
+    tuned = fmpy.simulate_fmu(str(fmu), start_values={"m_piston": 1.0, "b_piston": 5.0})
+    for n in base.dtype.names:
+        assert np.array_equal(base[n], tuned[n]), n
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_piston_parameters_tuned_in_fmpy_move_it_as_run_does(tmp_path, capsys, version):
+    """`export pbc_prototype --param exhaust=piston`: the piston's mass and friction are working
+    tunables (no longer inert); set in FMPy (its defaults otherwise) each ends where `run
+    --param exhaust=piston --param NAME=VALUE --csv` ends, and moved the result."""
+    fmu = tmp_path / "piston.fmu"
+    assert main(["export", "pbc_prototype", "--param", "exhaust=piston", "--fmu", str(fmu), "--fmi", str(version)]) == 0
+    printed = capsys.readouterr().out
+    assert "inert" not in printed and "exhaust=piston" in printed
+    md = fmpy.read_model_description(str(fmu))
+    desc = {v.name: v.description for v in md.modelVariables}
+    assert "changes nothing" not in desc["m_piston"] + desc["b_piston"]
+    assert _annotated_structure(fmu)["exhaust"] == "piston"
+    base = fmpy.simulate_fmu(str(fmu), output=["tank.p"])
+    for name, value in (("b_piston", 5.0), ("m_piston", 0.5)):
+        table = tmp_path / f"{name}.csv"
+        res = fmpy.simulate_fmu(str(fmu), start_values={name: value})
+        assert main(["run", "pbc_prototype", "--param", "exhaust=piston", "--param", f"{name}={value}",
+                     "--csv", str(table), "--all-series"]) == 0
+        shared, bad = _disagreements(res, table)
+        assert shared >= 150 and bad == [], (name, bad[:5])
+        names, _, data = _csv(table)
+        rise = data[:, names.index("tank.p")]
+        moved = abs(res["tank.p"][-1] - base["tank.p"][-1]) / np.ptp(rise)
+        assert moved > 0.01, (name, moved)  # the tuned value mattered (> 10x the agreement)
 
 
 @pytest.mark.parametrize("version", [2, 3])
