@@ -10,7 +10,8 @@ importing tool integrates the model.
 
 What the FMU carries is described in :mod:`pbc_bond.fmi.content` (variables, events) and
 :mod:`pbc_bond.fmi.description` (the model description, the default experiment); how it is
-built in :mod:`pbc_bond.fmi.build`.
+built in :mod:`pbc_bond.fmi.build`; a catalogued model's parameters and options in
+:mod:`pbc_bond.fmi.aliases`; input tables for FMPy in :mod:`pbc_bond.fmi.signals`.
 
 Events
 ------
@@ -50,15 +51,12 @@ run does not know the importer's drive.
 
 Measured (``tests/models/test_fmu_cell.py``): the prototype's inlet orifice, cell and dynamic
 check valve cut out of ``pbc_prototype``, exported with ports ``exhaust`` (tubing 2's side),
-``tank`` and ``tank_wall`` (the disk's back face) and driven in FMPy by the full run's pressures
-and temperatures there (40001 samples over 0.4 s, linearly interpolated, set at every
-derivative evaluation, 0.1 ms output intervals) passes the full model's check-valve mass
-within 1.3e-6 (FMI 2.0 and 3.0; 1.5e-5 from 4001 samples, 1.4e-3 from 401).  FMPy's own
-``simulate_fmu(F, input=...)`` sets Model-Exchange inputs only once per integrator step;
-holding the tank pressure over each step, it does not get past the valve's opening (CVode's
-mxstep at t = 37.7 ms), and with the quasi-static valve it ends 2.1e-3 off.  FMPy allows CVode
-500 steps per output interval: at its default 1 ms the valve's opening, driven from outside,
-may need more.
+``tank`` and ``tank_wall`` (the disk's back face) and driven by plain ``fmpy.simulate_fmu(F,
+input=...)`` with the full run's pressures and temperatures there passes the full model's
+check-valve mass within 1.9e-6 (FMI 2.0 and 3.0).  FMPy's Model-Exchange driver sets inputs in
+CVode's root function, not its right-hand side, so the drive is given held at its means over
+100 us intervals (:func:`pbc_bond.fmi.signals.held_input`): a linearly interpolated table makes
+the right-hand side jump within a step and CVode stops (mxstep) before the valve opens.
 
 Defaults an importer reads
 --------------------------

@@ -2,20 +2,20 @@
 valve cut out of the full model (:func:`pbc_bond.fmi.ports.subsystem`), its ports exposed
 (``exhaust``: the inlet orifice's upstream end, where tubing 2 was; ``tank``: the check valve's
 downstream end; ``tank_wall``: the valve disk's back face, which pushes on the tank's gas),
-exported with those ports as inputs, and driven in FMPy by the full model's efforts there
-reproduces the full model's reclaimed mass (the mass the check valve passed).
+exported with those ports as inputs, and driven by plain ``fmpy.simulate_fmu(F, input=...)``
+(FMPy's defaults otherwise) with the full model's efforts there reproduces the full model's
+reclaimed mass (the mass the check valve passed).
 
-The boundary is the full run's output at 40001 instants (10 us), linearly interpolated.
-FMPy's Model-Exchange driver sets inputs only when it evaluates the event indicators, once per
-integrator step, so it holds them over each step (up to 8 ms); a tool that connects the FMU's
-inputs to its own equations evaluates them at every right-hand side.  The test drives FMPy's
-``simulate_fmu`` so: its FMU instance sets the inputs at each derivative evaluation, and the
-output interval is 0.1 ms (FMPy allows CVode 500 steps per interval; at its default 1 ms the
-valve's opening exhausted them for some of the exports tried: tolerance 1e-9, or the inputs'
-start values at atmosphere, stopped at t = 37.7-37.8 ms).  (Driven by ``simulate_fmu(F,
-input=...)`` alone, which holds the tank pressure over each step, CVode does not get past the
-valve's opening, t = 37.7 ms, at 1 ms or 0.1 ms intervals; with the quasi-static valve that run
-ends 2.1e-3 off the full model's mass.)
+The boundary is the full run's output at 40001 instants (10 us), given to FMPy held at its mean
+over each of 4000 intervals of 100 us (:func:`pbc_bond.fmi.signals.held_input`: a step at each
+interval boundary, which FMPy treats as an input event).  FMPy's Model-Exchange driver sets the
+inputs only in CVode's root function (and at communication points), not in the right-hand side:
+a linearly interpolated table makes the right-hand side jump between the evaluations of a step,
+and CVode stops with mxstep (at t = 0.14 ms from the same 40001, 4001 or 401 samples; with a
+repeated time point at every sample, an input event there but linear in between, at the valve's
+opening, t = 37.6 ms, also with a 10 us output interval).  Held over 100 us the mass is 1.9e-6
+off, over 200 us 1.9e-5, over 50 us 3.3e-5 (each step restarts CVode); holding each sample's
+value instead of the mean gives 2.7e-4; holds of 400 us or 1 ms stop at the valve's opening.
 """
 from __future__ import annotations
 
@@ -32,15 +32,15 @@ from pbc_bond.domains import ELECTRICAL  # noqa: E402
 from pbc_bond.errors import FMUExportError  # noqa: E402
 from pbc_bond.fmi import export_fmu  # noqa: E402
 from pbc_bond.fmi.ports import close_ports, subsystem  # noqa: E402
+from pbc_bond.fmi.signals import held_input  # noqa: E402
 from pbc_bond.models import pbc_prototype as pp  # noqa: E402
 
 OPTIONS = pp.PrototypeOptions()  # (the dynamic check valve)
 T_END = 0.4
 SAMPLES = 40001
 PORTS = {"exhaust": "inlet.a", "tank": "cv.outlet", "tank_wall": "cv.face_out"}
-#: FMPy's output interval: it allows CVode 500 steps per interval, and the valve's opening, driven
-#: from outside, can take more than 500 within FMPy's default 1 ms
-INTERVAL = 1e-4
+#: hold intervals of the drive (100 us; :func:`pbc_bond.fmi.signals.held_input`)
+HOLDS = 4000
 
 
 def _cell() -> BondGraph:
@@ -51,40 +51,6 @@ def _boundary(full) -> dict[str, np.ndarray]:
     """The full run's efforts at the cut: tubing 2's gas at the inlet orifice, the tank's at the valve and disk."""
     return {"exhaust.pressure": full["tubing2.p"], "exhaust.temperature": full["tubing2.T"],
             "tank.pressure": full["tank.p"], "tank.temperature": full["tank.T"], "tank_wall.pressure": full["tank.p"]}
-
-
-def _driven(path, signal: np.ndarray, outputs: list[str]):
-    """``fmpy.simulate_fmu`` with the inputs of ``signal`` set at every derivative evaluation,
-    at output intervals of :data:`INTERVAL`."""
-    md = fmpy.read_model_description(str(path))
-    unzipped = fmpy.extract(str(path))
-    fmu = fmpy.instantiate_fmu(unzipped, md, fmi_type="ModelExchange")
-    fmi2 = md.fmiVersion.startswith("2")
-    names = [n for n in signal.dtype.names if n != "time"]
-    refs = [next(v.valueReference for v in md.modelVariables if v.name == n) for n in names]
-    now = {"t": 0.0}
-    set_time = fmu.setTime
-    derivatives = fmu.getDerivatives if fmi2 else fmu.getContinuousStateDerivatives
-    set_values = fmu.setReal if fmi2 else fmu.setFloat64
-
-    def at_time(t):
-        now["t"] = t
-        set_time(t)
-
-    def driven_derivatives(dx, nx):
-        set_values(refs, [float(np.interp(now["t"], signal["time"], signal[n])) for n in names])
-        return derivatives(dx, nx)
-
-    fmu.setTime = at_time
-    if fmi2:
-        fmu.getDerivatives = driven_derivatives
-    else:
-        fmu.getContinuousStateDerivatives = driven_derivatives
-    try:
-        return fmpy.simulate_fmu(unzipped, model_description=md, fmu_instance=fmu, input=signal, output=outputs,
-                                 output_interval=INTERVAL)
-    finally:
-        fmu.freeInstance()
 
 
 @pytest.fixture(scope="module")
@@ -104,12 +70,8 @@ def test_the_cells_ports_take_the_effort_of_the_outside():
 
 
 def _signal(full) -> np.ndarray:
-    boundary = _boundary(full)
-    signal = np.zeros(full.t.size, dtype=[("time", float)] + [(k, float) for k in boundary])
-    signal["time"] = full.t
-    for k, v in boundary.items():
-        signal[k] = v
-    return signal
+    """The boundary as FMPy's input table, held at its means over :data:`HOLDS` intervals."""
+    return held_input(full.t, _boundary(full), HOLDS)
 
 
 @pytest.mark.parametrize("version", [2, 3])
@@ -124,7 +86,8 @@ def test_the_cell_driven_by_the_full_models_boundary_reclaims_its_mass(tmp_path,
                       "tank.temperature": "K", "tank_wall.pressure": "Pa"}
     outputs = {v.name: v.unit for v in md.modelVariables if v.causality == "output"}
     assert outputs["tank.mass_flow"] == "kg/s" and outputs["exhaust.enthalpy_flow"] == "W"
-    res = _driven(path, _signal(full), ["cv.orifice.m_passed", "cv.orifice.mdot", "tank.mass_flow"])
+    res = fmpy.simulate_fmu(str(path), input=_signal(full),
+                            output=["cv.orifice.m_passed", "cv.orifice.mdot", "tank.mass_flow"])
     reclaimed, ours = float(full["cv.orifice.m_passed"][-1]), float(res["cv.orifice.m_passed"][-1])
     assert reclaimed > 1e-6  # (an event that reclaims: 10 mg)
     assert ours == pytest.approx(reclaimed, rel=1e-3)
@@ -136,7 +99,7 @@ def test_the_cell_driven_by_the_full_models_boundary_reclaims_its_mass(tmp_path,
 def test_export_cli_makes_the_cell_of_a_model_file_a_component(tmp_path, capsys, full):
     """`pbc-bond export cell.py:build --fmu F --ports exhaust,tank,tank_wall`: the model file
     returns the open cell; its FMU (the export's defaults: inputs starting at atmosphere, the
-    user-model tolerance 1e-9) driven so reclaims the full model's mass."""
+    user-model tolerance 1e-9) driven so by plain ``simulate_fmu`` reclaims the full model's mass."""
     from pbc_bond.cli import main
     model = tmp_path / "cell.py"
     model.write_text(
@@ -152,7 +115,7 @@ def test_export_cli_makes_the_cell_of_a_model_file_a_component(tmp_path, capsys,
     printed = capsys.readouterr().out
     assert ("inputs (the ports' imposed values): exhaust.pressure [Pa], exhaust.temperature [K], tank.pressure [Pa], "
             "tank.temperature [K], tank_wall.pressure [Pa]") in printed
-    res = _driven(fmu, _signal(full), ["cv.orifice.m_passed"])
+    res = fmpy.simulate_fmu(str(fmu), input=_signal(full), output=["cv.orifice.m_passed"])
     assert res["cv.orifice.m_passed"][-1] == pytest.approx(full["cv.orifice.m_passed"][-1], rel=1e-3)
 
 

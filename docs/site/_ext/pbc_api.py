@@ -29,7 +29,7 @@ MODULES: tuple[tuple[str, tuple[str, ...]], ...] = (
                 "pbc_bond.result", "pbc_bond.series", "pbc_bond.errors", "pbc_bond.smooth", "pbc_bond.units",
                 "pbc_bond.params", "pbc_bond.io", "pbc_bond.grids", "pbc_bond.native_log", "pbc_bond.cache")),
     ("Studies, fits and exports", ("pbc_bond.fit", "pbc_bond.sweep", "pbc_bond.executors", "pbc_bond.studies",
-                                   "pbc_bond.fmu", "pbc_bond.spice", "pbc_bond.analogue", "pbc_bond.draw",
+                                   "pbc_bond.fmu", "pbc_bond.fmi.signals", "pbc_bond.spice", "pbc_bond.analogue", "pbc_bond.draw",
                                    "pbc_bond.plotting")),
     ("Models and the catalogue", ("pbc_bond.registry", "pbc_bond.user_models", "pbc_bond.models",
                                   "pbc_bond.models.catalog", "pbc_bond.models.model_fit",
