@@ -319,7 +319,8 @@ def export_main(args) -> int:
         print(f"fixed at its exported value: {name} ({why})")
     if inputs:
         print(f"run it: fmpy.simulate_fmu({str(path)!r}, input=SIGNALS)  (SIGNALS: a structured array of time and "
-              "the inputs)")
+              "the inputs; for FMPy's Model-Exchange driver held piecewise constant: "
+              "pbc_bond.fmi.signals.held_input(t, {input: samples}, intervals))")
     elif not note:
         print(f"run it: fmpy.simulate_fmu({str(path)!r})  (the default experiment is what it needs)")
     return 0
