@@ -174,7 +174,10 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
         A sentence for the FMU's description (what an importer needs to run it).
     aliases : sequence of Alias
         Model parameters that replace the graph parameters they set
-        (:func:`pbc_bond.fmi.aliases.registry_aliases`: ``V_in`` for ``V_in.e``).
+        (:func:`pbc_bond.fmi.aliases.registry_aliases`: ``V_in`` for ``V_in.e``); one without
+        targets is an inert parameter (starting at its ``value``) or, with ``stop``, the stop
+        parameter: starting at ``t_end``, a time event where the FMU requests termination
+        unless the importer's stop time is not later.
     ports : sequence of str
         Exposed ports of the graph (closed by boundary sources: :func:`pbc_bond.fmi.ports.close_ports`)
         and boundary source elements (:func:`pbc_bond.fmi.content.port_inputs`) whose imposed

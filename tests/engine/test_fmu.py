@@ -310,3 +310,36 @@ def test_pwm_edges_are_time_events_and_the_clock_is_tunable(tmp_path, version):
         r = simulate(m, 5e-3, n_out=11, params={"duty": duty}, rtol=1e-9, atol=1e-9)
         assert tuned["C1.v"][-1] == pytest.approx(r["C1.v"][-1], rel=1e-4), duty
     assert r["C1.v"][-1] > 1.2 * simulate(m, 5e-3, n_out=11, rtol=1e-9, atol=1e-9)["C1.v"][-1]  # duty mattered
+
+
+@VERSIONS
+def test_a_stop_parameter_makes_the_fmu_request_termination_at_its_time(tmp_path, version):
+    """An :class:`~pbc_bond.fmi.aliases.Alias` with ``stop``: a tunable parameter starting at
+    ``t_end`` (the default experiment's stop time); set shorter in FMPy, with the importer's stop
+    time beyond it, the FMU requests termination there and the result ends where simulate ends."""
+    from pbc_bond.fmi.aliases import Alias
+    stop = Alias("t_end", "s", "simulated time", (0.0, np.inf), (), stop=True)
+    out = export_fmu(_rc(), tmp_path / "rc.fmu", t_end=5e-3, tolerance=1e-10, fmi_version=version, aliases=[stop])
+    assert validate_fmu(str(out)) == []
+    md = fmpy.read_model_description(str(out))
+    t_end = next(v for v in md.modelVariables if v.name == "t_end")
+    assert (t_end.causality, t_end.variability, t_end.unit, float(t_end.start)) == ("parameter", "tunable", "s", 5e-3)
+    assert fmpy.simulate_fmu(str(out), output=["C1.v"])["time"][-1] == pytest.approx(5e-3)
+    res = fmpy.simulate_fmu(str(out), start_values={"t_end": 2.1e-3}, stop_time=5e-3, output=["C1.v"])
+    assert res["time"][-1] == pytest.approx(2.1e-3, rel=1e-9)
+    r = simulate(Model(_rc()), 2.1e-3, n_out=11, rtol=1e-10, atol=1e-10)
+    assert res["C1.v"][-1] == pytest.approx(r["C1.v"][-1], rel=1e-6)
+    with pytest.raises(FMUExportError, match="two stop parameters"):
+        export_fmu(_rc(), tmp_path / "two.fmu", aliases=[stop, Alias("t_stop", "s", "", (0.0, np.inf), (), stop=True)])
+
+
+def test_held_input_holds_each_interval_mean():
+    from pbc_bond.fmi.signals import held_input
+    t = np.linspace(0.0, 1.0, 11)
+    table = held_input(t, {"u": 3.0 * t, "w": np.ones_like(t)}, 4)
+    assert table.dtype.names == ("time", "u", "w") and table.size == 8
+    assert table["time"].tolist() == [0.0, 0.25, 0.25, 0.5, 0.5, 0.75, 0.75, 1.0]
+    assert table["u"][0::2] == pytest.approx(3.0 * np.array([0.125, 0.375, 0.625, 0.875]), rel=1e-14)
+    assert np.array_equal(table["u"][0::2], table["u"][1::2]) and np.all(table["w"] == 1.0)
+    with pytest.raises(ValueError, match="increasing"):
+        held_input(t[::-1], {"u": t}, 4)
