@@ -18,6 +18,8 @@ Every numeric parameter of ``params`` is an FMU parameter:
   ``C1`` of ``buck_boost``) is an *inert* parameter: tunable, changing nothing, its description
   saying which option value would use it (:func:`used_with`).  Inert means checked: the
   model compiled with the value moved has the same equations (:func:`_same_equations`).
+* A parameter whose default follows another one (the prototype's ``p_tank0``, by default
+  ``p_supply``) follows it in the FMU too, unless the importer sets it (:func:`follower`).
 * A parameter whose graph parameters are derived from it (a geometry), or that is built into a
   law, cannot be tuned without rebuilding the model: it is reported, fixed at the export.
 
@@ -51,6 +53,9 @@ class Alias:
     targets: tuple[str, ...]
     value: float | None = None
     stop: bool = False
+    #: the FMU parameter whose value this one takes unless the importer sets it (a default that
+    #: follows another parameter: the prototype's ``p_tank0`` follows ``p_supply``)
+    follows: str | None = None
 
 
 @dataclass
@@ -89,6 +94,22 @@ def used_with(entry, values: dict, name: str) -> list[str]:
     return found
 
 
+def follower(entry, values: dict, name: str) -> str | None:
+    """The numeric parameter whose value ``name``'s default takes as it is (``p_tank0``:
+    ``p_supply``), if ``name`` has such a default and is at it in ``values``; else None."""
+    p = entry.parameters[name]
+    if not callable(p.default) or p.default(values) != values[name]:
+        return None
+    for q in entry.parameters.values():
+        if q.name == name or q.choices:
+            continue
+        v = float(values[q.name])
+        moved = v * (1 + STEP) if v else STEP
+        if p.default({**values, q.name: moved}) == moved:
+            return q.name
+    return None
+
+
 def _same_equations(g1, g2) -> bool:
     """Whether two graphs compile to the same equations: the same states, parameters and outputs,
     and the same right-hand side and outputs at two points near the start."""
@@ -123,8 +144,10 @@ def registry_aliases(entry, values: dict, graph) -> RegistryParameters:
             out.aliases.append(Alias(p.name, p.unit, f"{p.doc}: the FMU requests termination at this time "
                                      "(the default experiment's stop time)", p.bounds, (), v, stop=True))
             continue
+        lead = follower(entry, values, p.name)
+        doc = f"{p.doc}; takes {lead}'s value unless set" if lead else p.doc
         if p.name in graph.params:
-            out.aliases.append(Alias(p.name, p.unit, p.doc, p.bounds, (p.name,)))
+            out.aliases.append(Alias(p.name, p.unit, doc, p.bounds, (p.name,), follows=lead))
             continue
         moved = v * (1 + STEP) if v else STEP
         try:
@@ -145,7 +168,7 @@ def registry_aliases(entry, values: dict, graph) -> RegistryParameters:
             out.fixed[p.name] = "it sets no graph parameter but changes the equations: built into a law (a clock's)"
         elif all(base.get(n) == v and w is not None and math.isclose(w, moved, rel_tol=1e-15, abs_tol=0.0)
                  for n, w in changed.items()):
-            out.aliases.append(Alias(p.name, p.unit, p.doc, p.bounds, tuple(sorted(changed))))
+            out.aliases.append(Alias(p.name, p.unit, doc, p.bounds, tuple(sorted(changed)), follows=lead))
         else:
             out.fixed[p.name] = f"the graph parameters it sets are derived from it ({', '.join(sorted(changed)[:3])})"
     return out

@@ -63,6 +63,7 @@ def model_header(c: FmuContent, token: str) -> str:
              _array("U_START", "double", (v.start or 0.0 for v in c.inputs)),
              _array("X_START", "double", (v.start or 0.0 for v in c.states)),
              _array("X_NOMINAL", "double", (v.nominal or 1.0 for v in c.states)),
+             _array("P_FOLLOWS", "int", c.follows or [-1] * len(c.parameters)),
              _array("EVENT_DIRECTION", "int", c.directions),
              _array("CLOCK_PHASES", "int", c.clock_phases)]
     for f in c.functions:

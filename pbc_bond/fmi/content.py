@@ -76,6 +76,9 @@ class FmuContent:
     #: index in :attr:`parameters` of the stop parameter (the FMU requests termination at its
     #: value: :class:`pbc_bond.fmi.aliases.Alias` ``stop``), -1 if none
     stop: int = -1
+    #: per parameter, the index of the parameter whose value it takes unless the importer sets
+    #: it (:attr:`pbc_bond.fmi.aliases.Alias.follows`), -1 for none
+    follows: list[int] = field(default_factory=list)
 
     @property
     def units(self) -> set[str]:
@@ -285,6 +288,8 @@ def build_content(model, values: np.ndarray, outputs: list[SeriesInfo], nominals
         n, v = d.p_names[k], values[k]
         unit, doc, (lo, hi) = info.get(n, ("1", "", (-math.inf, math.inf)))
         params.append(Variable(n, doc or f"parameter {n}", fmi_unit(unit), float(v), _finite(lo), _finite(hi)))
+    at = {v.name: k for k, v in enumerate(params)}
+    follows = [at.get(a.follows, -1) if a.follows else -1 for a in aliases] + [-1] * (len(params) - len(aliases))
     P = cs.SX.sym("P", len(params))
     slot = {k: len(aliases) + j for j, k in enumerate(own)}
     p_of_P = cs.vertcat(*[P[driven[n]] if n in driven else u[fed[n]] if n in fed else P[slot[k]]
@@ -360,4 +365,4 @@ def build_content(model, values: np.ndarray, outputs: list[SeriesInfo], nominals
     # the same functions of the FMU's parameters (the model's aliases, then the graph's others)
     fns = [_of_fmu_parameters(f, p_of_P, P, fmu_args, seed) for f in fns]
     return FmuContent(ident, params, ins, states, outs, indicators, directions, phases, fns,
-                      {t: a.name for a in aliases for t in a.targets}, stop)
+                      {t: a.name for a in aliases for t in a.targets}, stop, follows)

@@ -14,6 +14,9 @@
  *   pbc_jvp(x, p, t, u, seed) -> J seed                (J = d(dx/dt, y)/d(x, u), exact: forward mode)
  *   pbc_clock(p)              -> period, phases        (time events: t = phase + k period)
  *
+ * P_FOLLOWS[i] >= 0: parameter i takes the value of parameter P_FOLLOWS[i] unless the importer
+ * sets it (a default that follows another parameter).
+ *
  * STOP_P (model_data.h) is the index of the stop parameter (-1: none): a time event at its value,
  * where the FMU requests termination (terminateSimulation), unless the importer's own stop time
  * (fmi2SetupExperiment / fmi3EnterInitializationMode) is not later.
@@ -70,6 +73,7 @@ typedef struct {
     double seed[NX + NU + 1];
     double jv[NX + NY + 1];
     int x_set[NX + 1];     /* a state set by the importer before initialization keeps its value */
+    int p_set[NP + 1];     /* a parameter set by the importer no longer follows another */
     int stop_defined;      /* the importer's stop time, if it gave one */
     double stop_time;
     int dirty;
@@ -160,6 +164,13 @@ static int update(Instance *c) {
 }
 
 static void changed(Instance *c) { c->dirty = 1; }
+
+/* Parameters not set by the importer take the value of the one they follow. */
+static void follow(Instance *c) {
+    int i;
+    for (i = 0; i < NP; i++)
+        if (P_FOLLOWS[i] >= 0 && !c->p_set[i]) c->p[i] = c->p[P_FOLLOWS[i]];
+}
 
 /* The stop parameter's time if the FMU is to request termination there (the importer's stop
  * time is later or not given), else INFINITY. */
@@ -261,7 +272,7 @@ static void free_instance(Instance *c) {
 
 static void reset_instance(Instance *c) {
     int i;
-    for (i = 0; i < NP; i++) c->p[i] = P_START[i];
+    for (i = 0; i < NP; i++) c->p[i] = P_START[i], c->p_set[i] = 0;
     for (i = 0; i < NU; i++) c->u[i] = U_START[i];
     for (i = 0; i < NX; i++) c->x[i] = X_START[i], c->x_set[i] = 0;
     c->time = 0;
@@ -299,6 +310,7 @@ static Status set_real(Instance *c, const unsigned int vr[], size_t n, const dou
                 return ERROR;
             }
             c->p[r - VR_P] = v[k];
+            c->p_set[r - VR_P] = 1;
         } else if (r >= VR_U && r < VR_X) {
             c->u[r - VR_U] = v[k];
         } else if (r >= VR_X && r < VR_DX && (c->mode == INSTANTIATED || c->mode == INITIALIZATION)) {
@@ -309,6 +321,7 @@ static Status set_real(Instance *c, const unsigned int vr[], size_t n, const dou
             return ERROR;
         }
     }
+    follow(c);
     changed(c);
     return OK;
 }

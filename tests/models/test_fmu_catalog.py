@@ -204,10 +204,14 @@ def test_prototype_runs_in_fmpy_at_every_output_interval(tmp_path, capsys, versi
 def test_prototype_tuned_in_fmpy_runs_with_its_defaults_and_agrees_with_run(tmp_path, capsys):
     """Tuned to the ends of its design bounds (L2 over Table 3-3's range, the check valve's
     largest opening), the prototype FMU still runs under FMPy's defaults and ends where `run
-    --param` ends: its nominals are scales of the states, not the exported run's sampled peaks."""
+    --param` ends: its nominals are scales of the states, not the exported run's sampled peaks.
+    The supply pressure tuned alone moves the initial tank pressure with it, as `run` does
+    (``p_tank0``'s default is ``p_supply``; the FMU's p_tank0 takes p_supply's value unless set)."""
     fmu = tmp_path / "proto.fmu"
     assert main(["export", "pbc_prototype", "--fmu", str(fmu)]) == 0
-    for name, value in (("L2", 0.0533), ("L2", 0.1422), ("A_cv_max", 2e-6)):
+    desc = {v.name: v.description for v in fmpy.read_model_description(str(fmu)).modelVariables}
+    assert desc["p_tank0"].endswith("takes p_supply's value unless set")
+    for name, value in (("L2", 0.0533), ("L2", 0.1422), ("A_cv_max", 2e-6), ("p_supply", 585000.0)):
         table = tmp_path / f"{name}_{value}.csv"
         res = fmpy.simulate_fmu(str(fmu), start_values={name: value})
         assert main(["run", "pbc_prototype", "--param", f"{name}={value}", "--csv", str(table), "--all-series"]) == 0
