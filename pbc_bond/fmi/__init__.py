@@ -10,7 +10,8 @@ importing tool integrates the model.
 
 What the FMU carries is described in :mod:`pbc_bond.fmi.content` (variables, events) and
 :mod:`pbc_bond.fmi.description` (the model description, the default experiment); how it is
-built in :mod:`pbc_bond.fmi.build`.
+built in :mod:`pbc_bond.fmi.build`; a catalogued model's parameters and options in
+:mod:`pbc_bond.fmi.aliases`; input tables for FMPy in :mod:`pbc_bond.fmi.signals`.
 
 Events
 ------
@@ -50,15 +51,12 @@ run does not know the importer's drive.
 
 Measured (``tests/models/test_fmu_cell.py``): the prototype's inlet orifice, cell and dynamic
 check valve cut out of ``pbc_prototype``, exported with ports ``exhaust`` (tubing 2's side),
-``tank`` and ``tank_wall`` (the disk's back face) and driven in FMPy by the full run's pressures
-and temperatures there (40001 samples over 0.4 s, linearly interpolated, set at every
-derivative evaluation, 0.1 ms output intervals) passes the full model's check-valve mass
-within 1.3e-6 (FMI 2.0 and 3.0; 1.5e-5 from 4001 samples, 1.4e-3 from 401).  FMPy's own
-``simulate_fmu(F, input=...)`` sets Model-Exchange inputs only once per integrator step;
-holding the tank pressure over each step, it does not get past the valve's opening (CVode's
-mxstep at t = 37.7 ms), and with the quasi-static valve it ends 2.1e-3 off.  FMPy allows CVode
-500 steps per output interval: at its default 1 ms the valve's opening, driven from outside,
-may need more.
+``tank`` and ``tank_wall`` (the disk's back face) and driven by plain ``fmpy.simulate_fmu(F,
+input=...)`` with the full run's pressures and temperatures there passes the full model's
+check-valve mass within 1.9e-6 (FMI 2.0 and 3.0).  FMPy's Model-Exchange driver sets inputs in
+CVode's root function, not its right-hand side, so the drive is given held at its means over
+100 us intervals (:func:`pbc_bond.fmi.signals.held_input`): a linearly interpolated table makes
+the right-hand side jump within a step and CVode stops (mxstep) before the valve opens.
 
 Defaults an importer reads
 --------------------------
@@ -74,6 +72,7 @@ makes the importer's integrator chase round-off in a stiff mode until it fails.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from collections.abc import Mapping, Sequence
@@ -147,7 +146,8 @@ def _identifier(name: str) -> str:
 def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
                outputs: Sequence[str] | None = None, t_end: float = 1.0, tolerance: float = 1e-8,
                name: str | None = None, output_interval: float | None = None, fmi_version: int = 2,
-               note: str = "", aliases: Sequence = (), ports: Sequence[str] = ()) -> Path:
+               note: str = "", aliases: Sequence = (), ports: Sequence[str] = (),
+               structure: Mapping[str, str] | None = None) -> Path:
     """Write an FMI Model-Exchange FMU of a bond graph; returns its path.
 
     Parameters
@@ -174,11 +174,20 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
         A sentence for the FMU's description (what an importer needs to run it).
     aliases : sequence of Alias
         Model parameters that replace the graph parameters they set
-        (:func:`pbc_bond.fmi.aliases.registry_aliases`: ``V_in`` for ``V_in.e``).
+        (:func:`pbc_bond.fmi.aliases.registry_aliases`: ``V_in`` for ``V_in.e``); one without
+        targets is an inert parameter (starting at its ``value``) or, with ``stop``, the stop
+        parameter: starting at ``t_end``, a time event where the FMU requests termination
+        unless the importer's stop time is not later.
     ports : sequence of str
         Exposed ports of the graph (closed by boundary sources: :func:`pbc_bond.fmi.ports.close_ports`)
         and boundary source elements (:func:`pbc_bond.fmi.content.port_inputs`) whose imposed
         values become FMU inputs, their conjugate variables outputs (a subsystem as a component).
+    structure : mapping, optional
+        ``{option: value}``: the model options the graph was built with (a catalogued model's
+        choice parameters, :func:`pbc_bond.fmi.aliases.structure`).  They are no FMU variables
+        (they select the equations); the FMU records them in its ``description``, in an
+        annotation of tool ``pbc-bond`` (``<Structure><Option name= value=/>``: FMI 2.0
+        ``VendorAnnotations``, FMI 3.0 ``Annotations``) and in its provenance.
 
     Notes
     -----
@@ -224,6 +233,9 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
     inputs, conjugates = port_inputs(model, ports) if ports else ([], [])
     conjugates += list(ports)  # the sources' own outputs (a boundary source's conjugate variables)
     aliases = [a for a in aliases if not set(a.targets) & set(inputs)]  # an input is no parameter
+    # the stop parameter starts at the default experiment's stop time
+    aliases = [dataclasses.replace(a, value=float(t_end)) if a.stop else a for a in aliases]
+    structure = {str(k): str(v) for k, v in (structure or {}).items()}
     chosen = select_outputs(model, outputs)
     if outputs is not None and conjugates:
         have = {c.name for c in chosen}
@@ -236,11 +248,16 @@ def export_fmu(model_or_graph, path, params: Mapping[str, float] | None = None,
     content = build_content(model, values, chosen, nominals, ident, aliases, inputs)
     step = float(output_interval) if output_interval is not None else t_end / 1000
     prov = provenance(model.graph.name, {"t_end": t_end, "tolerance": tolerance, "output_interval": step,
-                                         "fmi": f"{fmi_version}.0 model exchange", "inputs": inputs},
+                                         "fmi": f"{fmi_version}.0 model exchange", "inputs": inputs,
+                                         "structure": structure},
                       dict(zip(model.dae.p_names, values)))
-    text = f"pbc-bond model '{prov['model']}'; provenance: {PROVENANCE_FILE}" + (f". {note}" if note else "")
+    text = f"pbc-bond model '{prov['model']}'"
+    if structure:
+        text += " built with " + ", ".join(f"{k}={v}" for k, v in structure.items())
+    text += f"; provenance: {PROVENANCE_FILE}" + (f". {note}" if note else "")
     experiment = Experiment(float(t_end), float(tolerance), step)
     data = build_fmu(content, fmi_version,
-                     lambda token: model_description(content, fmi_version, token, experiment, prov, text), prov)
+                     lambda token: model_description(content, fmi_version, token, experiment, prov, text, structure),
+                     prov)
     write_bytes(target, data, what="export_fmu(path)")
     return target
