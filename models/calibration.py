@@ -38,7 +38,7 @@ hold-out), all budgets counted in model evaluations:
    differ in which dampings sit on their bounds;
 6. compass polls from each optimum (:func:`pbc_bond.fit.compass.compass_steps`,
    ``compass_evals``): the ``2 d`` coordinate neighbours at a step that shrinks from 1e-2 to
-   1e-4 of the cube, moving to a neighbour that gains more than ``ftol / 10`` relative.  They
+   1e-4 of the cube, moving to a neighbour that gains more than ``COMPASS_GAIN`` (1e-6) relative.  They
    cross the kinks at which a Levenberg-Marquardt polish stops, and they decide ``converged``:
    no neighbour better at the smallest step (compass stationary).
 
@@ -450,10 +450,16 @@ def _polish_all(sim, evaluate, best, starts: dict, label: str, budget, uses, lm_
             b.update(u=u, f=fu, ok=reason == "converged")
 
 
-def _compass_all(sim, evaluate, problems, best, budget, nm_score, uses, noise, on_round, stop) -> None:
+#: a compass poll's gain counts above this, relative: the sums' rounding, not the objective's
+#: integration noise (~1e-4 relative next to an optimum, measured): a lower value found is a real
+#: evaluation, and the polls' budget bounds what following such gains can cost
+COMPASS_GAIN = 1e-6
+
+
+def _compass_all(sim, evaluate, problems, best, budget, nm_score, uses, lm_ftol, on_round, stop) -> None:
     """The last stage: compass polls (:func:`pbc_bond.fit.compass.compass_steps`, at most
     ``budget.compass_evals``, steps 1e-2 down to 1e-4 of the unit cube, a gain counting above
-    ``noise`` relative) from each fit's optimum.  They cross the kinks at which a
+    :data:`COMPASS_GAIN` relative) from each fit's optimum.  They cross the kinks at which a
     Levenberg-Marquardt polish stops (its damping passing 1e6).  Where they moved the point, a
     Levenberg-Marquardt polish follows (along a valley no coordinate step descends), and where
     that gains, the polls again: at most ``budget.compass_rounds`` rounds, always ending with
@@ -462,10 +468,10 @@ def _compass_all(sim, evaluate, problems, best, budget, nm_score, uses, noise, o
         return
     todo = [p.name for p in problems if best[p.name]["u"] is not None]
     for k in range(budget.compass_rounds):
-        moved = _poll(sim, evaluate, todo, best, budget, nm_score, uses, noise, on_round, stop)
+        moved = _poll(sim, evaluate, todo, best, budget, nm_score, uses, COMPASS_GAIN, on_round, stop)
         if not moved or k == budget.compass_rounds - 1:
             return
-        todo = _polish_gains(sim, evaluate, best, moved, budget, uses, noise, on_round, stop)
+        todo = _polish_gains(sim, evaluate, best, moved, budget, uses, lm_ftol, on_round, stop)
         if not todo:
             return
 

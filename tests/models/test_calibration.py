@@ -240,8 +240,10 @@ def test_the_compass_stage_never_raises_an_objective_and_decides_converged():
         gained += fa < fb
     assert gained > 0  # on this multi-modal surface the polls move some fits
     opt = with_compass.optimum
-    last = opt.methods[-1]
-    assert last.startswith("compass: ") and opt.converged == ("stationary" in last)
+    polls = [m for m in opt.methods if m.startswith("compass: ")]
+    assert polls and opt.converged == ("stationary" in polls[-1])  # the last polls decide
+    after = opt.methods[opt.methods.index(polls[-1]) + 1:]
+    assert all(m.endswith("(no gain)") for m in after)  # a polish after them that gained is polled again
     assert not any(m.startswith("compass") for m in without.optimum.methods)
     with pytest.raises(ValueError, match="compass_evals"):
         cal.Budget(compass_evals=-1)
