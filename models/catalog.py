@@ -305,6 +305,15 @@ def _pneumatic_parameters(topology: str) -> tuple[ModelParameter, ...]:
     return tuple(_entry_parameters(entries, {"duty": FRACTION, "reset_duty": FRACTION, "reset_delay": FRACTION}))
 
 
+#: the duty is a number in the PWM clock, not a graph parameter: the supply pressure and the consumer's
+#: leak area are the inputs; the load pressure (v_out's) and the ball's velocity (the inductor's flow) the outputs
+_PNEUMATIC_NOT_AVERAGED = (
+    "the averaged model does not describe a pneumatic converter: the ball carries one full stroke per period "
+    "(its position swings over the whole tube, a ripple as large as its mean) and its valves run on clocks with "
+    "different duties, so no state is slow against the clock; use --method switched (the small-signal response "
+    "about the periodic steady state)")
+
+
 def _pneumatic(topology: str, doc: str) -> None:
     def build(values: Mapping):
         from . import pneumatic_converters as pc
@@ -316,9 +325,12 @@ def _pneumatic(topology: str, doc: str) -> None:
         return ModelRun(r.result, r.summary(), f"supply {pa_to_psig(values['p_supply']):.0f} psig, duty "
                                                f"{values['duty']:g}, period {values['period']:g} s")
 
+    outputs = {"p_load": "load.p", "v_ball": "cell.ball.v", **({"mdot_L2": "l2.mdot"} if topology == "cuk" else {})}
     REGISTRY.register(ModelEntry(
         f"pneumatic_{topology}", doc, lambda: _pneumatic_parameters(topology), build, run,
         quantities=(Quantity("load.p", "load pressure", "Pa", "kPa"), Quantity("cell.ball.z", "ball position", "m", "mm")),
+        frequency=FrequencySpec({"p_supply": "supply.p", "A_use": "use.area"}, outputs, t0=_mid_off,
+                                monodromy="finite_difference", averaged_refusal=_PNEUMATIC_NOT_AVERAGED),
         derived={"vacuum_kPa": "final load pressure below atmosphere (kPa)", "efficiency_pct":
                  "vacuum exergy / supply exergy (%)", "ledger_relative_closure": "energy ledger closure (1)"}))
 

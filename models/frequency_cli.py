@@ -76,7 +76,7 @@ def pss_main(args) -> int:
     t_wall = time.perf_counter()
     graph = entry.build(values)
     period, t0 = spec.period(values), spec.t0(values)
-    r = periodic_steady_state(graph, period, t0=t0, tol=args.tol, max_iter=args.max_iter)
+    r = periodic_steady_state(graph, period, t0=t0, tol=args.tol, max_iter=args.max_iter, monodromy=spec.monodromy)
     wall = time.perf_counter() - t_wall
     out = {"period_s": period, "converged": r.converged, "newton_iterations": r.newton_iterations,
            "residual": r.max_residual, "tolerance": r.tolerance, "periods_simulated": r.periods_simulated,
@@ -84,6 +84,7 @@ def pss_main(args) -> int:
            "ripple": {k: r.ripple(s) for k, s in spec.outputs.items()}, "x0": r.x0, "t0_s": t0,
            "residual_by_state": r.residual,
            "floquet_multipliers_abs": [float(abs(m)) for m in r.floquet_multipliers()],
+           "monodromy": r.monodromy_method,
            "provenance": provenance(entry.name, {"tol": args.tol, "max_iter": args.max_iter}, values)}
     if not r.converged:
         worst = max(r.residual, key=r.residual.get)
@@ -118,11 +119,13 @@ def bode_main(args) -> int:
     if args.method == "switched" and fmax >= fs / 2:
         raise UsageError(f"--method switched is valid below half the switching frequency ({fs / 2:g} Hz); "
                          f"give --fmax below it")
+    if args.method == "averaged" and spec.averaged_refusal:
+        raise UsageError(f"--method averaged: {entry.name}: {spec.averaged_refusal}")
     f = np.logspace(np.log10(fmin), np.log10(fmax), args.points)
     t_wall = time.perf_counter()
     graph = entry.build(values)
     b = transfer_function(graph, inp, [outp], f, method=args.method, period=period, t0=spec.t0(values),
-                          quasi_static=spec.quasi_static)
+                          quasi_static=spec.quasi_static, monodromy=spec.monodromy)
     wall = time.perf_counter() - t_wall
     fr = b.response
     mag, ph = fr.mag_dB(outp), fr.phase_deg(outp)

@@ -47,7 +47,8 @@ class Bode:
 
 def transfer_function(graph, input: str, outputs: Sequence[str], f_Hz: Sequence[float], method: str = "averaged",
                       period: float | None = None, t0: float = 0.0, params: Mapping[str, float] | None = None,
-                      quasi_static: Sequence[str] | None = None, tol: float = 1e-8) -> Bode:
+                      quasi_static: Sequence[str] | None = None, tol: float = 1e-8,
+                      monodromy: str = "auto") -> Bode:
     """``outputs / input`` of a switched graph at ``f_Hz`` (module docstring).
 
     Parameters
@@ -70,6 +71,9 @@ def transfer_function(graph, input: str, outputs: Sequence[str], f_Hz: Sequence[
         States the averaged model holds quasi-static (default: found).
     tol : float
         Periodic steady state tolerance (switched method).
+    monodromy : str
+        How the shooting forms its monodromy matrix (switched method;
+        :func:`pbc_bond.pss.periodic_steady_state`).
 
     Returns
     -------
@@ -102,7 +106,7 @@ def transfer_function(graph, input: str, outputs: Sequence[str], f_Hz: Sequence[
         raise ParameterError(f"transfer_function: the switched method is valid below half the switching frequency "
                              f"({0.5 / period:g} Hz); the highest frequency asked is {f.max():g} Hz")
     model = _model_of(graph, False)
-    pss = periodic_steady_state(model, period, params=params, t0=t0, tol=tol)
+    pss = periodic_steady_state(model, period, params=params, t0=t0, tol=tol, monodromy=monodromy)
     fr = switched_response(model, pss, input, outputs, f)
     system_input = model.dae.p_names[_input_index(model, input)]
     op = {input: float(pss.params[model.dae.p_names.index(system_input)]), **{o: pss.mean(o) for o in outputs},

@@ -16,6 +16,19 @@ change ``|r_i|`` is at most ``tol`` times the state's magnitude over the period 
 Each Newton iteration integrates one period with ``nx`` sensitivity directions; the result
 counts every period integrated (:attr:`PeriodicSteadyState.periods_simulated`) so that it
 compares with a transient that simply runs until the ripple repeats.
+
+``monodromy="finite_difference"`` (the default for a model with state events, whose resets the
+integrator's sensitivities do not cross) forms ``M`` from ``nx`` extra runs of one period
+through the event-handling loop (:mod:`pbc_bond.pss_fd`) and corrects it between full matrices
+by Broyden's update from each Newton step's own run.
+
+A linear invariant of the flow (a volume that is the integral of the ball's velocity, a stop's
+displacement state beside the position it integrates) is a Floquet multiplier at 1: ``M - I``
+is singular along it while the residual has no component there.  The Newton step then solves
+``(M - I) dx = -r`` together with ``c^T dx = 0`` for the left null vectors ``c`` of ``M - I``
+(singular values below :data:`CONSERVED_GAP`, scaled states): the iterate keeps the initial
+state's invariants.  When the residual itself lies along such a direction (a free integrator)
+no periodic state exists and the shooting says so.
 """
 from __future__ import annotations
 
@@ -25,13 +38,21 @@ import tempfile
 import time as _time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
+from typing import Mapping
 
 import casadi as cs
 import numpy as np
 
 from .errors import ParameterError, SolverError
 from .interrupt import raise_if_interrupted, sigint_guard
+from .pss_fd import FiniteDifferenceShooter, _named, broyden_update
+
+#: ways to form the monodromy matrix (``"auto"``: finite differences when the model has state events)
+MONODROMY = ("auto", "sensitivity", "finite_difference")
+
+#: singular values of the scaled ``M - I`` below this are conserved directions (a multiplier
+#: within about this of 1: a mode that would take more than its inverse in periods to decay)
+CONSERVED_GAP = 1e-4
 
 
 @dataclass
@@ -53,7 +74,8 @@ class PeriodicSteadyState:
     x0 : dict
         The periodic initial state by name (SI).
     monodromy : numpy.ndarray
-        ``dx(t0+T)/dx0`` at the last iterate (its eigenvalues: the Floquet multipliers).
+        ``dx(t0+T)/dx0`` at the last iterate (its eigenvalues: the Floquet multipliers); by finite
+        differences, formed afresh there (``nx`` runs, counted in ``periods_simulated``).
     result : Result
         The final period simulated from ``x0`` (outputs, aliases, ledger).
     params : numpy.ndarray
@@ -61,6 +83,8 @@ class PeriodicSteadyState:
     wall_s : float
     history : list of float
         The largest relative residual at each Newton iterate.
+    monodromy_method : str
+        ``"sensitivity"`` or ``"finite_difference"`` (how ``monodromy`` was formed).
     """
 
     period: float
@@ -76,6 +100,7 @@ class PeriodicSteadyState:
     params: np.ndarray
     wall_s: float
     history: list[float] = field(default_factory=list)
+    monodromy_method: str = "sensitivity"
 
     @property
     def max_residual(self) -> float:
@@ -169,14 +194,29 @@ class _Shooter:
         return xf, M
 
 
-def _named(names: Sequence[str], v) -> str:
-    return ", ".join(f"{n}={x:.6g}" for n, x in zip(names, v))
+def _newton_step(M: np.ndarray, r: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """``dx`` with ``(M - I) dx = -r`` and ``c^T dx = 0`` on conserved directions (module docstring)."""
+    n = len(r)
+    A = M * scale[None, :] / scale[:, None] - np.eye(n)
+    b = -r / scale
+    U, sv, _ = np.linalg.svd(A)
+    kept = sv < CONSERVED_GAP
+    if not kept.any():
+        return np.linalg.solve(A, b) * scale
+    C = U[:, kept]
+    if np.linalg.norm(C.T @ b) > 0.5 * np.linalg.norm(b):
+        raise SolverError("periodic steady state: M - I is singular (a Floquet multiplier at 1) and the cycle-to-cycle "
+                          "change lies along it: a state with no restoring dynamics, e.g. a free integrator or a "
+                          "conserved quantity that the period changes")
+    dx = np.linalg.lstsq(np.vstack([A, C.T]), np.concatenate([b, np.zeros(C.shape[1])]), rcond=None)[0]
+    return dx * scale
 
 
 def periodic_steady_state(model, period: float, params: Mapping[str, float] | None = None,
                           x0: Mapping[str, float] | None = None, t0: float = 0.0, tol: float = 1e-6,
                           max_iter: int = 20, rtol: float = 1e-9, atol: float = 1e-9,
-                          max_step: float | None = None, n_out: int = 2001) -> PeriodicSteadyState:
+                          max_step: float | None = None, n_out: int = 2001, monodromy: str = "auto",
+                          fd_step: float = 1e-5, broyden: bool = True, event_grid: int = 200) -> PeriodicSteadyState:
     """The periodic steady state of a clocked model by Newton shooting (module docstring).
 
     Parameters
@@ -202,6 +242,19 @@ def periodic_steady_state(model, period: float, params: Mapping[str, float] | No
         Integrator step bound (s); elements' hints (a clock's) lower it.
     n_out : int
         Output points of the final period (means and ripples).
+    monodromy : "auto", "sensitivity" or "finite_difference"
+        How ``M`` is formed: casadi's forward sensitivities through the integrator (one period
+        with ``nx`` directions per Newton iteration), or forward differences of event-handling
+        runs (``nx`` extra runs of one period per full matrix, :mod:`pbc_bond.pss_fd`).
+        ``"auto"``: finite differences when the model has state events, else sensitivities.
+    fd_step : float
+        Relative step of the finite differences (of each state's scale).
+    broyden : bool
+        (finite differences) Correct ``M`` by Broyden's update after a step that at least halves
+        the residual, instead of forming it again (one run instead of ``nx + 1``).
+    event_grid : int
+        (finite differences, a model with events) Intervals per period at whose ends the runs
+        watch the event indicators (:class:`~pbc_bond.pss_fd.FiniteDifferenceShooter`).
 
     Returns
     -------
@@ -212,56 +265,94 @@ def periodic_steady_state(model, period: float, params: Mapping[str, float] | No
     Raises
     ------
     SolverError
-        If an integration fails (the starting state is named).
+        If an integration fails (the starting state is named), or a Floquet multiplier at 1 leaves
+        no periodic state (a free integrator).
+    ParameterError
+        A bad period, tolerance or ``monodromy``; ``"sensitivity"`` asked of a model with state events.
     """
     from .simulate import _model_of, simulate
     if not (isinstance(period, (int, float)) and np.isfinite(period) and period > 0):
         raise ParameterError(f"periodic_steady_state: period must be a time > 0 s, not {period!r}")
     if not tol > 0:
         raise ParameterError(f"periodic_steady_state: tol must be > 0, not {tol!r}")
+    if monodromy not in MONODROMY:
+        raise ParameterError(f"periodic_steady_state: monodromy must be one of {', '.join(MONODROMY)}, "
+                             f"not {monodromy!r}")
     with sigint_guard():
         t_wall = _time.perf_counter()
         m = _model_of(model, False)
+        method = monodromy_method(m, monodromy)
         p = m.parameters(params)
         x, nom = m.start(p, x0)
-        shoot = _Shooter(m, float(period), float(t0), rtol, atol, max_step)
         names = m.dae.x_names
-        periods, history = 0, []
+        sensitivity_periods, history = 0, []
         floor = atol * nom
+        if method == "sensitivity":
+            shoot = _Shooter(m, float(period), float(t0), rtol, atol, max_step)
+        else:
+            fd = FiniteDifferenceShooter(m, float(period), float(t0), p, rtol, atol, max_step, fd_step, event_grid)
 
-        def evaluate(xk):
-            nonlocal periods
+        def evaluate(xk, jacobian: bool):
+            nonlocal sensitivity_periods
             n = np.maximum(np.abs(xk), nom_now)
-            xf, M = shoot(xk, p, n)
-            periods += 1
+            if method == "sensitivity":
+                xf, M = shoot(xk, p, n)
+                sensitivity_periods += 1
+            else:
+                xf = fd.end(xk, n)
+                M = fd.jacobian(xk, xf, n, n) if jacobian else None
             scale = np.maximum(np.maximum(np.abs(xk), np.abs(xf)), floor)
             return xf, M, np.abs(xf - xk) / scale
 
         nom_now = nom
-        xf, M, rel = evaluate(x)
+        xf, M, rel = evaluate(x, True)
         nom_now = np.where(np.abs(xf) > 0, np.maximum(np.abs(xf), floor), nom)  # the states' own magnitudes
         iters, converged = 0, bool(np.all(rel <= tol))
         history.append(float(rel.max()))
         while not converged and iters < max_iter:
             iters += 1
-            try:
-                dx = np.linalg.solve(M - np.eye(m.nx), -(xf - x))
-            except np.linalg.LinAlgError:
-                raise SolverError("periodic steady state: M - I is singular (a Floquet multiplier at 1: a state with "
-                                  "no restoring dynamics, e.g. a free integrator or a conserved quantity)") from None
+            dx = _newton_step(M, xf - x, np.maximum(np.abs(x), nom_now))
             lam = 1.0
             while True:
                 x1 = x + lam * dx
-                xf1, M1, rel1 = evaluate(x1)
+                try:
+                    xf1, M1, rel1 = evaluate(x1, False)
+                except SolverError:  # a full step out of the model's domain (a negative gas mass): shorter
+                    if lam < 1.0 / 64:
+                        raise
+                    lam *= 0.5
+                    continue
                 if rel1.max() < rel.max() or lam < 1.0 / 64:
                     break
                 lam *= 0.5
-            x, xf, M, rel = x1, xf1, M1, rel1
+            converged = bool(np.all(rel1 <= tol))
+            if M1 is None and not converged:
+                if broyden and lam == 1.0 and rel1.max() <= 0.5 * rel.max():
+                    M1 = broyden_update(M, x1 - x, xf1 - xf, np.maximum(np.abs(x1), nom_now))
+                else:
+                    M1 = fd.jacobian(x1, xf1, np.maximum(np.abs(x1), nom_now), np.maximum(np.abs(x1), nom_now))
+            x, xf, M, rel = x1, xf1, (M if M1 is None else M1), rel1
             history.append(float(rel.max()))
-            converged = bool(np.all(rel <= tol))
+        if method == "finite_difference" and iters:  # the monodromy of the orbit found, not of the last step
+            M = fd.jacobian(x, xf, np.maximum(np.abs(x), nom_now), np.maximum(np.abs(x), nom_now))
         x0_named = dict(zip(names, map(float, x)))
         res = simulate(m, t_end=t0 + period, t_start=t0, n_out=n_out, params=params, x0=x0_named, rtol=rtol,
                        atol=atol, max_step=max_step)
-        periods += 1
+        periods = sensitivity_periods + (0 if method == "sensitivity" else fd.runs) + 1
         return PeriodicSteadyState(float(period), float(t0), converged, iters, dict(zip(names, map(float, rel))),
-                                   tol, periods, x0_named, M, res, p, _time.perf_counter() - t_wall, history)
+                                   tol, periods, x0_named, M, res, p, _time.perf_counter() - t_wall, history,
+                                   method)
+
+
+def monodromy_method(model, monodromy: str = "auto") -> str:
+    """``"sensitivity"`` or ``"finite_difference"``: what ``monodromy`` means for ``model``
+    (``"auto"``: finite differences exactly when the model has state events)."""
+    events = bool(model.dae.events)
+    if monodromy == "auto":
+        return "finite_difference" if events else "sensitivity"
+    if monodromy == "sensitivity" and events:
+        where = sorted({e.element for e in model.dae.events})
+        raise ParameterError(f"periodic_steady_state: monodromy='sensitivity' does not cross the state events of "
+                             f"{', '.join(where)} (their resets are not in the integrator's sensitivities); use "
+                             f"monodromy='finite_difference'")
+    return monodromy

@@ -218,6 +218,12 @@ class FrequencySpec:
     quasi_static : tuple of str, optional
         States the averaged model holds quasi-static per phase (default: found by
         :func:`pbc_bond.averaging.averaged`).
+    monodromy : str
+        How the shooting forms its monodromy matrix (:data:`pbc_bond.pss.MONODROMY`: ``"auto"``,
+        ``"sensitivity"`` or ``"finite_difference"``).
+    averaged_refusal : str, optional
+        Why the averaged model does not describe this converter: ``bode --method averaged``
+        refuses with it (None: the averaged method applies).
     """
 
     inputs: Mapping[str, str]
@@ -225,6 +231,8 @@ class FrequencySpec:
     period: Callable[[Mapping], float] = _period_parameter
     t0: Callable[[Mapping], float] = _start_of_period
     quasi_static: tuple[str, ...] | None = None
+    monodromy: str = "auto"
+    averaged_refusal: str | None = None
 
 
 @dataclass

@@ -72,6 +72,11 @@ class _Variational:
     def __init__(self, model, input: str, outputs: Sequence[str], t0: float, period: float, rtol: float,
                  atol: float, max_step: float | None) -> None:
         from .simulate import SolverOptions, step_bound
+        if model.dae.events:
+            where = ", ".join(sorted({e.element for e in model.dae.events}))
+            raise SolverError(f"switched small-signal response: the variational equations do not cross the state "
+                              f"events of {where} (their resets and event-time shifts); model the contact or "
+                              f"seat as a compliant stop instead")
         s = system_of(model)
         if s.nz:
             raise SolverError("switched small-signal response: the model has algebraic unknowns; it needs an ODE "
