@@ -330,7 +330,8 @@ def _pneumatic(topology: str, doc: str) -> None:
         f"pneumatic_{topology}", doc, lambda: _pneumatic_parameters(topology), build, run,
         quantities=(Quantity("load.p", "load pressure", "Pa", "kPa"), Quantity("cell.ball.z", "ball position", "m", "mm")),
         frequency=FrequencySpec({"p_supply": "supply.p", "A_use": "use.area"}, outputs, t0=_mid_off,
-                                monodromy="finite_difference", averaged_refusal=_PNEUMATIC_NOT_AVERAGED),
+                                monodromy="finite_difference", averaged_refusal=_PNEUMATIC_NOT_AVERAGED,
+                                switched_tol=1e-7),  # its runs' noise floor at rtol 1e-9: ~2e-8
         derived={"vacuum_kPa": "final load pressure below atmosphere (kPa)", "efficiency_pct":
                  "vacuum exergy / supply exergy (%)", "ledger_relative_closure": "energy ledger closure (1)"}))
 

@@ -125,7 +125,7 @@ def bode_main(args) -> int:
     t_wall = time.perf_counter()
     graph = entry.build(values)
     b = transfer_function(graph, inp, [outp], f, method=args.method, period=period, t0=spec.t0(values),
-                          quasi_static=spec.quasi_static, monodromy=spec.monodromy)
+                          quasi_static=spec.quasi_static, monodromy=spec.monodromy, tol=spec.switched_tol)
     wall = time.perf_counter() - t_wall
     fr = b.response
     mag, ph = fr.mag_dB(outp), fr.phase_deg(outp)

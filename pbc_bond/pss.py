@@ -216,7 +216,7 @@ def periodic_steady_state(model, period: float, params: Mapping[str, float] | No
                           x0: Mapping[str, float] | None = None, t0: float = 0.0, tol: float = 1e-6,
                           max_iter: int = 20, rtol: float = 1e-9, atol: float = 1e-9,
                           max_step: float | None = None, n_out: int = 2001, monodromy: str = "auto",
-                          fd_step: float = 1e-5, broyden: bool = True, event_grid: int = 200) -> PeriodicSteadyState:
+                          fd_step: float = 1e-4, broyden: bool = True, event_grid: int = 200) -> PeriodicSteadyState:
     """The periodic steady state of a clocked model by Newton shooting (module docstring).
 
     Parameters
@@ -248,7 +248,8 @@ def periodic_steady_state(model, period: float, params: Mapping[str, float] | No
         runs (``nx`` extra runs of one period per full matrix, :mod:`pbc_bond.pss_fd`).
         ``"auto"``: finite differences when the model has state events, else sensitivities.
     fd_step : float
-        Relative step of the finite differences (of each state's scale).
+        Relative step of the finite differences (of each state's scale): the columns carry the
+        run error over the step (``rtol / fd_step``) and the curvature times the step.
     broyden : bool
         (finite differences) Correct ``M`` by Broyden's update after a step that at least halves
         the residual, instead of forming it again (one run instead of ``nx + 1``).

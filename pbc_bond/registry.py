@@ -224,6 +224,9 @@ class FrequencySpec:
     averaged_refusal : str, optional
         Why the averaged model does not describe this converter: ``bode --method averaged``
         refuses with it (None: the averaged method applies).
+    switched_tol : float
+        The cycle-to-cycle tolerance of the periodic steady state ``bode --method switched``
+        linearises about (one its runs can meet).
     """
 
     inputs: Mapping[str, str]
@@ -233,6 +236,7 @@ class FrequencySpec:
     quasi_static: tuple[str, ...] | None = None
     monodromy: str = "auto"
     averaged_refusal: str | None = None
+    switched_tol: float = 1e-8
 
 
 @dataclass

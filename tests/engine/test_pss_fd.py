@@ -75,12 +75,12 @@ def test_broyden_update_maps_the_step_and_keeps_the_rest():
 
 def test_state_events_shoot_by_finite_differences_through_the_relay():
     m = _relay_rc()
-    r = periodic_steady_state(m, T, t0=0.0, tol=1e-8, rtol=1e-11, atol=1e-11, max_step=T / 100)  # auto: events
+    r = periodic_steady_state(m, T, t0=0.0, tol=1e-8, rtol=1e-11, atol=1e-11)  # auto: the model has events
     assert r.monodromy_method == "finite_difference"
     a, b = np.exp(-D * T / TAU), np.exp(-(1 - D) * T / TAU)
     v0 = V * (1 - a) * b / (1 - a * b)
     assert r.converged and r.max_residual <= 1e-8
-    assert r.x0["C.q"] / (TAU / 1e3) == pytest.approx(v0, rel=1e-6)
+    assert r.x0["C.q"] / (TAU / 1e3) == pytest.approx(v0, rel=1e-5)  # as tests/engine/test_pss.py (the 1 ns edges)
     assert r.x0["relay.s"] == pytest.approx(1.0, abs=1e-9)  # v0 = 0.5 V < 1 V: the relay is on at t0, started off
     assert [e["event"] for e in r.result.event_log] == ["relay.off", "relay.on"]
     iq, i_s = (m.dae.x_names.index(n) for n in ("C.q", "relay.s"))
