@@ -325,11 +325,12 @@ def _polish(J, G, constraints, x0, box, sign, max_iter, wall: Deadline, names,
 
 
 def _certify(J, lo, span, sign, scale, u, f, noise, names, status):
-    """IPOPT accepted a point where the objective stopped changing but its KKT error did not
-    fall below ``tol`` (a kink, or noise): compass polls from it (:func:`compass_search`, at
-    most 60 evaluations, steps 1e-2 down to 1e-4 of the box: below that an integrated
-    objective's noise, ~1e-6 relative at ``rtol`` 1e-8, can pass for a kink).  Compass stationary: a local
-    optimum at that mesh (success); otherwise not converged."""
+    """A search :class:`_IterationWatch` stopped (its best objective stalled while IPOPT's KKT
+    error stayed above ``tol``: a kink, or noise): compass polls from its best iterate
+    (:func:`compass_search`, at most 60 evaluations, steps 1e-2 down to 1e-4 of the box: below
+    that an integrated objective's noise, ~3e-6 relative for the lossless PBC at ``rtol`` 1e-8,
+    can pass for a kink).  Compass stationary: a local optimum at that mesh (success); otherwise
+    not converged."""
 
     def scaled(v: np.ndarray) -> float:
         try:
