@@ -73,6 +73,7 @@ from pbc_bond.fit.compass import compass_steps
 from pbc_bond.fit.levenberg import levenberg_steps
 from pbc_bond.fit.lockstep import Search, Stopped, halton, lockstep
 from pbc_bond.fit.multistart import simplex_search, simplex_steps
+from pbc_bond.interrupt import interruptible
 from pbc_bond.units import psig_to_pa
 
 from . import pbc_prototype as pp
@@ -128,37 +129,61 @@ def measured_rows() -> list[Row]:
 
 # ----------------------------------------------------------------------------- simulator
 class CachedBatch:
-    """The rise (kPa) of every row for a batch of parameter vectors, each vector computed once.
+    """The rise (kPa) of rows for a batch of parameter vectors, each (vector, row) computed once.
 
-    Subclasses give :meth:`compute`; this class keeps the cache (the calibration's checkpoint),
-    counts the vectors computed (``evaluations``) and those whose integration failed
-    (``failures``: NaN rows, an infinite objective).
+    Subclasses give :meth:`compute`; this class keeps the cache (the calibration's checkpoint):
+    ``cache[vector]`` holds the rise of every row (NaN where not computed or failed) and
+    ``done[vector]`` which rows were computed.  A batch may ask for only some rows of each
+    vector (a cross-validation fold never reads its left-out row).  It counts the distinct
+    vectors computed (``evaluations``), the row simulations (``row_evaluations``) and the
+    vectors whose integration failed at some asked-for row (``failures``: an infinite objective).
     """
 
     def __init__(self, names: Sequence[str], rows: Sequence[Row]) -> None:
         self.names = list(names)
         self.rows = list(rows)
         self.cache: dict[tuple[float, ...], np.ndarray] = {}
+        self.done: dict[tuple[float, ...], np.ndarray] = {}
         self.used: set[tuple[float, ...]] = set()  # the distinct vectors asked for (cached or not)
         self.evaluations = 0
+        self.row_evaluations = 0
         self.failures = 0
 
-    def compute(self, thetas: np.ndarray) -> np.ndarray:  # pragma: no cover - the contract
-        """Rise (kPa) per row for each row of ``thetas`` (n, len(names)) -> (n, len(rows))."""
+    def compute(self, thetas: np.ndarray, need: np.ndarray) -> np.ndarray:  # pragma: no cover - the contract
+        """Rise (kPa) per row for each row of ``thetas`` (n, len(names)) -> (n, len(rows)); only the
+        entries where ``need`` (n, len(rows)) is True are read (the others may be anything)."""
         raise NotImplementedError
 
-    def batch(self, thetas: np.ndarray) -> np.ndarray:
-        """Rise (kPa) per row, one row of the result per parameter vector (cached)."""
+    def store(self, key: tuple[float, ...], values: np.ndarray, done: np.ndarray | None = None) -> None:
+        """Put a vector's rises in the cache (a checkpoint's point); ``done`` None: every row."""
+        self.cache[key] = np.asarray(values, float)
+        self.done[key] = np.ones(len(self.rows), bool) if done is None else np.asarray(done, bool)
+
+    def batch(self, thetas: np.ndarray, need: np.ndarray | None = None) -> np.ndarray:
+        """Rise (kPa) per row, one row of the result per parameter vector (cached); ``need``
+        (n, len(rows)) the rows to compute for each vector (None: all; the rest NaN unless cached)."""
         thetas = np.atleast_2d(np.asarray(thetas, float))
         keys = [tuple(float(v) for v in t) for t in thetas]
         self.used.update(keys)
-        todo = list(dict.fromkeys(k for k in keys if k not in self.cache))
+        R = len(self.rows)
+        want: dict[tuple[float, ...], np.ndarray] = {}
+        for i, k in enumerate(keys):
+            w = np.ones(R, bool) if need is None else np.asarray(need[i], bool)
+            want[k] = want.get(k, np.zeros(R, bool)) | w
+        todo = {k: w & ~self.done.get(k, np.zeros(R, bool)) for k, w in want.items()}
+        todo = {k: w for k, w in todo.items() if w.any()}
         if todo:
-            Y = np.asarray(self.compute(np.array(todo)), float).reshape(len(todo), len(self.rows))
-            for k, y in zip(todo, Y):
-                self.cache[k] = y
-            self.evaluations += len(todo)
-            self.failures += int(np.sum(~np.all(np.isfinite(Y), axis=1)))
+            ks = list(todo)
+            mask = np.array([todo[k] for k in ks])
+            Y = np.asarray(self.compute(np.array(ks), mask), float).reshape(len(ks), R)
+            for k, y, m in zip(ks, Y, mask):
+                if k not in self.cache:
+                    self.evaluations += 1
+                    self.cache[k], self.done[k] = np.full(R, np.nan), np.zeros(R, bool)
+                self.cache[k][m] = y[m]
+                self.done[k] |= m
+                self.failures += int(not np.all(np.isfinite(y[m])))
+            self.row_evaluations += int(mask.sum())
         return np.array([self.cache[k] for k in keys])
 
     def __call__(self, theta: Sequence[float]) -> np.ndarray:
@@ -171,38 +196,55 @@ class CachedBatch:
 class Simulator(CachedBatch):
     """The prototype's tank pressure rise (kPa) at the measured rows, on an executor.
 
-    One casadi residual Function over the eleven distinct rows (JIT-compiled when gcc is
-    there), evaluated serially here (``executor=None``), on ``workers`` processes
-    (``"processes"``) or on a dask Client; each worker deserialises the Function once
-    (:mod:`pbc_bond.executors`).  A failed integration gives NaN for that vector.
+    One casadi Function of ``[row index; parameters]`` that integrates that row alone
+    (a switch over one residual Function per row, JIT-compiled when gcc is there): a batch's
+    work is split into (vector, row) tasks, so the rows a fold does not read are never
+    integrated and a round of few vectors still spreads over every worker.  Evaluated serially
+    here (``executor=None``), on ``workers`` processes (``"processes"``) or on a dask Client;
+    each worker deserialises the Function once (:mod:`pbc_bond.executors`).  A failed
+    integration gives NaN for that row.
     """
 
     def __init__(self, names: Sequence[str], options: pp.PrototypeOptions = CALIBRATED, jit: bool = True,
                  workers: int = 1, executor=None) -> None:
         import shutil
+
+        import casadi as cs
         super().__init__(names, measured_rows())
         self.model = Model(pp.build(options), jit=jit and shutil.which("gcc") is not None)
-        exps = [Experiment(f"{r.supply_psig:.0f}psig_{r.L2_mm:.1f}mm",
-                           {"p_supply": psig_to_pa(r.supply_psig), "p_tank0": psig_to_pa(r.supply_psig),
-                            "L2": r.L2_mm * 1e-3}, T_EVENT, [Measurement("tank.p", 0.0, 1.0, "delta")])
-                for r in self.rows]
-        self._R, _, _ = residual_function(self.model, self.names, exps, max_step=MAX_STEP, segment=SEGMENT,
-                                          workers=1)
+        per_row = []
+        for r in self.rows:
+            exp = Experiment(f"{r.supply_psig:.0f}psig_{r.L2_mm:.1f}mm",
+                             {"p_supply": psig_to_pa(r.supply_psig), "p_tank0": psig_to_pa(r.supply_psig),
+                              "L2": r.L2_mm * 1e-3}, T_EVENT, [Measurement("tank.p", 0.0, 1.0, "delta")])
+            R, _, _ = residual_function(self.model, self.names, [exp], max_step=MAX_STEP, segment=SEGMENT, workers=1)
+            per_row.append(R)
+        # Function.conditional: case k for index k < len(cases), the default (the last row) otherwise
+        switch = cs.Function.conditional("rise_of_row", per_row[:-1], per_row[-1])
+        x = cs.MX.sym("row_theta", 1 + len(self.names))
+        self._R = cs.Function("rise_by_row", [x], [switch(x[0], x[1:])])
         if executor is None and workers > 1:
             executor = "processes"
         self._payload = None if executor is None else ex.Payload.of(self._R)
         self._pool = ex.resolve(executor, self._payload, workers)
         self.workers = self._pool.workers
 
-    def compute(self, thetas: np.ndarray) -> np.ndarray:
-        P = np.ascontiguousarray(thetas.T)
+    def compute(self, thetas: np.ndarray, need: np.ndarray) -> np.ndarray:
+        tasks = np.argwhere(need)  # (vector, row) pairs, row-major: a vector's rows stay together
+        P = np.ascontiguousarray(np.column_stack([tasks[:, 1], thetas[tasks[:, 0]]]).T)
         n = P.shape[1]
-        Y = np.full((len(self.rows), n), np.nan)
-        size = n if self._pool.kind == "serial" else max(1, -(-n // (2 * self._pool.workers)))
-        local = lambda Pc: ex.pointwise(self._R, Pc, isolate=True)  # one point integrates all rows
+        values = np.full(n, np.nan)
+        if self._pool.kind == "serial":
+            size = len(self.rows)  # one isolated call per vector's rows (a Ctrl-C stops it at once)
+        else:
+            size = max(1, -(-n // (4 * self._pool.workers)))
+        local = lambda Pc: interruptible(ex.pointwise, self._R, Pc)
         for sl, vals, _failed in ex.run_chunks(self._pool, self._payload, P, size, None, local):
-            Y[:, sl] = vals
-        return Y.T / 1e3
+            if vals is not None:
+                values[sl] = np.asarray(vals, float).reshape(-1)
+        Y = np.full(need.shape, np.nan)
+        Y[tasks[:, 0], tasks[:, 1]] = values
+        return Y / 1e3
 
     def close(self) -> None:
         self._pool.close()
@@ -257,8 +299,10 @@ class Space:
         self.lo, self.hi = np.where(self.log, np.log(b[:, 0]), b[:, 0]), np.where(self.log, np.log(b[:, 1]), b[:, 1])
 
     def to_theta(self, u: np.ndarray) -> np.ndarray:
+        """SI values of unit-cube points, inside the bounds (``exp(log(lo))`` may round below ``lo``)."""
         x = self.lo + np.clip(u, 0.0, 1.0) * (self.hi - self.lo)
-        return np.where(self.log, np.exp(x), x)
+        b = np.array([BOUNDS[n][:2] for n in self.names], float)
+        return np.clip(np.where(self.log, np.exp(x), x), b[:, 0], b[:, 1])
 
     def to_unit(self, theta: np.ndarray) -> np.ndarray:
         x = np.where(self.log, np.log(theta), theta)
@@ -379,11 +423,26 @@ def _lm(u0: np.ndarray, evals: int, use, ftol: float) -> tuple:
     return levenberg_steps(u0, evals, ftol=ftol), (lambda y, rows, use=use: residuals(y, rows, use))
 
 
-def _stage(sim: CachedBatch, evaluate, jobs: list[tuple[str, str, object, Callable]], on_round, stop) -> list:
+@dataclass
+class Evaluate:
+    """The search's model: unit-cube points to the rises of the rows each point's searches read.
+
+    ``uses`` maps each problem to the rows its objective reads; :func:`_stage` declares them as
+    its searches' ``needs``, so a fold's points never integrate the left-out row."""
+
+    sim: CachedBatch
+    space: Space
+    uses: dict[str, tuple[bool, ...]]
+
+    def __call__(self, U: np.ndarray, need: np.ndarray | None = None) -> np.ndarray:
+        return self.sim.batch(np.array([self.space.to_theta(u) for u in U]), need)
+
+
+def _stage(sim: CachedBatch, evaluate: Evaluate, jobs: list[tuple[str, str, object, Callable]], on_round, stop) -> list:
     """Run ``jobs`` = ``(problem, method, steps, score(y, rows))`` in lockstep; ``[(problem, method, result)]``."""
     rows = sim.rows
-    res = lockstep([Search(steps, lambda y, sc=score: sc(y, rows)) for _, _, steps, score in jobs], evaluate,
-                   on_round, stop)
+    res = lockstep([Search(steps, lambda y, sc=score: sc(y, rows), evaluate.uses[p]) for p, _, steps, score in jobs],
+                   evaluate, on_round, stop)
     return [(p, m, r) for (p, m, _, _), r in zip(jobs, res)]
 
 
@@ -515,7 +574,7 @@ def search(sim: CachedBatch, space: Space, problems: Sequence[Problem], budget: 
            stop: Callable[[], bool] | None = None, at_bound: float = 1e-3) -> dict[str, Optimum]:
     """The global search (module docstring) for every problem at once; ``{name: Optimum}``."""
     rows = sim.rows
-    evaluate = lambda U: sim.batch(np.array([space.to_theta(u) for u in U]))
+    evaluate = Evaluate(sim, space, {p.name: p.use for p in problems})
     U0 = halton(budget.starts, len(space.names), budget.seed)
     Y0 = evaluate(U0)
     done = _converged(budget.xtol, budget.ftol)
@@ -726,7 +785,8 @@ class Checkpoint:
     only *when* the file is written, never what is computed).
     """
 
-    FORMAT = "pbc-bond calibrate checkpoint 1"
+    FORMAT = "pbc-bond calibrate checkpoint 2"  # 2: rows not computed (a fold's left-out row) are null
+    READS = ("pbc-bond calibrate checkpoint 1", FORMAT)
 
     def __init__(self, path, config: dict, every_s: float = 5.0) -> None:
         self.path, self.config, self.every_s = path, config, every_s
@@ -746,13 +806,15 @@ class Checkpoint:
             raise ParameterError(f"calibrate --resume: checkpoint {self.path} is unreadable ({exc}); delete it "
                                  "and run without --resume") from None
         same = lambda k: (data.get("config") or {}).get(k) == self.config[k]
-        if data.get("format") != self.FORMAT or not (same("params") and same("options")):
+        if data.get("format") not in self.READS or not (same("params") and same("options")):
             raise ParameterError(f"calibrate --resume: checkpoint {self.path} belongs to another model "
                                  f"({data.get('config')}); resume with its parameters and options, or run "
                                  "without --resume")
         d = len(sim.names)
         for p in data["points"]:
-            sim.cache[tuple(float(v) for v in p[:d])] = np.array([float(v) for v in p[d:]])
+            vals = p[d:]
+            sim.store(tuple(float(v) for v in p[:d]), np.array([math.nan if v is None else float(v) for v in vals]),
+                      np.array([v is not None for v in vals]))
         return len(data["points"])
 
     def save(self, sim: CachedBatch, force: bool = False) -> None:
@@ -760,7 +822,7 @@ class Checkpoint:
         if not force and now - self._last < self.every_s:
             return
         from pbc_bond.io import write_json
-        pts = [list(k) + [float(v) for v in y] for k, y in sim.cache.items()]
+        pts = [list(k) + [float(v) if ok else None for v, ok in zip(y, sim.done[k])] for k, y in sim.cache.items()]
         write_json(self.path, {"format": self.FORMAT, "config": self.config, "points": pts}, indent=None,
                    what="--checkpoint")
         self._last = now

@@ -6,7 +6,9 @@ value for a simplex, the residual vector for :func:`pbc_bond.fit.levenberg.leven
 and returns its result.  :func:`lockstep` primes every search, then repeats *rounds*: it collects
 the pending points of all live searches, evaluates them with one call of ``evaluate`` (which
 may spread the batch over worker processes or a dask cluster, and may cache), scores each
-search's points with that search's own ``score``, and sends them back.
+search's points with that search's own ``score``, and sends them back.  A search may declare
+which of the model's outputs its score reads (``needs``); ``evaluate`` is then told, per
+point, which outputs any search of the round reads, and may leave the others out.
 
 The result is deterministic: each search's trajectory depends only on its own scores, and a
 batch's values do not depend on how it was split across workers.  The number of rounds is
@@ -31,10 +33,12 @@ class Stopped(RuntimeError):
 @dataclass
 class Search:
     """One search: its generator and the score of a model output (``evaluate``'s row) for it
-    (what the generator takes: a float, or the residual vector)."""
+    (what the generator takes: a float, or the residual vector); ``needs``, the outputs the
+    score reads (a mask over the output row; None: all)."""
 
     steps: Generator[list, list, Any]
     score: Callable[[np.ndarray], Any]
+    needs: Sequence[bool] | None = None
 
 
 def halton(n: int, d: int, seed: int = 0) -> np.ndarray:
@@ -68,7 +72,10 @@ def lockstep(searches: Sequence[Search], evaluate: Callable[[np.ndarray], np.nda
     searches : sequence of Search
     evaluate : callable
         ``evaluate(U)`` with ``U`` of shape ``(n, d)`` (unit-cube points) returns the model
-        outputs, one row per point; each search scores its own rows.
+        outputs, one row per point; each search scores its own rows.  If any search declares
+        ``needs``, it is called as ``evaluate(U, need)`` with ``need`` (n, outputs) the outputs
+        each point's search reads (all for a search without ``needs``); outputs left out may
+        be NaN.
     on_round : callable, optional
         ``on_round(round, live)`` after each round (a checkpoint, a progress line).
     stop : callable, optional
@@ -87,7 +94,13 @@ def lockstep(searches: Sequence[Search], evaluate: Callable[[np.ndarray], np.nda
             raise Stopped(f"stopped after {k} rounds with {len(pending)} searches unfinished")
         order = sorted(pending)
         U = np.array([u for i in order for u in pending[i]], float)
-        Y = evaluate(U)
+        if any(searches[i].needs is not None for i in order):
+            width = len(next(searches[i].needs for i in order if searches[i].needs is not None))
+            need = np.array([np.ones(width, bool) if searches[i].needs is None else np.asarray(searches[i].needs, bool)
+                             for i in order for _ in pending[i]]).reshape(len(U), width)
+            Y = evaluate(U, need)
+        else:
+            Y = evaluate(U)
         at = 0
         for i in order:
             m = len(pending[i])

@@ -20,7 +20,7 @@ class Synthetic(cal.CachedBatch):
         self.delay_s = delay_s
         self.batches = 0
 
-    def compute(self, thetas: np.ndarray) -> np.ndarray:
+    def compute(self, thetas: np.ndarray, need: np.ndarray) -> np.ndarray:
         self.batches += 1
         if self.delay_s:
             time.sleep(self.delay_s)

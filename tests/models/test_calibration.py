@@ -123,8 +123,8 @@ def test_the_search_is_deterministic_and_independent_of_how_batches_are_split():
     a = cal.calibrate(budget=TINY, simulator=Synthetic())
 
     class Split(Synthetic):  # evaluates every batch one point at a time, in reverse order
-        def compute(self, thetas):
-            return np.array([Synthetic.compute(self, t[None])[0] for t in thetas[::-1]])[::-1]
+        def compute(self, thetas, need):
+            return np.array([Synthetic.compute(self, t[None], m[None])[0] for t, m in zip(thetas[::-1], need[::-1])])[::-1]
     b = cal.calibrate(budget=TINY, simulator=Split())
     assert np.array_equal(a.estimate, b.estimate) and a.evaluations == b.evaluations
     assert [f.predicted_kPa for f in a.folds] == [f.predicted_kPa for f in b.folds]

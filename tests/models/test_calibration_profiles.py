@@ -12,10 +12,10 @@ from .calibration_synthetic import TINY, Synthetic
 class IgnoresCeiling(Synthetic):
     """The synthetic rises with e_ceiling's coordinate replaced by a constant."""
 
-    def compute(self, thetas):
+    def compute(self, thetas, need):
         t = np.array(thetas, float)
         t[:, self.names.index("e_ceiling")] = 0.4
-        return Synthetic.compute(self, t)
+        return Synthetic.compute(self, t, need)
 
 
 def test_a_parameter_the_data_do_not_see_is_flat_and_one_they_do_is_bounded():
