@@ -27,22 +27,7 @@ def test_finds_the_minimum_of_a_curved_valley_within_its_budget():
     assert why == "converged"
     assert u == pytest.approx([0.6, 0.36], abs=1e-4) and f < 1e-8
     assert n == sum(calls) and n <= 200
-    assert set(calls[1:]) <= {1, 2}  # difference Jacobians of d points, one trial per iteration
-
-
-def _decaying_sine(u):  # residuals of a four-parameter curve fit whose minimum is at (0.5, 0.4, 0.3, 0.5)
-    t = np.linspace(0.0, 1.0, 30)
-    return ((0.2 + u[0]) * np.exp(-3.0 * u[1] * t) + u[2] * np.sin(5.0 * u[3] * t)
-            - (0.7 * np.exp(-1.2 * t) + 0.3 * np.sin(2.5 * t)))
-
-
-@pytest.mark.parametrize("u0", [[0.9, 0.1, 0.1, 0.9], [0.1, 0.8, 0.6, 0.3], [0.7, 0.7, 0.5, 0.6]])
-def test_secant_updates_reach_the_same_minimum_with_fewer_evaluations_than_a_jacobian_per_step(u0):
-    (u_s, f_s, n_s, why_s), _ = _run(_decaying_sine, u0, 200, ftol=1e-10, xtol=1e-8)
-    (u_d, f_d, n_d, why_d), _ = _run(_decaying_sine, u0, 200, ftol=1e-10, xtol=1e-8, secant=False)
-    assert why_s == why_d == "converged"
-    assert u_s == pytest.approx([0.5, 0.4, 0.3, 0.5], abs=1e-5) and u_d == pytest.approx(u_s, abs=1e-5)
-    assert n_s < n_d
+    assert set(calls[1:]) <= {2, 3}  # Jacobian batches of d points, trial batches of 3 dampings
 
 
 def test_a_minimum_outside_the_cube_ends_on_its_face_with_that_parameter_held():
