@@ -4,7 +4,8 @@ full search each, the 70 psig hold-out), timed with the machine's load.
     python benchmarks/calibrate.py [--workers K] [--starts N] [--polish P] [--max-evals M]
                                    [--restart-evals R] [--out FILE] [--json]
 
-Prints the wall time, the model evaluations (one evaluation = the eleven measured conditions),
+Prints the wall time, the model evaluations (one evaluation = one parameter vector at the measured
+conditions its fits read), the row simulations,
 the seconds per evaluation, the load average before and after, and the calibration's errors.
 The goal: the whole calibration within 20 minutes with ``--workers 2`` on this 2-core machine.
 ``--out`` also writes the full ``calibrate --json`` report there.  No parameter file is written.
@@ -31,7 +32,8 @@ def main() -> None:
     load0 = os.getloadavg()
     budget = cal.Budget(a.starts, a.polish, a.max_evals, a.restart_evals)
     rep = cal.report(cal.calibrate(budget=budget, workers=a.workers))
-    out = {"wall_s": rep["wall_s"], "evaluations": rep["evaluations"], "workers": a.workers,
+    out = {"wall_s": rep["wall_s"], "evaluations": rep["evaluations"],
+           "row_simulations": rep["row_simulations_this_run"], "workers": a.workers,
            "s_per_evaluation": rep["wall_s"] / max(rep["evaluations"], 1),
            "load_average_before": load0, "load_average_after": os.getloadavg(), "budget": rep["budget"],
            "status": rep["status"], "success": rep["success"], "fit": rep["mean_abs_err_vs_exp_pct"],

@@ -92,6 +92,13 @@ BOUNDS: dict[str, tuple[float, float, bool]] = {
     "e_ceiling": (0.05, 0.9, False),
 }
 PARAMS = ("b", "b_piston", "A_leak", "A_cv_max", "e_ceiling")
+#: parameters whose lower bound the active-set probes try from anywhere in the range, not only
+#: within ``Budget.probe_zone``: the dampings.  The data push both onto the least their bounds
+#: allow (their profiles rise monotonically from it, docs/reproduction.md), yet the objective has
+#: optima with a damping well inside its range (rows switching between numbers of reclaiming
+#: strokes) that no polish leaves: the 66.0 mm fold once ended at b_piston = 27.5 N s/m,
+#: objective 0.467, where b_piston on its bound scores 0.350 on the same rows.
+DAMPINGS = ("b", "b_piston")
 #: a 70 psig mean of Table 3-3 counts as six trials (six actuations per set, III.D)
 TRIALS_70PSIG = 6
 
@@ -299,10 +306,14 @@ class Space:
         self.lo, self.hi = np.where(self.log, np.log(b[:, 0]), b[:, 0]), np.where(self.log, np.log(b[:, 1]), b[:, 1])
 
     def to_theta(self, u: np.ndarray) -> np.ndarray:
-        """SI values of unit-cube points, inside the bounds (``exp(log(lo))`` may round below ``lo``)."""
         x = self.lo + np.clip(u, 0.0, 1.0) * (self.hi - self.lo)
+        return np.where(self.log, np.exp(x), x)
+
+    def inside(self, theta: np.ndarray) -> np.ndarray:
+        """``theta`` clipped into the bounds: a point the search reached on a log-scale lower bound
+        is ``exp(log(lo))``, which may round one unit in the last place below ``lo``."""
         b = np.array([BOUNDS[n][:2] for n in self.names], float)
-        return np.clip(np.where(self.log, np.exp(x), x), b[:, 0], b[:, 1])
+        return np.clip(theta, b[:, 0], b[:, 1])
 
     def to_unit(self, theta: np.ndarray) -> np.ndarray:
         x = np.where(self.log, np.log(theta), theta)
@@ -470,7 +481,8 @@ def _probe_round(sim, evaluate, space, problems, best, budget, uses, lm_ftol, on
     for p in problems:
         u0 = best[p.name]["u"]
         for j, uj in enumerate(u0):
-            for edge, near in ((0.0, at_bound < uj < budget.probe_zone), (1.0, 1 - budget.probe_zone < uj < 1 - at_bound)):
+            lower_zone = 1.0 if space.names[j] in DAMPINGS else budget.probe_zone
+            for edge, near in ((0.0, at_bound < uj < lower_zone), (1.0, 1 - budget.probe_zone < uj < 1 - at_bound)):
                 if not near:
                     continue
                 start = u0.copy()
@@ -629,7 +641,7 @@ def search(sim: CachedBatch, space: Space, problems: Sequence[Problem], budget: 
                 budget, uses, lm_ftol, on_round, stop)
     _probe_bounds(sim, evaluate, space, problems, best, budget, uses, lm_ftol, on_round, stop, at_bound)
     _compass_all(sim, evaluate, problems, best, budget, nm_score, uses, lm_ftol, on_round, stop)
-    return {name: Optimum(space.to_theta(b["u"]) if b["u"] is not None else np.full(len(space.names), np.nan),
+    return {name: Optimum(space.inside(space.to_theta(b["u"])) if b["u"] is not None else np.full(len(space.names), np.nan),
                           float(b["f"]), int(b["n"]), bool(b["ok"]), b["pol"], b["how"])
             for name, b in best.items()}
 
@@ -751,6 +763,7 @@ class Calibration:
     wall_s: float
     evaluations: int  # distinct parameter vectors the result needed (from the checkpoint or computed now)
     evaluations_this_run: int
+    row_simulations_this_run: int  # (vector, measured condition) integrations computed now
     failures: int
     options: pp.PrototypeOptions
     budget: Budget
@@ -869,7 +882,7 @@ def _calibrate(sim, space, budget, options, t0, say, max_wall_s, checkpoint, res
     ck = None if checkpoint is None else Checkpoint(checkpoint, config, every_s)
     if ck is not None and resume:
         say(f"resume: {ck.load(sim)} evaluated points read from {checkpoint}")
-    before = sim.evaluations
+    before, rows_before = sim.evaluations, sim.row_evaluations
     sim.used = set()
     stop = None if max_wall_s is None else (lambda: time.perf_counter() - t0 > max_wall_s)
 
@@ -909,7 +922,8 @@ def _calibrate(sim, space, budget, options, t0, say, max_wall_s, checkpoint, res
     ok = not problems_left
     status = "converged; every fold reached the full-data optimum's objective" if ok else "; ".join(problems_left)
     return Calibration(space.names, best.theta, stats, y_best, rows, best, folds, hold, sim(hold.theta), status, ok,
-                       time.perf_counter() - t0, len(sim.used), sim.evaluations - before, sim.failures, options,
+                       time.perf_counter() - t0, len(sim.used), sim.evaluations - before,
+                       sim.row_evaluations - rows_before, sim.failures, options,
                        budget, getattr(sim, "workers", 1))
 
 
@@ -951,7 +965,7 @@ def report(c: Calibration) -> dict:
                   "band95_kPa": None if c.stats.band_kPa is None else float(c.stats.band_kPa[i])}
                  for i, (r, s, f, h) in enumerate(zip(c.rows, c.sim_kPa, c.folds, c.holdout_sim_kPa))],
         "evaluations": c.evaluations, "evaluations_this_run": c.evaluations_this_run,
-        "failed_evaluations": c.failures,
+        "row_simulations_this_run": c.row_simulations_this_run, "failed_evaluations": c.failures,
         "budget": asdict(c.budget), "workers": c.workers,
         "search": "shared Halton starts; per problem bounded Levenberg-Marquardt polishes (forward-difference "
                   "Jacobians; a Nelder-Mead simplex where a polish fails) and a derivative-free active-set "
