@@ -32,8 +32,8 @@ hold-out), all budgets counted in model evaluations:
    where the Gauss-Newton model stalls;
 4. where the restart lowered the objective, a last Levenberg-Marquardt polish from its end
    (``polish_evals``) decides whether the point is an optimum (``converged``);
-5. active-set probes: a parameter of the optimum within ``probe_zone`` of a bound is put on it
-   and the others polished; a probe that lowers the objective is polished once more in all
+5. active-set probes: a parameter of the optimum within ``probe_zone`` of a bound (a damping,
+   :data:`DAMPINGS`, anywhere above its lower bound) is put on it and the others polished; a probe that lowers the objective is polished once more in all
    parameters and probed again (at most ``probe_rounds`` rounds): the optima of this model
    differ in which dampings sit on their bounds;
 6. compass polls from each optimum (:func:`pbc_bond.fit.compass.compass_steps`,
