@@ -247,3 +247,47 @@ def test_the_compass_stage_never_raises_an_objective_and_decides_converged():
     assert not any(m.startswith("compass") for m in without.optimum.methods)
     with pytest.raises(ValueError, match="compass_evals"):
         cal.Budget(compass_evals=-1)
+
+
+def test_a_batch_computes_only_the_rows_asked_for_and_the_checkpoint_keeps_which(tmp_path):
+    sim = Synthetic()
+    theta = cal.Space(list(cal.PARAMS)).to_theta(np.full(5, 0.4))
+    need = np.ones((1, 11), bool)
+    need[0, 3] = False
+    y = sim.batch(theta[None], need)[0]
+    assert np.isnan(y[3]) and np.all(np.isfinite(np.delete(y, 3)))
+    assert (sim.evaluations, sim.row_evaluations) == (1, 10)
+    ck = cal.Checkpoint(tmp_path / "ck.json", {"params": list(cal.PARAMS), "options": {}, "budget": {}})
+    ck.save(sim, force=True)
+    again = Synthetic()
+    assert ck.load(again) == 1
+    key = tuple(float(v) for v in theta)
+    assert not again.done[key][3] and again.done[key].sum() == 10
+    full = again(theta)  # the missing row alone is computed now
+    assert (again.evaluations, again.row_evaluations) == (0, 1)
+    assert np.array_equal(np.delete(full, 3), np.delete(y, 3)) and np.isfinite(full[3])
+
+
+def test_a_folds_own_points_never_integrate_its_left_out_row():
+    sim = Synthetic()
+    c = cal.calibrate(budget=TINY, simulator=sim)
+    masks = [tuple(m) for m in sim.done.values()]
+    for k in range(11):  # every fold's search computed points without its row
+        assert tuple(j != k for j in range(11)) in masks
+    hold = tuple(r.supply_psig == 80 for r in c.rows)
+    assert hold in masks  # the hold-out's search computes the 80 psig rows only
+    assert sim.row_evaluations < 11 * sim.evaluations
+
+
+def test_a_damping_inside_its_range_is_probed_on_its_lower_bound_and_another_parameter_is_not():
+    sim = Synthetic()
+    space = cal.Space(list(cal.PARAMS))
+    prob = cal.Problem("full", (True,) * 11)
+    u0 = np.full(5, 0.6)  # every parameter far from its bounds
+    f0 = cal.objective(sim(space.to_theta(u0)), sim.rows)
+    best = {"full": {"u": u0, "f": f0, "n": 0, "ok": False, "how": []}}
+    evaluate = cal.Evaluate(sim, space, {"full": prob.use})
+    cal._probe_round(sim, evaluate, space, [prob], best, TINY, {"full": prob.use}, 1e-4, None, None, 1e-3)
+    probed = [m.split(":")[0] for m in best["full"]["how"] if m.startswith("bound probe")]
+    assert sorted(probed) == ["bound probe b=lower", "bound probe b_piston=lower"]
+    assert best["full"]["f"] <= f0
