@@ -19,7 +19,7 @@ import numpy as np
 from pbc_bond.fit.levenberg import levenberg_steps
 from pbc_bond.fit.lockstep import Search, lockstep
 
-from .calibration import CachedBatch, Space, _embedded, residuals
+from .calibration import CachedBatch, Evaluate, Space, _embedded, residuals
 
 __all__ = ["Profile", "profiles"]
 CHI2_1_95 = 3.841458820694124  # chi-square, 1 degree of freedom, 95 %
@@ -64,7 +64,7 @@ def profiles(sim: CachedBatch, space: Space, theta: np.ndarray, f_best: float, p
     dof = sum(len(r.trials_kPa) for r in rows) - d
     threshold = float(f_best * (1.0 + CHI2_1_95 / dof))
     grid = np.linspace(0.0, 1.0, points)
-    evaluate = lambda U: sim.batch(np.array([space.to_theta(u) for u in U]))
+    evaluate = Evaluate(sim, space, {})
     which = list(names) if names is not None else list(space.names)
     jobs, keys = [], []
     for name in which:
