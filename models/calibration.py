@@ -33,8 +33,8 @@ hold-out), all budgets counted in model evaluations:
 4. where the restart lowered the objective, a last Levenberg-Marquardt polish from its end
    (``polish_evals``) decides whether the point is an optimum (``converged``);
 5. active-set probes: a parameter of the optimum within ``probe_zone`` of a bound (a damping,
-   :data:`DAMPINGS`, anywhere above its lower bound) is put on it and the others polished; a probe that lowers the objective is polished once more in all
-   parameters and probed again (at most ``probe_rounds`` rounds): the optima of this model
+   :data:`DAMPINGS`, anywhere above its lower bound) is put on it and the others polished; a
+   probe that lowers the objective is polished once more in all parameters and probed again (at most ``probe_rounds`` rounds): the optima of this model
    differ in which dampings sit on their bounds;
 6. compass polls from each optimum (:func:`pbc_bond.fit.compass.compass_steps`,
    ``compass_evals``): the ``2 d`` coordinate neighbours at a step that shrinks from 1e-2 to
@@ -96,8 +96,8 @@ PARAMS = ("b", "b_piston", "A_leak", "A_cv_max", "e_ceiling")
 #: within ``Budget.probe_zone``: the dampings.  The data push both onto the least their bounds
 #: allow (their profiles rise monotonically from it, docs/reproduction.md), yet the objective has
 #: optima with a damping well inside its range (rows switching between numbers of reclaiming
-#: strokes) that no polish leaves: the 66.0 mm fold once ended at b_piston = 27.5 N s/m,
-#: objective 0.467, where b_piston on its bound scores 0.350 on the same rows.
+#: strokes) that no polish leaves: a search perturbed in its last bit ended the 66.0 mm fold at
+#: b_piston = 27.5 N s/m, objective 0.467, where b_piston on its bound scores 0.350 on those rows.
 DAMPINGS = ("b", "b_piston")
 #: a 70 psig mean of Table 3-3 counts as six trials (six actuations per set, III.D)
 TRIALS_70PSIG = 6
@@ -293,8 +293,10 @@ class Space:
     """Bounded parameters mapped to the unit cube (log scale where declared)."""
 
     names: list[str]
-    lo: np.ndarray = field(init=False)
+    lo: np.ndarray = field(init=False)  # the bounds in cube coordinates (log where declared)
     hi: np.ndarray = field(init=False)
+    lo_si: np.ndarray = field(init=False)  # the bounds in SI
+    hi_si: np.ndarray = field(init=False)
     log: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
@@ -302,6 +304,7 @@ class Space:
             if n not in BOUNDS:
                 raise ValueError(f"calibration: cannot fit '{n}': choose from {sorted(BOUNDS)}")
         b = np.array([BOUNDS[n][:2] for n in self.names], float)
+        self.lo_si, self.hi_si = b[:, 0], b[:, 1]
         self.log = np.array([BOUNDS[n][2] for n in self.names])
         self.lo, self.hi = np.where(self.log, np.log(b[:, 0]), b[:, 0]), np.where(self.log, np.log(b[:, 1]), b[:, 1])
 
@@ -312,8 +315,7 @@ class Space:
     def inside(self, theta: np.ndarray) -> np.ndarray:
         """``theta`` clipped into the bounds: a point the search reached on a log-scale lower bound
         is ``exp(log(lo))``, which may round one unit in the last place below ``lo``."""
-        b = np.array([BOUNDS[n][:2] for n in self.names], float)
-        return np.clip(theta, b[:, 0], b[:, 1])
+        return np.clip(theta, self.lo_si, self.hi_si)
 
     def to_unit(self, theta: np.ndarray) -> np.ndarray:
         x = np.where(self.log, np.log(theta), theta)
