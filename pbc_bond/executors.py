@@ -29,6 +29,7 @@ from typing import Callable, Iterator, Sequence
 
 import numpy as np
 
+from . import casadi_clock
 from .errors import ParameterError
 from .interrupt import detach_worker, interrupted, interruptible, is_interrupt
 
@@ -53,6 +54,7 @@ def _function(payload: Payload | None, key: str):
     """The Function of ``key`` in this process (deserialised once)."""
     fn = _FUNCTIONS.get(key)
     if fn is None:
+        casadi_clock.install()  # a spawned worker (dask) has not inherited it
         if payload is None:
             raise RuntimeError(f"worker has no function {key[:8]} (initializer not run)")
         fn = _FUNCTIONS[key] = pickle.loads(payload.data)

@@ -22,6 +22,7 @@ from typing import Mapping, Sequence
 import casadi as cs
 import numpy as np
 
+from . import casadi_clock
 from .equations import DAE, build_dae
 from .diagnostics import failure_message
 from .errors import ParameterError, SolverError
@@ -72,6 +73,7 @@ class Model:
     """
 
     def __init__(self, graph: BondGraph, jit: bool = False, batch: bool = True) -> None:
+        casadi_clock.install()  # casadi's per-call clock() costs a third of an integration
         t0 = _time.perf_counter()
         self.graph = graph
         self.dae: DAE = build_dae(graph, batch=batch)
