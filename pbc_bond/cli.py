@@ -38,7 +38,11 @@ class UsageError(BondGraphError):
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
-    """Help texts show each flag's default."""
+    """Help texts show each flag's default (once: a help that names its default keeps its own words)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        return text if "default" in text else super()._get_help_string(action)
 
 
 def output_option(parser: argparse.ArgumentParser, flag: str, suffixes: Iterable[str] | None,
