@@ -32,10 +32,11 @@ hold-out), all budgets counted in model evaluations:
    where the Gauss-Newton model stalls;
 4. where the restart lowered the objective, a last Levenberg-Marquardt polish from its end
    (``polish_evals``) decides whether the point is an optimum (``converged``);
-5. active-set probes: a parameter of the optimum within ``probe_zone`` of a bound (a damping,
-   :data:`DAMPINGS`, anywhere above its lower bound) is put on it and the others polished; a
-   probe that lowers the objective is polished once more in all parameters and probed again (at most ``probe_rounds`` rounds): the optima of this model
-   differ in which dampings sit on their bounds;
+5. active-set probes of the dampings (:data:`DAMPINGS`): a damping of the optimum anywhere above
+   its lower bound, or within ``probe_zone`` of its upper one, is put on that bound and the
+   others polished; a probe that lowers the objective is polished once more in all parameters
+   and probed again (at most ``probe_rounds`` rounds): the optima of this model differ in which
+   dampings sit on their bounds;
 6. compass polls from each optimum (:func:`pbc_bond.fit.compass.compass_steps`,
    ``compass_evals``): the ``2 d`` coordinate neighbours at a step that shrinks from 1e-2 to
    1e-4 of the cube, moving to a neighbour that gains more than ``COMPASS_GAIN`` (1e-6) relative.  They
@@ -92,12 +93,18 @@ BOUNDS: dict[str, tuple[float, float, bool]] = {
     "e_ceiling": (0.05, 0.9, False),
 }
 PARAMS = ("b", "b_piston", "A_leak", "A_cv_max", "e_ceiling")
-#: parameters whose lower bound the active-set probes try from anywhere in the range, not only
-#: within ``Budget.probe_zone``: the dampings.  The data push both onto the least their bounds
-#: allow (their profiles rise monotonically from it, docs/reproduction.md), yet the objective has
-#: optima with a damping well inside its range (rows switching between numbers of reclaiming
-#: strokes) that no polish leaves: a search perturbed in its last bit ended the 66.0 mm fold at
-#: b_piston = 27.5 N s/m, objective 0.467, where b_piston on its bound scores 0.350 on those rows.
+#: the parameters the active-set probes put on their bounds: the dampings, their lower bound from
+#: anywhere in the range, their upper one within ``Budget.probe_zone``.  The data push both onto
+#: the least their bounds allow (their profiles rise monotonically from it, docs/reproduction.md),
+#: yet the objective has optima with a damping well inside its range (rows switching between
+#: numbers of reclaiming strokes) that no polish leaves: a search perturbed in its last bit ended
+#: the 66.0 mm fold at b_piston = 27.5 N s/m, objective 0.467, where b_piston on its bound scores
+#: 0.350 on those rows.  The other parameters are not probed: in the committed search (13 fits)
+#: none of their 35 probes (A_leak's upper, A_cv_max's and e_ceiling's lower bound; 35 of its 40)
+#: lowered an objective, and they cost 1 972 of its 6 500 points; without them it ends on the
+#: same 13 optima bit for bit, as do the --select candidates' searches (replayed from their
+#: checkpoints).  The folds' check (each fold reaches the full optimum's objective) is what would
+#: show a basin they missed.
 DAMPINGS = ("b", "b_piston")
 #: a 70 psig mean of Table 3-3 counts as six trials (six actuations per set, III.D)
 TRIALS_70PSIG = 6
@@ -460,9 +467,10 @@ def _stage(sim: CachedBatch, evaluate: Evaluate, jobs: list[tuple[str, str, obje
 
 
 def _probe_bounds(sim, evaluate, space, problems, best, budget, uses, lm_ftol, on_round, stop, at_bound) -> None:
-    """Active-set probes: each parameter of a fit's optimum that lies within ``budget.probe_zone``
-    of a bound (but not on it) is put on that bound and the others polished (Levenberg-Marquardt,
-    ``budget.polish_evals``); a probe that lowers the objective is followed by a polish of all
+    """Active-set probes: each damping (:data:`DAMPINGS`) of a fit's optimum above its lower bound,
+    or within ``budget.probe_zone`` of its upper one (but not on it), is put on that bound and the
+    others polished (Levenberg-Marquardt, ``budget.polish_evals``); a probe that lowers the
+    objective is followed by a polish of all
     parameters from its end, which decides ``converged``, and the fits a probe improved are
     probed again from their new optimum (at most ``budget.probe_rounds`` rounds).  Different
     optima of this objective differ in which bounds are active (the piston's and the ball's
@@ -483,8 +491,9 @@ def _probe_round(sim, evaluate, space, problems, best, budget, uses, lm_ftol, on
     for p in problems:
         u0 = best[p.name]["u"]
         for j, uj in enumerate(u0):
-            lower_zone = 1.0 if space.names[j] in DAMPINGS else budget.probe_zone
-            for edge, near in ((0.0, at_bound < uj < lower_zone), (1.0, 1 - budget.probe_zone < uj < 1 - at_bound)):
+            if space.names[j] not in DAMPINGS:
+                continue
+            for edge, near in ((0.0, at_bound < uj < 1.0), (1.0, 1 - budget.probe_zone < uj < 1 - at_bound)):
                 if not near:
                     continue
                 start = u0.copy()
@@ -901,8 +910,6 @@ def _calibrate(sim, space, budget, options, t0, say, max_wall_s, checkpoint, res
     opt = search(sim, space, probs, budget, on_round, stop)
     best = opt["full"]
     dY = jacobian(sim, space, best.theta)
-    if ck is not None:
-        ck.save(sim, force=True)
     stats = statistics(sim, space, best.theta, dY)
     y_best = sim(best.theta)
     folds = []
@@ -912,6 +919,9 @@ def _calibrate(sim, space, budget, options, t0, say, max_wall_s, checkpoint, res
         folds.append(Fold(r.supply_psig, r.L2_mm, r.mean_kPa, float(sim(o.theta)[i]), o.objective,
                           objective(y_best, rows, use), o.theta, o.converged, o.methods))
     hold = opt["holdout"]
+    y_hold = sim(hold.theta)
+    if ck is not None:  # after the last evaluation: a resumed finished run recomputes nothing
+        ck.save(sim, force=True)
     short = [f"{f.L2_mm} mm at {f.supply_psig:.0f} psig ({f.fold_objective:.4g} > {f.full_optimum_fold_objective:.4g})"
              for f in folds if not f.reached]
     problems_left = []
@@ -923,7 +933,7 @@ def _calibrate(sim, space, budget, options, t0, say, max_wall_s, checkpoint, res
         problems_left.append("the model failed at the optimum")
     ok = not problems_left
     status = "converged; every fold reached the full-data optimum's objective" if ok else "; ".join(problems_left)
-    return Calibration(space.names, best.theta, stats, y_best, rows, best, folds, hold, sim(hold.theta), status, ok,
+    return Calibration(space.names, best.theta, stats, y_best, rows, best, folds, hold, y_hold, status, ok,
                        time.perf_counter() - t0, len(sim.used), sim.evaluations - before,
                        sim.row_evaluations - rows_before, sim.failures, options,
                        budget, getattr(sim, "workers", 1))

@@ -175,6 +175,17 @@ def test_resume_reuses_points_across_budgets_and_refuses_another_model(tmp_path)
         cal.calibrate(budget=TINY, simulator=Synthetic(), checkpoint=tmp_path / "none.json", resume=True)
 
 
+def test_a_finished_calibration_resumed_computes_nothing(tmp_path):
+    """The checkpoint is saved after the last evaluation (the reported optima clipped into their
+    bounds, the folds' and the hold-out's predictions), not before them."""
+    ck = tmp_path / "ck.json"
+    first = run(checkpoint=ck)
+    again = run(checkpoint=ck, resume=True)
+    assert (again.evaluations_this_run, again.row_simulations_this_run) == (0, 0)
+    assert np.array_equal(again.estimate, first.estimate)
+    assert np.array_equal(again.holdout_sim_kPa, first.holdout_sim_kPa)
+
+
 def test_parameter_file_round_trip(tmp_path):
     rep = cal.report(run())
     p = calibrated.write(rep, tmp_path / "c.toml")
@@ -291,3 +302,17 @@ def test_a_damping_inside_its_range_is_probed_on_its_lower_bound_and_another_par
     probed = [m.split(":")[0] for m in best["full"]["how"] if m.startswith("bound probe")]
     assert sorted(probed) == ["bound probe b=lower", "bound probe b_piston=lower"]
     assert best["full"]["f"] <= f0
+
+
+def test_only_the_dampings_are_probed_on_their_bounds():
+    """Near its bounds a damping is probed on both; an area or the restitution is not probed at all."""
+    sim = Synthetic()
+    space = cal.Space(list(cal.PARAMS))
+    prob = cal.Problem("full", (True,) * 11)
+    u0 = np.array([0.5, 0.9, 0.95, 0.05, 0.1])  # b_piston, A_leak, A_cv_max, e_ceiling within 0.2 of a bound
+    f0 = cal.objective(sim(space.to_theta(u0)), sim.rows)
+    best = {"full": {"u": u0, "f": f0, "n": 0, "ok": False, "how": []}}
+    evaluate = cal.Evaluate(sim, space, {"full": prob.use})
+    cal._probe_round(sim, evaluate, space, [prob], best, TINY, {"full": prob.use}, 1e-4, None, None, 1e-3)
+    probed = [m.split(":")[0] for m in best["full"]["how"] if m.startswith("bound probe")]
+    assert sorted(probed) == ["bound probe b=lower", "bound probe b_piston=lower", "bound probe b_piston=upper"]
