@@ -72,7 +72,9 @@ def render(rep: dict) -> str:
     lines += ["", "[validation]",
               f"in_sample_pct = {_value(_pct(rep['mean_abs_err_vs_exp_pct']))}",
               f"cv_pct = {_value(_pct(rep['cv_mean_abs_err_pct']))}",
-              f"holdout_70psig_pct = {_value(rep['holdout_70psig_mean_abs_err_pct'])}"]
+              f"holdout_70psig_pct = {_value(rep['holdout_70psig_mean_abs_err_pct'])}",
+              f"holdout_objective = {_value(rep['holdout']['objective'])}",
+              f"holdout_full_optimum_objective = {_value(rep['holdout']['full_optimum_objective'])}"]
     folds = {(f["supply_psig"], f["L2_mm"]): f for f in rep["cv_folds"]}
     for r in rep["rows"]:
         f = folds[(r["supply_psig"], r["L2_mm"])]

@@ -779,6 +779,9 @@ class Calibration:
     options: pp.PrototypeOptions
     budget: Budget
     workers: int
+    #: the full-data optimum's objective on the hold-out's (80 psig) rows: a valid candidate for the
+    #: hold-out's search, which must reach it (to 0.1 %) as a fold's must reach its own
+    holdout_full_optimum_objective: float = math.nan
 
     @property
     def ci95(self) -> np.ndarray | None:
@@ -920,6 +923,7 @@ def _calibrate(sim, space, budget, options, t0, say, max_wall_s, checkpoint, res
                           objective(y_best, rows, use), o.theta, o.converged, o.methods))
     hold = opt["holdout"]
     y_hold = sim(hold.theta)
+    hold_reference = objective(y_best, rows, probs[-1].use)
     if ck is not None:  # after the last evaluation: a resumed finished run recomputes nothing
         ck.save(sim, force=True)
     short = [f"{f.L2_mm} mm at {f.supply_psig:.0f} psig ({f.fold_objective:.4g} > {f.full_optimum_fold_objective:.4g})"
@@ -929,14 +933,18 @@ def _calibrate(sim, space, budget, options, t0, say, max_wall_s, checkpoint, res
         problems_left.append(f"full-data search not converged within {best.evaluations} evaluations ({best.methods[-1] if best.methods else 'no local search'})")
     if short:
         problems_left.append("fold search short of the full-data optimum on the fold: " + ", ".join(short))
+    if not hold.objective <= hold_reference * 1.001:
+        problems_left.append(f"hold-out search short of the full-data optimum on the 80 psig rows "
+                             f"({hold.objective:.4g} > {hold_reference:.4g})")
     if not np.all(np.isfinite(y_best)):
         problems_left.append("the model failed at the optimum")
     ok = not problems_left
-    status = "converged; every fold reached the full-data optimum's objective" if ok else "; ".join(problems_left)
+    status = ("converged; every fold and the hold-out reached the full-data optimum's objective on their rows"
+              if ok else "; ".join(problems_left))
     return Calibration(space.names, best.theta, stats, y_best, rows, best, folds, hold, y_hold, status, ok,
                        time.perf_counter() - t0, len(sim.used), sim.evaluations - before,
                        sim.row_evaluations - rows_before, sim.failures, options,
-                       budget, getattr(sim, "workers", 1))
+                       budget, getattr(sim, "workers", 1), hold_reference)
 
 
 def _pct(x) -> float | None:
@@ -984,6 +992,9 @@ def report(c: Calibration) -> dict:
                   "restart; all problems in lockstep on the executors",
         "local_searches": c.optimum.methods,
         "holdout_estimate": dict(zip(c.names, c.holdout.theta.tolist())),
+        "holdout": {"objective": c.holdout.objective, "full_optimum_objective": c.holdout_full_optimum_objective,
+                    "reached_full_optimum": bool(c.holdout.objective <= c.holdout_full_optimum_objective * 1.001),
+                    "converged": c.holdout.converged, "local_searches": c.holdout.methods},
         "options": asdict(c.options),
         "provenance": provenance(c.options, dict(zip(c.names, c.estimate.tolist()))),
     }

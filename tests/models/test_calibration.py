@@ -114,9 +114,32 @@ def test_folds_report_the_full_optimum_on_the_fold_and_success_requires_reaching
         use = [j != i for j in range(11)]
         assert f.full_optimum_fold_objective == pytest.approx(cal.objective(y, c.rows, use), rel=1e-12)
         assert f.reached == (f.fold_objective <= f.full_optimum_fold_objective * 1.001)
-    assert c.success == (c.optimum.converged and all(f.reached for f in c.folds))
+    hold_use = [r.supply_psig == 80 for r in c.rows]
+    assert c.holdout_full_optimum_objective == pytest.approx(cal.objective(y, c.rows, hold_use), rel=1e-12)
+    hold_reached = c.holdout.objective <= c.holdout_full_optimum_objective * 1.001
+    assert c.success == (c.optimum.converged and all(f.reached for f in c.folds) and hold_reached)
     rep = cal.report(c)
     assert rep["success"] is c.success and len(rep["cv_folds"]) == 11
+    assert rep["holdout"]["reached_full_optimum"] is hold_reached
+    assert rep["holdout"]["full_optimum_objective"] == c.holdout_full_optimum_objective
+
+
+def test_a_hold_out_short_of_the_full_optimum_on_its_rows_fails_the_calibration(monkeypatch):
+    """The hold-out's search is checked like a fold's: one that ends above the full-data optimum's
+    objective on the 80 psig rows makes the calibration a failure, and the status says so."""
+    from dataclasses import replace
+    ok = cal.calibrate(budget=TINY, simulator=Synthetic())
+    assert ok.holdout.objective <= ok.holdout_full_optimum_objective * 1.001
+    search = cal.search
+
+    def short_holdout(*args, **kwargs):  # the same search, its hold-out optimum replaced by a worse point
+        opt = search(*args, **kwargs)
+        opt["holdout"] = replace(opt["full"], objective=2 * ok.holdout_full_optimum_objective)
+        return opt
+    monkeypatch.setattr(cal, "search", short_holdout)
+    bad = cal.calibrate(budget=TINY, simulator=Synthetic())
+    assert not bad.success and "hold-out search short of the full-data optimum" in bad.status
+    assert cal.report(bad)["holdout"]["reached_full_optimum"] is False
 
 
 def test_the_search_is_deterministic_and_independent_of_how_batches_are_split():
