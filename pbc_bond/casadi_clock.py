@@ -5,15 +5,18 @@ side, its Jacobian; ``OracleFunction::calc_function``) with a ``ScopedTiming`` t
 ``std::clock()`` twice, whatever the options (``record_time`` does not gate it).  On Linux
 ``clock()`` is the ``clock_gettime(CLOCK_PROCESS_CPUTIME_ID)`` system call, not a vDSO read;
 on this project's 2-core machines it costs ~1 µs, and a PBC event (5 000-11 000 CVODES steps,
-~1.4 right-hand sides per step) spends about a third of its time there (docs/benchmarks.md).
+~1.4 right-hand sides per step) spends over 40 % of its time there (docs/benchmarks.md).
 
 :func:`install` rebinds the one import of ``clock`` in the loaded ``libcasadi`` (its GOT slot)
 to a C function that reports processor time as unavailable, ``(clock_t)-1`` (C11 7.27.2.1).
-casadi's ``t_proc`` statistics then read 0; its wall-time statistics, every number it computes
-and every other library's ``clock`` are untouched.  The slot is written only if it holds exactly
-libc's ``clock``; without gcc, on a platform other than 64-bit little-endian ELF, or with
-``PBC_BOND_CASADI_CPU_CLOCK=1`` in the environment nothing is changed (same results, slower).
-Forked workers inherit the rebinding; :mod:`pbc_bond.executors` installs it in spawned ones.
+casadi's ``t_proc`` statistics then read 0 -- for every casadi Function of the process, a user's
+own ``nlpsol`` included, from the first :class:`~pbc_bond.Model` on, for the rest of the process.
+Its wall-time statistics, every number it computes and every other library's ``clock`` are
+untouched.  A slot is written only if it lies in a mapping of the loaded library and holds exactly
+libc's ``clock``; without gcc, on a platform other than 64-bit little-endian x86-64 or aarch64
+Linux, or with ``PBC_BOND_CASADI_CPU_CLOCK=1`` in the environment before the first model, nothing
+is changed (same results, slower).  Forked workers inherit the rebinding;
+:mod:`pbc_bond.executors` installs it in spawned ones.
 """
 from __future__ import annotations
 
@@ -30,6 +33,10 @@ KEEP_ENV = "PBC_BOND_CASADI_CPU_CLOCK"
 
 _SHIM_SOURCE = "#include <time.h>\nclock_t pbc_bond_clock_unavailable(void) { return (clock_t)-1; }\n"
 _SHT_RELA, _SHT_DYNSYM = 4, 11
+_MACHINES = {62: "x86-64", 183: "aarch64"}  # ELF e_machine values whose relocation layout this reads
+#: a symbol libcasadi defines, to find its load bias with (the timer whose clock() calls this rebinds)
+_ANCHOR = "_ZN6casadi6FStats3ticEv"
+_GCC_TIMEOUT_S = 60
 _state: dict = {"tried": False, "installed": False, "reason": "not tried", "shim": None}
 
 
@@ -39,7 +46,7 @@ def status() -> tuple[bool, str]:
 
 
 def install() -> bool:
-    """Rebind libcasadi's ``clock`` to :data:`the shim <_SHIM_SOURCE>` once per process.
+    """Rebind libcasadi's ``clock`` to the shim (``(clock_t)-1``) once per process.
 
     Returns whether it is rebound.  Idempotent and cheap after the first call; never raises
     (a failure leaves casadi as it was and is kept in :func:`status`).
@@ -60,60 +67,72 @@ def _rebind() -> tuple[bool, str]:
     if not sys.platform.startswith("linux") or struct.calcsize("P") != 8 or sys.byteorder != "little":
         return False, "not 64-bit little-endian Linux"
     import casadi  # noqa: F401  (loads libcasadi)
-    lib, perms = _loaded("libcasadi.so")
+    maps = _mappings()
+    lib = next((path for _, _, _, path in maps if os.path.basename(path).startswith("libcasadi.so")), None)
     if lib is None:
         return False, "libcasadi is not mapped in this process"
     if shutil.which("gcc") is None:
         return False, "no gcc to build the shim"
-    slot_vaddr, anchor_name, anchor_vaddr = _clock_slot(lib)
-    if slot_vaddr is None:
-        return False, f"{os.path.basename(lib)} imports no clock"
+    found = _clock_slots(lib)
+    if isinstance(found, str):
+        return False, f"{os.path.basename(lib)}: {found}"
+    slots_vaddr, anchor_vaddr = found
     handle = ctypes.CDLL(lib, mode=os.RTLD_NOLOAD | os.RTLD_LAZY)
-    bias = ctypes.cast(getattr(handle, anchor_name), ctypes.c_void_p).value - anchor_vaddr
-    slot = bias + slot_vaddr
+    bias = ctypes.cast(getattr(handle, _ANCHOR), ctypes.c_void_p).value - anchor_vaddr
     libc_clock = ctypes.cast(ctypes.CDLL(None).clock, ctypes.c_void_p).value
-    current = ctypes.c_void_p.from_address(slot).value
-    if current != libc_clock:
-        return False, "libcasadi's clock slot does not hold libc's clock (lazy binding or already rebound)"
+    slots = []
+    for vaddr in slots_vaddr:
+        slot = bias + vaddr
+        region = next(((lo, hi, perms) for lo, hi, perms, path in maps if path == lib and lo <= slot < hi - 7), None)
+        if region is None or region[2][0] != "r":  # never read an address the file's layout does not map
+            return False, f"{os.path.basename(lib)}'s clock slot is not in its readable mappings (file replaced?)"
+        if ctypes.c_void_p.from_address(slot).value != libc_clock:
+            return False, "libcasadi's clock slot does not hold libc's clock (lazy binding or already rebound)"
+        slots.append((slot, region[2]))
     shim = _build_shim()
-    target = ctypes.cast(shim.pbc_bond_clock_unavailable, ctypes.c_void_p).value
-    _write_pointer(slot, target, perms(slot))
     _state["shim"] = shim  # keep the shim loaded
-    return True, f"{os.path.basename(lib)}: clock -> (clock_t)-1"
+    target = ctypes.cast(shim.pbc_bond_clock_unavailable, ctypes.c_void_p).value
+    for k, (slot, perms) in enumerate(slots):
+        try:
+            restored = _write_pointer(slot, target, perms)
+        except OSError as exc:
+            if k == 0:
+                raise
+            return True, f"{os.path.basename(lib)}: {k} of {len(slots)} clock slots rebound ({exc})"
+        if not restored:
+            return True, f"{os.path.basename(lib)}: clock -> (clock_t)-1, but its page stayed writable"
+    return True, f"{os.path.basename(lib)}: clock -> (clock_t)-1 ({len(slots)} slot{'s' if len(slots) > 1 else ''})"
 
 
-def _loaded(name: str):
-    """The path of the mapped library whose file name starts with ``name`` and a function giving
-    the ``rwxp`` permissions of the mapping that holds an address."""
-    maps = []
-    path = None
+def _mappings() -> list[tuple[int, int, str, str]]:
+    """``(start, end, rwxp, path)`` of this process's file mappings (deleted files left out)."""
+    out = []
     with open("/proc/self/maps") as f:
         for line in f:
-            parts = line.split()
+            parts = line.rstrip("\n").split(maxsplit=5)
+            if len(parts) < 6 or parts[5].endswith(" (deleted)"):
+                continue
             lo, hi = (int(v, 16) for v in parts[0].split("-"))
-            maps.append((lo, hi, parts[1]))
-            if len(parts) >= 6 and os.path.basename(parts[5]).startswith(name):
-                path = path or parts[5]
-
-    def perms(addr: int) -> str:
-        for lo, hi, p in maps:
-            if lo <= addr < hi:
-                return p
-        raise RuntimeError(f"address {addr:#x} is not mapped")
-    return path, perms
+            out.append((lo, hi, parts[1], parts[5]))
+    return out
 
 
-def _clock_slot(path: str) -> tuple[int | None, str, int]:
-    """The link-time address of ``path``'s relocation slot for ``clock`` and one defined dynamic
-    symbol (name, address) to find the library's load bias with."""
+def _clock_slots(path: str) -> tuple[list[int], int] | str:
+    """The link-time addresses of ``path``'s relocation slots for ``clock`` and of :data:`_ANCHOR`
+    (to find the load bias with), or why not."""
     with open(path, "rb") as f:
         data = f.read()
     if data[:4] != b"\x7fELF" or data[4] != 2 or data[5] != 1:
-        raise RuntimeError("not a 64-bit little-endian ELF file")
+        return "not a 64-bit little-endian ELF file"
+    machine, = struct.unpack_from("<H", data, 0x12)
+    if machine not in _MACHINES:
+        return f"ELF machine {machine} is not {' or '.join(_MACHINES.values())}"
     shoff, = struct.unpack_from("<Q", data, 0x28)
     shentsize, shnum = struct.unpack_from("<HH", data, 0x3A)
     sections = [struct.unpack_from("<IIQQQQIIQQ", data, shoff + i * shentsize) for i in range(shnum)]
-    dynsym_index = next(i for i, s in enumerate(sections) if s[1] == _SHT_DYNSYM)
+    dynsym_index = next((i for i, s in enumerate(sections) if s[1] == _SHT_DYNSYM), None)
+    if dynsym_index is None:
+        return "no dynamic symbol table in its section headers"
     dynsym, dynstr = sections[dynsym_index], sections[sections[dynsym_index][6]]
 
     def symbol(k: int) -> tuple[str, int, int]:
@@ -121,16 +140,19 @@ def _clock_slot(path: str) -> tuple[int | None, str, int]:
         start = dynstr[4] + name_off
         return data[start:data.index(b"\0", start)].decode(), shndx, value
 
-    anchor = next((name, value) for name, shndx, value in (symbol(k) for k in range(dynsym[5] // 24))
-                  if shndx != 0 and value and name == "_ZN6casadi6FStats3ticEv")
+    anchor = next((value for name, shndx, value in (symbol(k) for k in range(dynsym[5] // 24))
+                   if shndx != 0 and value and name == _ANCHOR), None)
+    if anchor is None:
+        return f"defines no {_ANCHOR} (another casadi version?)"
+    slots = []
     for s in sections:
         if s[1] != _SHT_RELA or s[6] != dynsym_index:
             continue
         for off in range(s[4], s[4] + s[5], 24):
             r_offset, r_info = struct.unpack_from("<QQ", data, off)
             if r_info >> 32 and symbol(r_info >> 32)[0] == "clock":
-                return r_offset, anchor[0], anchor[1]
-    return None, anchor[0], anchor[1]
+                slots.append(r_offset)
+    return (slots, anchor) if slots else "imports no clock"
 
 
 def _build_shim() -> ctypes.CDLL:
@@ -139,12 +161,14 @@ def _build_shim() -> ctypes.CDLL:
         src, out = os.path.join(d, "clock.c"), os.path.join(d, "clock.so")
         with open(src, "w") as f:
             f.write(_SHIM_SOURCE)
-        subprocess.run(["gcc", "-O2", "-shared", "-fPIC", "-o", out, src], check=True, capture_output=True)
+        subprocess.run(["gcc", "-O2", "-shared", "-fPIC", "-o", out, src], check=True, capture_output=True,
+                       timeout=_GCC_TIMEOUT_S)
         return ctypes.CDLL(out)
 
 
-def _write_pointer(addr: int, value: int, perms: str) -> None:
-    """Write one pointer at ``addr``, lifting a read-only (RELRO) page's protection around it."""
+def _write_pointer(addr: int, value: int, perms: str) -> bool:
+    """Write one pointer at ``addr`` (8-byte aligned: one store), lifting a read-only (RELRO) page's
+    protection around it.  Returns whether the page's protection is as it was."""
     libc = ctypes.CDLL(None, use_errno=True)
     libc.mprotect.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int]
     page = os.sysconf("SC_PAGE_SIZE")
@@ -154,5 +178,4 @@ def _write_pointer(addr: int, value: int, perms: str) -> None:
     if not prot & 2 and libc.mprotect(start, length, prot | 2):
         raise OSError(ctypes.get_errno(), "mprotect")
     ctypes.c_void_p.from_address(addr).value = value
-    if not prot & 2 and libc.mprotect(start, length, prot):
-        raise OSError(ctypes.get_errno(), "mprotect")
+    return bool(prot & 2) or libc.mprotect(start, length, prot) == 0

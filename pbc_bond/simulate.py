@@ -73,7 +73,7 @@ class Model:
     """
 
     def __init__(self, graph: BondGraph, jit: bool = False, batch: bool = True) -> None:
-        casadi_clock.install()  # casadi's per-call clock() costs a third of an integration
+        casadi_clock.install()  # casadi's per-call clock() costs over 40 % of an integration (casadi_clock)
         t0 = _time.perf_counter()
         self.graph = graph
         self.dae: DAE = build_dae(graph, batch=batch)

@@ -36,11 +36,13 @@ print(json.dumps({"x": [float(v).hex() for v in np.ravel(tr.x)], "status": casad
 """
 
 
-def _probe(tmp_path, keep: bool) -> dict:
+def _probe(tmp_path, keep: bool, path: str | None = None) -> dict:
     env = dict(os.environ)
     env.pop("PBC_BOND_CASADI_CPU_CLOCK", None)
     if keep:
         env["PBC_BOND_CASADI_CPU_CLOCK"] = "1"
+    if path is not None:
+        env["PATH"] = path
     out = subprocess.run([sys.executable, "-c", PROBE], cwd=tmp_path, env=env, capture_output=True, text=True,
                          timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
@@ -56,3 +58,34 @@ def test_rebinding_changes_no_number_and_only_casadis_processor_time(tmp_path):
     assert fast["t_proc"] == 0.0 and fast["t_wall"] > 0.0  # casadi's wall-time statistics still count
     assert fast["libc_clock"] > 0  # a caller outside libcasadi still gets libc's clock()
     assert fast["again"][0] is False and "does not hold libc's clock" in fast["again"][1]  # never written twice
+
+
+def test_without_gcc_casadi_is_left_as_it_was(tmp_path):
+    no_gcc = _probe(tmp_path, keep=False, path=str(tmp_path))  # python by its full path, no gcc on PATH
+    assert no_gcc["status"] == [False, "no gcc to build the shim"]
+    assert no_gcc["x"] == _probe(tmp_path, keep=True)["x"]
+
+
+def test_a_pointer_is_written_into_a_read_only_page_and_the_page_stays_read_only():
+    import ctypes
+    import mmap
+
+    from pbc_bond import casadi_clock
+    page = mmap.mmap(-1, mmap.PAGESIZE, prot=mmap.PROT_READ | mmap.PROT_WRITE)
+    addr = ctypes.addressof(ctypes.c_char.from_buffer(page))
+    libc = ctypes.CDLL(None)
+    libc.mprotect.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int]
+    assert libc.mprotect(addr, mmap.PAGESIZE, mmap.PROT_READ) == 0
+    perms = lambda: next(p for lo, hi, p, _ in _anonymous_maps() if lo <= addr < hi)
+    assert perms().startswith("r--")
+    assert casadi_clock._write_pointer(addr + 16, 0x1234, perms()) is True
+    assert ctypes.c_void_p.from_address(addr + 16).value == 0x1234
+    assert perms().startswith("r--")
+
+
+def _anonymous_maps():
+    with open("/proc/self/maps") as f:
+        for line in f:
+            parts = line.split(maxsplit=5)
+            lo, hi = (int(v, 16) for v in parts[0].split("-"))
+            yield lo, hi, parts[1], parts[5].strip() if len(parts) > 5 else ""
