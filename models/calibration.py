@@ -731,6 +731,12 @@ def statistics(sim: CachedBatch, space: Space, theta: np.ndarray, dY: np.ndarray
 
 
 # ----------------------------------------------------------------------------- the calibration
+def reached(objective_value: float, reference: float) -> bool:
+    """A search reached a valid candidate's objective on its rows (to 0.1 %): the check each fold's
+    and the hold-out's search must pass against the full-data optimum."""
+    return objective_value <= reference * 1.001
+
+
 @dataclass
 class Fold:
     """One leave-one-condition-out fold: the left-out row, its prediction and the search's check."""
@@ -748,7 +754,7 @@ class Fold:
     @property
     def reached(self) -> bool:
         """The fold's search reached the full-data optimum's objective on the fold (to 0.1 %)."""
-        return self.fold_objective <= self.full_optimum_fold_objective * 1.001
+        return reached(self.fold_objective, self.full_optimum_fold_objective)
 
     def as_dict(self, names: Sequence[str]) -> dict:
         return {"supply_psig": self.supply_psig, "L2_mm": self.L2_mm, "measured_kPa": self.measured_kPa,
@@ -933,7 +939,7 @@ def _calibrate(sim, space, budget, options, t0, say, max_wall_s, checkpoint, res
         problems_left.append(f"full-data search not converged within {best.evaluations} evaluations ({best.methods[-1] if best.methods else 'no local search'})")
     if short:
         problems_left.append("fold search short of the full-data optimum on the fold: " + ", ".join(short))
-    if not hold.objective <= hold_reference * 1.001:
+    if not reached(hold.objective, hold_reference):
         problems_left.append(f"hold-out search short of the full-data optimum on the 80 psig rows "
                              f"({hold.objective:.4g} > {hold_reference:.4g})")
     if not np.all(np.isfinite(y_best)):
@@ -993,7 +999,7 @@ def report(c: Calibration) -> dict:
         "local_searches": c.optimum.methods,
         "holdout_estimate": dict(zip(c.names, c.holdout.theta.tolist())),
         "holdout": {"objective": c.holdout.objective, "full_optimum_objective": c.holdout_full_optimum_objective,
-                    "reached_full_optimum": bool(c.holdout.objective <= c.holdout_full_optimum_objective * 1.001),
+                    "reached_full_optimum": reached(c.holdout.objective, c.holdout_full_optimum_objective),
                     "converged": c.holdout.converged, "local_searches": c.holdout.methods},
         "options": asdict(c.options),
         "provenance": provenance(c.options, dict(zip(c.names, c.estimate.tolist()))),
