@@ -67,7 +67,7 @@ def sealing_state(supply_pa: float, L2: float, b: float | None = None,
     b = P["b"].value if b is None else b
     pp.check_inputs(supply_pa, L2, b)
     m = pp.model(options)
-    params = {"p_supply": supply_pa, "p_tank0": supply_pa, "L2": L2, "b": b, **(extra or {})}
+    params = {**pp.event_conditions(supply_pa, L2), "b": b, **(extra or {})}
     r = simulate(m, T_APPROACH, n_out=N_APPROACH, params=params, rtol=1e-9, atol=1e-9)
     top = P["D"].value / 2 if options.body == "ball" else P["L_slug"].value
     gap = r["cell.ball.z"] + top - (P["L1"].value + P["h_vent"].value)

@@ -229,8 +229,8 @@ class Simulator(CachedBatch):
         per_row = []
         for r in self.rows:
             exp = Experiment(f"{r.supply_psig:.0f}psig_{r.L2_mm:.1f}mm",
-                             {"p_supply": psig_to_pa(r.supply_psig), "p_tank0": psig_to_pa(r.supply_psig),
-                              "L2": r.L2_mm * 1e-3}, T_EVENT, [Measurement("tank.p", 0.0, 1.0, "delta")])
+                             pp.event_conditions(psig_to_pa(r.supply_psig), r.L2_mm * 1e-3), T_EVENT,
+                             [Measurement("tank.p", 0.0, 1.0, "delta")])
             R, _, _ = residual_function(self.model, self.names, [exp], max_step=MAX_STEP, segment=SEGMENT, workers=1)
             per_row.append(R)
         # Function.conditional: case k for index k < len(cases), the default (the last row) otherwise

@@ -77,9 +77,8 @@ def experiments(rows: str = "all80", rel_sigma: float = 0.05) -> list[Experiment
     """One experiment per Table 3-3 row: tank pressure rise (delta of ``tank.p``) over one event."""
     out = []
     for r in select_rows(rows):
-        p = psig_to_pa(r.supply_psig)
         out.append(Experiment(f"{r.supply_psig:.0f}psig_L2_{r.L2_mm:.2f}mm",
-                              {"p_supply": p, "p_tank0": p, "L2": r.L2_mm * 1e-3}, T_EVENT,
+                              pp.event_conditions(psig_to_pa(r.supply_psig), r.L2_mm * 1e-3), T_EVENT,
                               [Measurement("tank.p", r.dP_exp_kPa * 1e3, rel_sigma, "delta", relative=True)]))
     return out
 
@@ -238,9 +237,8 @@ def recovery_trials(trials: int = 50, true: dict | None = None, noise: float = 0
         rng = np.random.default_rng(seed)
         exps = []
         for r, dp in keep:
-            p = psig_to_pa(r.supply_psig)
             y = dp * (1 + noise * rng.standard_normal())
-            exps.append(Experiment(f"L2_{r.L2_mm:.2f}", {"p_supply": p, "p_tank0": p, "L2": r.L2_mm * 1e-3},
+            exps.append(Experiment(f"L2_{r.L2_mm:.2f}", pp.event_conditions(psig_to_pa(r.supply_psig), r.L2_mm * 1e-3),
                                    T_EVENT, [Measurement("tank.p", y, noise * dp, "delta")]))
         t0 = time.perf_counter()
         res = fit(m, spec, exps, rtol=rtol, atol=rtol, sigma_known=True, max_step=MAX_STEP,

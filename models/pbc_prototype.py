@@ -326,13 +326,21 @@ def check_inputs(supply_pa: float, L2: float, b: float) -> None:
         raise ParameterError(f"damping b = {b} N s/m is negative: allowed range [0, 10] N s/m")
 
 
+def event_conditions(supply_pa: float, L2: float) -> dict[str, float]:
+    """The parameters of one reclamation event from rest (SI): the supply pressure, the tank
+    starting at it (each event of Table 3-3 starts from a tank at supply, III.D) and ``L2``."""
+    return {"p_supply": supply_pa, "p_tank0": supply_pa, "L2": L2}
+
+
 def run_event(supply_pa: float, L2: float, b: float = 0.26, p_tank0: float | None = None,
               options: PrototypeOptions = PrototypeOptions(), t_end: float = 0.4, n_out: int = 801,
               extra: dict | None = None, rtol: float = 1e-9) -> EventResult:
     """Simulate one reclamation event from rest and compute its named outputs."""
     check_inputs(supply_pa, L2, b)
     m = model(options)
-    params = {"p_supply": supply_pa, "p_tank0": supply_pa if p_tank0 is None else p_tank0, "L2": L2, "b": b}
+    params = {**event_conditions(supply_pa, L2), "b": b}
+    if p_tank0 is not None:
+        params["p_tank0"] = p_tank0
     params.update(extra or {})
     res = simulate(m, t_end, n_out=n_out, params=params, rtol=rtol, atol=rtol)
     meta = m.graph.meta
