@@ -315,7 +315,10 @@ class Model:
 
         The step function of multiple shooting and of the event loop.  ``x``, ``p`` (and ``t0``,
         ``t1``) are numeric or ``MX``; ``nominal`` (the state scale, :meth:`start`) defaults to
-        the nominals at ``p``.
+        the nominals at ``p``.  ``options.max_step`` bounds the solver's step in seconds: the step
+        runs on the normalised integrator (time ``t0 + tau (t1 - t0)``, ``tau`` in [0, 1]), so an
+        interval longer than the bound is integrated in ``ceil((t1 - t0) / max_step)`` equal pieces,
+        each shorter than it (with symbolic ``t0``/``t1`` the bound applies to ``tau``).
 
         Raises
         ------
@@ -323,8 +326,21 @@ class Model:
             (numeric arguments) the integrator failed; the message names the interval and state.
         """
         o = options or SolverOptions()
-        F = self.integrator(None, o)
         nom = self.start(p)[1] if nominal is None else nominal
+        if isinstance(t0, cs.MX) or isinstance(t1, cs.MX) or not o.max_step:
+            return self._step_once(x, z, p, t0, t1, o, nom)
+        pieces = max(1, math.ceil((float(t1) - float(t0)) / o.max_step * (1 - 1e-12)))
+        whole = SolverOptions(o.rtol, o.atol, o.max_num_steps, None, o.jit)  # each piece is within the bound
+        edges = [t0 + (t1 - t0) * k / pieces for k in range(pieces)] + [t1]
+        q = None
+        for a, b in zip(edges[:-1], edges[1:]):
+            x, z, qk = self._step_once(x, z, p, a, b, whole, nom)
+            q = qk if q is None else q + qk
+        return x, z, q
+
+    def _step_once(self, x, z, p, t0, t1, o: SolverOptions, nom):
+        """:meth:`step` as one call of the normalised integrator (``o.max_step`` applies to ``tau``)."""
+        F = self.integrator(None, o)
         symbolic = any(isinstance(a, cs.MX) for a in (x, p, t0, t1))
         if symbolic:
             args = {"x0": self._pad(x / nom), "p": cs.vertcat(p, self._pad(nom, 1.0), t0, t1 - t0)}

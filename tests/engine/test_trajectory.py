@@ -46,6 +46,33 @@ def test_trajectory_numeric_symbolic_and_stepwise_agree_with_simulate():
     assert x[m.x_index["C.q"]] == pytest.approx(exact[-1], rel=1e-7)
 
 
+def test_a_step_honours_max_step_in_seconds_whatever_its_length(monkeypatch):
+    """The step runs on the normalised integrator (tau in [0, 1]): max_step is a bound in seconds,
+    kept by integrating an interval longer than it in equal pieces, each within it, and not imposed
+    on an interval shorter than it (the bound on tau once made a 10 ms step take 1e-5 s steps and a
+    10 s step 10 ms ones)."""
+    m = _rc(R=1e3, C=1e-3)  # tau_RC = 1 s
+    p = m.parameters({})
+    x0, nom = m.start(p)
+    pieces = []
+    once = m._step_once
+
+    def record(x, z, p_, t0, t1, o, nom_):
+        pieces.append((t0, t1, o.max_step))
+        return once(x, z, p_, t0, t1, o, nom_)
+    monkeypatch.setattr(m, "_step_once", record)
+    o = SolverOptions(1e-9, 1e-12, 100000, 0.3)
+    x1, _, q = m.step(x0, None, p, 0.0, 2.0, o, nom)
+    assert len(pieces) == 7 and all(b - a <= 0.3 for a, b, _ in pieces)  # ceil(2 / 0.3) pieces
+    assert pieces[0][0] == 0.0 and pieces[-1][1] == 2.0 and all(pieces[k][1] == pieces[k + 1][0] for k in range(6))
+    assert all(ms is None for _, _, ms in pieces)  # the pieces themselves are not bounded again
+    assert x1[m.x_index["C.q"]] == pytest.approx(1e-3 * (1 - np.exp(-2.0)), rel=1e-7)
+    assert q[m.locate("V.supplied")[1]] == pytest.approx(1.0 * 1e-3 * (1 - np.exp(-2.0)), rel=1e-6)
+    pieces.clear()
+    m.step(x0, None, p, 0.0, 0.1, o, nom)
+    assert pieces == [(0.0, 0.1, None)]  # shorter than the bound: one call, unbounded
+
+
 @pytest.mark.parametrize("kwargs, match", [
     ({"t_end": 0.0}, "t_end must be > t_start"),
     ({"t_end": -1.0}, "t_end must be > t_start"),
