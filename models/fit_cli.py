@@ -234,6 +234,9 @@ def calibrate_main(args) -> int:
         print(f"{f['supply_psig']:5.0f} {f['L2_mm']:6.1f} {f['measured_kPa']:9.3f} {f['predicted_kPa']:8.3f} "
               f"{f['fold_objective']:9.4g} {f['full_optimum_fold_objective']:12.4g}"
               + ("" if f["reached_full_optimum"] else "  (short)"))
+    h = out["holdout"]
+    print(f"{'hold-out (80 psig rows)':>31} {h['objective']:9.4g} {h['full_optimum_objective']:12.4g}"
+          + ("" if h["reached_full_optimum"] else "  (short)"))
     for n, p in out.get("profiles", {}).items():
         iv = p["interval95"]
         print(f"  profile {n}: 95 % interval " + ("none on the grid" if iv is None else f"{iv[0]:.4g} .. {iv[1]:.4g}")

@@ -93,6 +93,19 @@ def test_calibrate_json_keys_and_the_same_estimate_on_1_and_2_workers(tmp_path, 
     assert c1.estimate == pytest.approx(np.array([out["estimate"][n] for n in cal.PARAMS]), rel=1e-9)
 
 
+def test_calibrate_text_output_shows_every_fold_and_the_hold_outs_check(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    flags = ["--starts", "2", "--polish", "1", "--max-evals", "3", "--restart-evals", "0", "--compass-evals", "0"]
+    rc = main(["calibrate", "--out", str(tmp_path / "cal.toml"), "--checkpoint", str(tmp_path / "ck.json"),
+               "--quiet"] + flags)
+    text = capsys.readouterr().out
+    assert rc == 1 and text.startswith("status: NOT successful")  # 3 evaluations per polish cannot converge
+    fold_lines = [ln for ln in text.splitlines() if ln.strip().startswith(("80 ", "70 "))]
+    assert len(fold_lines) == 11
+    hold = [ln for ln in text.splitlines() if ln.strip().startswith("hold-out (80 psig rows)")]
+    assert len(hold) == 1 and len(hold[0].replace("(short)", "").split()) == 6  # label (4 words), 2 objectives
+
+
 def test_a_fold_never_sees_its_left_out_row():
     """Altering the left-out row's data leaves its fold's fit bit-identical (and does move the others')."""
     base = cal.calibrate(budget=TINY, simulator=Synthetic())
