@@ -178,6 +178,8 @@ def sigint_guard() -> Iterator[None]:
     _GUARDED.append(hit)
     try:
         yield
+    except GeneratorExit:  # the guard closed unfinished (garbage-collected): nothing to turn into a Ctrl-C
+        raise
     except BaseException:
         if hit.is_set():  # whatever the interrupted code made of it (a solver failure...)
             raise KeyboardInterrupt from None

@@ -132,3 +132,21 @@ def test_a_sigint_stops_an_interruptible_call_at_once_and_ends_its_child():
     assert time.perf_counter() - t0 < 2.5
     assert children and not any(psutil.pid_exists(pid) and psutil.Process(pid).status() != psutil.STATUS_ZOMBIE
                                 for pid in children)
+
+
+def test_a_guard_closed_unfinished_after_a_ctrl_c_closes_quietly():
+    """A sigint_guard whose block was left by a Ctrl-C but never exited (its generator closed, as
+    garbage collection does) ends without raising: the Ctrl-C has already reached the caller."""
+    import os
+
+    from pbc_bond.interrupt import sigint_guard
+    gen = sigint_guard.__wrapped__()
+    next(gen)  # inside the block, the guard's handler installed
+    with pytest.raises(KeyboardInterrupt):
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(1.0)  # the handler raises here
+    try:
+        gen.close()
+    except KeyboardInterrupt:  # what it did before GeneratorExit was let through
+        pytest.fail("closing the guard raised KeyboardInterrupt")
+    assert signal.getsignal(signal.SIGINT) is not None
